@@ -1,0 +1,74 @@
+#pragma once
+// Closed-form geometry of one tetrahedral cell and one triangular facet of the regular
+// triangulation (DESIGN.md section 3). Pure functions: the exact tests call them directly.
+#include <array>
+
+#include "poredry/particles.hpp"
+
+namespace poredry::geometry {
+
+inline Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+inline Vec3 add(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
+inline Vec3 scale(const Vec3& a, double s) { return {a[0] * s, a[1] * s, a[2] * s}; }
+inline double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+inline Vec3 cross(const Vec3& a, const Vec3& b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+double norm(const Vec3& a);
+
+// |det(x2-x1, x3-x1, x4-x1)| / 6
+double tetrahedron_volume(const Vec3& x1, const Vec3& x2, const Vec3& x3, const Vec3& x4);
+
+// Solid angle at apex o of the trihedron spanned by a, b, c (Van Oosterom-Strackee), sr.
+double solid_angle(const Vec3& o, const Vec3& a, const Vec3& b, const Vec3& c);
+
+// Interior angle of triangle (a, b, c) at a, rad.
+double interior_angle(const Vec3& a, const Vec3& b, const Vec3& c);
+
+// Dihedral angle of tetrahedron (a, b, c, d) along edge ab, rad.
+double dihedral_angle(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d);
+
+// Volume of the lens where two balls of radii r1, r2 at distance d overlap (0 if apart).
+double lens_volume(double r1, double r2, double d);
+// Area of the lens where two discs of radii r1, r2 at distance d overlap (0 if apart).
+double lens_area(double r1, double r2, double d);
+
+// Power centre (weighted circumcentre) of four weighted points (weight = r^2): the point
+// with equal power |p - x_i|^2 - r_i^2 to all four. Returns false for a flat cell.
+bool power_centre(const std::array<Vec3, 4>& x, const std::array<double, 4>& r, Vec3& out);
+
+struct CellVoid {
+  double tet_volume;    // V_tet
+  double sector_sum;    // sum_i Omega_i R_i^3 / 3
+  double lens_addback;  // volume of pair overlaps subtracted twice, added back
+  double void_volume;   // V_tet - sector_sum + lens_addback (not clamped)
+  std::array<double, 4> solid_angle;
+  bool sector_crosses_face;  // a sphere reaches past the face opposite its vertex
+};
+// Void of a tetrahedral cell: V_tet minus the solid sectors, plus the part inside the cell of
+// every pair lens (each lens is subtracted by both of its spheres' sectors; the part of it
+// inside the cell is lens * dihedral / 2 pi, exact while the lens stays inside the wedge).
+CellVoid cell_void(const std::array<Vec3, 4>& x, const std::array<double, 4>& r);
+
+struct FacetGeometry {
+  double triangle_area;          // A_tri
+  std::array<double, 3> angle;   // interior angles theta_k
+  double solid_area;             // sum_k theta_k R_k^2 / 2 (the disc sectors)
+  double raw_void_area;          // A_tri - solid_area (unclamped: what force balance needs)
+  double void_area;              // raw_void_area + half of each overlapping pair's lens, >= 0
+  Vec3 normal;                   // unit normal, orientation of (x1, x2, x3) right-handed
+};
+FacetGeometry facet_geometry(const std::array<Vec3, 3>& x, const std::array<double, 3>& r);
+
+// Radius of the circle tangent to the three discs in the facet plane, lying in the gap
+// between them (the throat's inscribed circle). 0 if the discs leave no gap.
+double inscribed_radius(const std::array<Vec3, 3>& x, const std::array<double, 3>& r);
+
+// Mayer-Stowe-Princen radius of the throat cross-section for a zero contact angle:
+// the meniscus radius r at which the gas-occupied area equals r times the length of its
+// boundary (gas-solid arcs + gas-liquid arcs), liquid staying in the three corners between
+// adjacent discs. The prismatic entry pressure is gamma / r. Falls back to the inscribed
+// radius where no balance exists below it.
+double msp_radius(const std::array<Vec3, 3>& x, const std::array<double, 3>& r);
+
+}  // namespace poredry::geometry

@@ -1,0 +1,49 @@
+#pragma once
+// File formats of DESIGN.md section 7. Every writer writes to `path.tmp` and renames, so
+// a file is either complete or absent.
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "poredry/network.hpp"
+#include "poredry/particles.hpp"
+
+namespace poredry::io {
+
+// Writes `content` to path atomically (temporary file in the same folder, then rename).
+void write_text_atomic(const std::string& path, const std::string& content);
+void write_json_atomic(const std::string& path, const nlohmann::json& j);
+
+// Calls write(tmp_path), then renames tmp_path to path; removes tmp_path if write throws.
+template <class F>
+void write_atomic(const std::string& path, F&& write);
+
+// HDF5 network file: flat OpenPNM-style datasets at the root (pore.*, throat.*), scalars
+// and options as root attributes.
+void write_network_h5(const std::string& path, const Network& net);
+Network read_network_h5(const std::string& path);
+
+// VTK XML PolyData (ASCII) for ParaView: DIR/pores.vtp (points: volume, surface),
+// DIR/throats.vtp (lines between pore centres: radius, area, entry pressure),
+// DIR/particles.vtp (points: radius, id).
+void write_network_vtk(const std::string& dir, const Network& net, const ParticleSet& particles);
+
+}  // namespace poredry::io
+
+#include <cstdio>
+#include <filesystem>
+
+namespace poredry::io {
+template <class F>
+void write_atomic(const std::string& path, F&& write) {
+  const std::string tmp = path + ".tmp";
+  try {
+    write(tmp);
+  } catch (...) {
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw;
+  }
+  std::filesystem::rename(tmp, path);
+}
+}  // namespace poredry::io

@@ -1,0 +1,87 @@
+#pragma once
+// The pore network of a sphere packing: pores are the tetrahedral cells of the regular
+// (weighted Delaunay) triangulation of the sphere centres with weights r^2, minus the solid
+// sectors; throats are the facets two cells share (DESIGN.md section 3). Arrays follow
+// OpenPNM's naming: pore_* has one entry per pore, throat_* one per throat.
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "poredry/particles.hpp"
+
+namespace poredry {
+
+enum class EntryRadius { inscribed, msp };
+EntryRadius parse_entry_radius(const std::string& name);  // throws with the choices
+std::string to_string(EntryRadius m);
+
+struct NetworkOptions {
+  EntryRadius entry_radius = EntryRadius::inscribed;
+  double surface_tension_N_m = 0.0727;  // water at 20 C, for the entry pressures
+  // A cell's void is clamped to at least this fraction of its tetrahedron (sectors that
+  // cross the opposite face, heavy overlaps, flat cells would otherwise give <= 0).
+  double min_cell_porosity = 0.01;
+  // Pore-to-pore and pore-to-surface distances are floored at this fraction of the mean
+  // radius of the facet's spheres (cospherical cells share a power centre: distance 0).
+  double length_floor_fraction = 0.01;
+};
+
+// Counts of what the geometry had to correct, so that a user can judge the network.
+struct NetworkReport {
+  std::int64_t particles = 0;
+  std::int64_t hidden_spheres = 0;     // spheres with no vertex (inside others' power cells)
+  std::int64_t cells_with_overlap = 0; // lens add-back applied
+  std::int64_t cells_sector_crossing = 0;  // a sector reaches past the opposite face
+  std::int64_t cells_clamped = 0;      // void clamped to min_cell_porosity * V_tet
+  std::int64_t flat_cells = 0;         // no power centre: centroid used instead
+  std::int64_t closed_throats = 0;     // discs overlap across the whole facet: radius 0
+  std::int64_t msp_fallbacks = 0;      // MS-P had no balance below the inscribed radius
+  std::int64_t floored_lengths = 0;
+  std::int64_t surface_facets = 0;     // hull facets on the open top
+  std::int64_t wall_facets = 0;        // hull facets on the zero-flux sides and bottom
+  double seconds_triangulation = 0;
+  double seconds_geometry = 0;
+};
+
+struct Network {
+  // pore.*
+  std::vector<double> pore_volume;                     // m^3
+  std::vector<Vec3> pore_centre;                       // m, power centre of the cell
+  std::vector<std::array<std::int64_t, 4>> pore_spheres;  // particle ids, -1 for a wall
+  std::vector<std::uint8_t> pore_surface;              // 1: has an open face on the top
+  std::vector<double> pore_surface_area;               // m^2, void area of its open faces
+  std::vector<double> pore_surface_distance;           // m, centre to the open face plane
+  std::vector<double> pore_surface_entry_pressure;     // Pa, lowest over its open faces (inf if none)
+  // throat.*
+  std::vector<std::array<std::int64_t, 2>> throat_conns;  // pore indices
+  std::vector<double> throat_area;                     // m^2, void area (lens-corrected, >= 0)
+  std::vector<double> throat_facet_void_area;          // m^2, A_tri - sum theta R^2 / 2, unclamped
+  std::vector<double> throat_radius;                   // m, entry radius (inscribed or msp)
+  std::vector<double> throat_length;                   // m, |c_i - c_j|, floored
+  std::vector<double> throat_entry_pressure;           // Pa
+  // scalars
+  double hull_volume = 0;   // m^3, sum of the tetrahedra
+  double solid_volume = 0;  // m^3, solid inside the hull (sectors minus lens add-back)
+  double void_volume = 0;   // m^3, sum of pore volumes
+  std::int64_t hidden_spheres = 0;
+  Vec3 box_lo{0, 0, 0}, box_hi{0, 0, 0};
+  std::map<std::string, std::string> attributes;  // options the network was built with
+
+  std::size_t n_pores() const { return pore_volume.size(); }
+  std::size_t n_throats() const { return throat_conns.size(); }
+  // Checks array lengths and index ranges; throws poredry::Error naming `source`.
+  void validate(const std::string& source) const;
+};
+
+// Builds the network. The sample is the packing's box: hull facets whose outward normal
+// points mostly up (+z is its largest component) are open to the air; every other hull
+// facet is a zero-flux wall.
+Network build_network(const ParticleSet& particles, const NetworkOptions& opt, NetworkReport* report = nullptr);
+
+// Entry pressure of a throat of entry radius r: 2 gamma / r (inscribed, spherical meniscus)
+// or gamma / r (msp, prismatic convention); infinite for a closed throat (r = 0).
+double entry_pressure(EntryRadius m, double radius, double surface_tension);
+
+}  // namespace poredry

@@ -1,0 +1,78 @@
+// `poredry network`: the pore network of a particle dump.
+#include <chrono>
+#include <cmath>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "commands.hpp"
+#include "poredry/error.hpp"
+#include "poredry/io.hpp"
+#include "poredry/network.hpp"
+#include "poredry/particles.hpp"
+
+namespace poredry::cli {
+namespace {
+
+struct NetworkArgs {
+  std::string dump;
+  std::string out = "network.h5";
+  std::string vtk;
+  int frame = -1;
+  std::string entry_radius = "inscribed";
+  double surface_tension = 0.0727;
+};
+
+int run_network(const NetworkArgs& a, MPI_Comm comm) {
+  if (!is_root(comm)) return 0;  // serial stage: rank 0 does it, the others wait
+  auto t0 = std::chrono::steady_clock::now();
+  ParticleSet ps = read_dump(a.dump, a.frame);
+  double t_read = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  NetworkOptions opt;
+  opt.entry_radius = parse_entry_radius(a.entry_radius);
+  if (!(a.surface_tension > 0)) throw Error(fmt::format("--surface-tension {}: must be positive (N/m)", a.surface_tension));
+  opt.surface_tension_N_m = a.surface_tension;
+  NetworkReport rep;
+  Network net = build_network(ps, opt, &rep);
+  auto t1 = std::chrono::steady_clock::now();
+  io::write_network_h5(a.out, net);
+  if (!a.vtk.empty()) io::write_network_vtk(a.vtk, net, ps);
+  double t_write = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  std::int64_t n_surface = 0;
+  for (auto s : net.pore_surface) n_surface += s;
+  spdlog::info("network of {} (frame {}): {} particles, {} hidden spheres", a.dump, a.frame, rep.particles,
+               rep.hidden_spheres);
+  spdlog::info("  {} pores, {} throats, {} surface pores ({} open facets, {} wall facets)", net.n_pores(),
+               net.n_throats(), n_surface, rep.surface_facets, rep.wall_facets);
+  spdlog::info("  porosity of the hull {:.4f} (void {:.4g} m^3, hull {:.4g} m^3, solid {:.4g} m^3)",
+               net.void_volume / net.hull_volume, net.void_volume, net.hull_volume, net.solid_volume);
+  spdlog::info("  corrected cells: {} lens add-back, {} sector past a face, {} clamped, {} flat; {} closed throats, "
+               "{} floored lengths{}",
+               rep.cells_with_overlap, rep.cells_sector_crossing, rep.cells_clamped, rep.flat_cells,
+               rep.closed_throats, rep.floored_lengths,
+               opt.entry_radius == EntryRadius::msp ? fmt::format(", {} MS-P fallbacks", rep.msp_fallbacks) : "");
+  spdlog::info("  time: read {:.3f} s, triangulation {:.3f} s, geometry {:.3f} s, write {:.3f} s, total {:.3f} s",
+               t_read, rep.seconds_triangulation, rep.seconds_geometry, t_write, total);
+  spdlog::info("wrote {}{}", a.out, a.vtk.empty() ? "" : fmt::format(" and {}/{{pores,throats,particles}}.vtp", a.vtk));
+  return 0;
+}
+
+}  // namespace
+
+Command add_network(CLI::App& app) {
+  auto args = std::make_shared<NetworkArgs>();
+  auto* sub = app.add_subcommand("network", "Build the pore network of a LIGGGHTS dump (regular triangulation)");
+  sub->add_option("dump", args->dump, "LIGGGHTS dump custom file (id x y z radius)")->required();
+  sub->add_option("--out", args->out, "network file (HDF5)")->capture_default_str();
+  sub->add_option("--vtk", args->vtk, "also write VTK files for ParaView into this folder");
+  sub->add_option("--frame", args->frame, "snapshot of the dump, 0-based; -1 = last")->capture_default_str();
+  sub->add_option("--entry-radius", args->entry_radius, "throat entry radius: inscribed | msp")
+      ->check(CLI::IsMember({"inscribed", "msp"}))
+      ->capture_default_str();
+  sub->add_option("--surface-tension", args->surface_tension, "for the entry pressures [N/m]")->capture_default_str();
+  return [args](MPI_Comm comm) { return run_network(*args, comm); };
+}
+
+}  // namespace poredry::cli

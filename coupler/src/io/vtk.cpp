@@ -1,0 +1,107 @@
+// VTK XML PolyData in ASCII: readable by ParaView and by any strict XML parser.
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "poredry/error.hpp"
+#include "poredry/io.hpp"
+
+namespace poredry::io {
+namespace {
+
+struct Array {
+  std::string name;
+  int components;
+  std::vector<double> values;  // components * n
+  bool integer = false;
+};
+
+// VTK's ASCII readers parse numbers with operator>>, which rejects "inf": closed throats
+// (infinite entry pressure) are written as 0 and flagged in a separate array.
+double finite_or_zero(double v) { return std::isfinite(v) ? v : 0.0; }
+
+void data_array(std::ostringstream& o, const Array& a) {
+  o << fmt::format("        <DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"ascii\">\n",
+                   a.integer ? "Int64" : "Float64", a.name, a.components);
+  o << "          ";
+  for (std::size_t i = 0; i < a.values.size(); ++i) {
+    if (a.integer)
+      o << static_cast<long long>(a.values[i]);
+    else
+      o << fmt::format("{:.17g}", finite_or_zero(a.values[i]));
+    o << ((i + 1) % 12 == 0 ? "\n          " : " ");
+  }
+  o << "\n        </DataArray>\n";
+}
+
+// points: n x 3; lines: pairs of point indices (empty: one vertex cell per point)
+void write_polydata(const std::string& path, const std::vector<Vec3>& points,
+                    const std::vector<std::array<std::int64_t, 2>>* lines, const std::vector<Array>& point_data,
+                    const std::vector<Array>& cell_data) {
+  const std::size_t n = points.size();
+  const std::size_t ncells = lines ? lines->size() : n;
+  std::ostringstream o;
+  o << "<?xml version=\"1.0\"?>\n"
+       "<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n"
+       "  <PolyData>\n";
+  o << fmt::format(
+      "    <Piece NumberOfPoints=\"{}\" NumberOfVerts=\"{}\" NumberOfLines=\"{}\" NumberOfStrips=\"0\" "
+      "NumberOfPolys=\"0\">\n",
+      n, lines ? 0 : n, lines ? lines->size() : 0);
+  o << "      <PointData>\n";
+  for (const auto& a : point_data) data_array(o, a);
+  o << "      </PointData>\n      <CellData>\n";
+  for (const auto& a : cell_data) data_array(o, a);
+  o << "      </CellData>\n      <Points>\n";
+  Array pts{"Points", 3, {}};
+  pts.values.reserve(3 * n);
+  for (const auto& p : points) pts.values.insert(pts.values.end(), p.begin(), p.end());
+  data_array(o, pts);
+  o << "      </Points>\n";
+  Array conn{"connectivity", 1, {}, true}, offs{"offsets", 1, {}, true};
+  for (std::size_t c = 0; c < ncells; ++c) {
+    if (lines) {
+      conn.values.push_back(static_cast<double>((*lines)[c][0]));
+      conn.values.push_back(static_cast<double>((*lines)[c][1]));
+      offs.values.push_back(static_cast<double>(2 * (c + 1)));
+    } else {
+      conn.values.push_back(static_cast<double>(c));
+      offs.values.push_back(static_cast<double>(c + 1));
+    }
+  }
+  o << (lines ? "      <Lines>\n" : "      <Verts>\n");
+  data_array(o, conn);
+  data_array(o, offs);
+  o << (lines ? "      </Lines>\n" : "      </Verts>\n");
+  o << "    </Piece>\n  </PolyData>\n</VTKFile>\n";
+  write_text_atomic(path, o.str());
+}
+
+}  // namespace
+
+void write_network_vtk(const std::string& dir, const Network& net, const ParticleSet& particles) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw Error(fmt::format("{}: cannot create the VTK folder: {}", dir, ec.message()));
+
+  Array volume{"volume", 1, net.pore_volume};
+  Array surface{"surface", 1, {}, true};
+  for (auto s : net.pore_surface) surface.values.push_back(s);
+  write_polydata(dir + "/pores.vtp", net.pore_centre, nullptr, {volume, surface}, {});
+
+  Array radius{"radius", 1, net.throat_radius};
+  Array area{"area", 1, net.throat_area};
+  Array pe{"entry_pressure", 1, net.throat_entry_pressure};
+  Array closed{"closed", 1, {}, true};
+  for (double p : net.throat_entry_pressure) closed.values.push_back(std::isfinite(p) ? 0 : 1);
+  write_polydata(dir + "/throats.vtp", net.pore_centre, &net.throat_conns, {}, {radius, area, pe, closed});
+
+  Array prad{"radius", 1, particles.radius};
+  Array pid{"id", 1, {}, true};
+  for (auto i : particles.id) pid.values.push_back(static_cast<double>(i));
+  write_polydata(dir + "/particles.vtp", particles.centre, nullptr, {prad, pid}, {});
+}
+
+}  // namespace poredry::io

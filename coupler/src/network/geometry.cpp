@@ -1,0 +1,242 @@
+#include "poredry/geometry.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace poredry::geometry {
+
+double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
+
+double tetrahedron_volume(const Vec3& x1, const Vec3& x2, const Vec3& x3, const Vec3& x4) {
+  return std::abs(dot(sub(x2, x1), cross(sub(x3, x1), sub(x4, x1)))) / 6.0;
+}
+
+double solid_angle(const Vec3& o, const Vec3& pa, const Vec3& pb, const Vec3& pc) {
+  Vec3 a = sub(pa, o), b = sub(pb, o), c = sub(pc, o);
+  double la = norm(a), lb = norm(b), lc = norm(c);
+  double num = std::abs(dot(a, cross(b, c)));
+  double den = la * lb * lc + dot(a, b) * lc + dot(a, c) * lb + dot(b, c) * la;
+  // atan2 keeps the right branch when the denominator is negative (Omega > pi)
+  return 2.0 * std::atan2(num, den);
+}
+
+double interior_angle(const Vec3& a, const Vec3& b, const Vec3& c) {
+  Vec3 u = sub(b, a), v = sub(c, a);
+  return std::atan2(norm(cross(u, v)), dot(u, v));
+}
+
+double dihedral_angle(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  Vec3 e = sub(b, a);
+  Vec3 n1 = cross(e, sub(c, a));
+  Vec3 n2 = cross(e, sub(d, a));
+  return std::atan2(norm(cross(n1, n2)), dot(n1, n2));
+}
+
+double lens_volume(double r1, double r2, double d) {
+  if (d >= r1 + r2) return 0.0;
+  double rmin = std::min(r1, r2);
+  if (d <= std::abs(r1 - r2)) return 4.0 / 3.0 * M_PI * rmin * rmin * rmin;
+  double h = r1 + r2 - d;
+  return M_PI * h * h * (d * d + 2.0 * d * (r1 + r2) - 3.0 * (r1 - r2) * (r1 - r2)) / (12.0 * d);
+}
+
+double lens_area(double r1, double r2, double d) {
+  if (d >= r1 + r2) return 0.0;
+  double rmin = std::min(r1, r2);
+  if (d <= std::abs(r1 - r2)) return M_PI * rmin * rmin;
+  double c1 = std::clamp((d * d + r1 * r1 - r2 * r2) / (2.0 * d * r1), -1.0, 1.0);
+  double c2 = std::clamp((d * d + r2 * r2 - r1 * r1) / (2.0 * d * r2), -1.0, 1.0);
+  double k = (-d + r1 + r2) * (d + r1 - r2) * (d - r1 + r2) * (d + r1 + r2);
+  return r1 * r1 * std::acos(c1) + r2 * r2 * std::acos(c2) - 0.5 * std::sqrt(std::max(0.0, k));
+}
+
+bool power_centre(const std::array<Vec3, 4>& x, const std::array<double, 4>& r, Vec3& out) {
+  // Relative to x1: 2 e_i . q = |e_i|^2 - r_i^2 + r_1^2, i = 2..4 (less cancellation).
+  Vec3 e[3];
+  double rhs[3];
+  for (int i = 0; i < 3; ++i) {
+    e[i] = sub(x[i + 1], x[0]);
+    rhs[i] = 0.5 * (dot(e[i], e[i]) - r[i + 1] * r[i + 1] + r[0] * r[0]);
+  }
+  double det = dot(e[0], cross(e[1], e[2]));
+  double edge_scale = norm(e[0]) * norm(e[1]) * norm(e[2]);
+  if (!(std::abs(det) > 1e-12 * edge_scale)) return false;
+  // Cramer: q = (rhs0 (e1 x e2) + rhs1 (e2 x e0) + rhs2 (e0 x e1)) / det
+  Vec3 q = scale(cross(e[1], e[2]), rhs[0]);
+  q = add(q, scale(cross(e[2], e[0]), rhs[1]));
+  q = add(q, scale(cross(e[0], e[1]), rhs[2]));
+  out = add(x[0], scale(q, 1.0 / det));
+  return true;
+}
+
+CellVoid cell_void(const std::array<Vec3, 4>& x, const std::array<double, 4>& r) {
+  CellVoid cv{};
+  cv.tet_volume = tetrahedron_volume(x[0], x[1], x[2], x[3]);
+  cv.sector_crosses_face = false;
+  static const int opp[4][3] = {{1, 2, 3}, {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
+  for (int i = 0; i < 4; ++i) {
+    const auto& o = opp[i];
+    cv.solid_angle[i] = solid_angle(x[i], x[o[0]], x[o[1]], x[o[2]]);
+    cv.sector_sum += cv.solid_angle[i] * r[i] * r[i] * r[i] / 3.0;
+    // height of vertex i above its opposite face = 3 V / area(face)
+    double face_area = 0.5 * norm(cross(sub(x[o[1]], x[o[0]]), sub(x[o[2]], x[o[0]])));
+    if (face_area > 0 && 3.0 * cv.tet_volume / face_area < r[i]) cv.sector_crosses_face = true;
+  }
+  static const int edge[6][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2}, {1, 2, 0, 3}, {1, 3, 0, 2}, {2, 3, 0, 1}};
+  for (const auto& e : edge) {
+    double d = norm(sub(x[e[1]], x[e[0]]));
+    double lv = lens_volume(r[e[0]], r[e[1]], d);
+    if (lv > 0) cv.lens_addback += lv * dihedral_angle(x[e[0]], x[e[1]], x[e[2]], x[e[3]]) / (2.0 * M_PI);
+  }
+  cv.void_volume = cv.tet_volume - cv.sector_sum + cv.lens_addback;
+  return cv;
+}
+
+FacetGeometry facet_geometry(const std::array<Vec3, 3>& x, const std::array<double, 3>& r) {
+  FacetGeometry f{};
+  Vec3 n = cross(sub(x[1], x[0]), sub(x[2], x[0]));
+  double ln = norm(n);
+  f.triangle_area = 0.5 * ln;
+  f.normal = ln > 0 ? scale(n, 1.0 / ln) : Vec3{0, 0, 0};
+  f.angle = {interior_angle(x[0], x[1], x[2]), interior_angle(x[1], x[2], x[0]), interior_angle(x[2], x[0], x[1])};
+  double lens = 0;
+  for (int k = 0; k < 3; ++k) {
+    f.solid_area += 0.5 * f.angle[k] * r[k] * r[k];
+    int l = (k + 1) % 3;
+    lens += 0.5 * lens_area(r[k], r[l], norm(sub(x[l], x[k])));
+  }
+  f.raw_void_area = f.triangle_area - f.solid_area;
+  f.void_area = std::max(0.0, f.raw_void_area + lens);
+  return f;
+}
+
+namespace {
+
+// The facet in its own plane: x1 at the origin, x2 on the u axis.
+struct Plane2 {
+  double p[3][2];
+};
+Plane2 to_plane(const std::array<Vec3, 3>& x) {
+  Vec3 u = sub(x[1], x[0]);
+  double lu = norm(u);
+  u = scale(u, 1.0 / lu);
+  Vec3 w = sub(x[2], x[0]);
+  Vec3 v = sub(w, scale(u, dot(w, u)));
+  double lv = norm(v);
+  v = lv > 0 ? scale(v, 1.0 / lv) : Vec3{0, 0, 0};
+  Plane2 pl{};
+  pl.p[0][0] = pl.p[0][1] = 0;
+  pl.p[1][0] = lu;
+  pl.p[1][1] = 0;
+  pl.p[2][0] = dot(w, u);
+  pl.p[2][1] = dot(w, v);
+  return pl;
+}
+
+}  // namespace
+
+double inscribed_radius(const std::array<Vec3, 3>& x, const std::array<double, 3>& r) {
+  Plane2 pl = to_plane(x);
+  // |c - P_k| = R_k + rho. Subtracting k = 1 (at the origin) gives, for k = 2, 3,
+  //   2 c . P_k = |P_k|^2 - R_k^2 + R_1^2 - 2 rho (R_k - R_1),  so c = a + b rho.
+  double m[2][2] = {{2 * pl.p[1][0], 2 * pl.p[1][1]}, {2 * pl.p[2][0], 2 * pl.p[2][1]}};
+  double det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+  if (std::abs(det) < 1e-300) return 0.0;
+  double s0[2], s1[2];  // right-hand sides: constant and rho coefficient
+  for (int k = 1; k < 3; ++k) {
+    double pk2 = pl.p[k][0] * pl.p[k][0] + pl.p[k][1] * pl.p[k][1];
+    s0[k - 1] = pk2 - r[k] * r[k] + r[0] * r[0];
+    s1[k - 1] = -2.0 * (r[k] - r[0]);
+  }
+  double a[2] = {(s0[0] * m[1][1] - m[0][1] * s0[1]) / det, (m[0][0] * s0[1] - s0[0] * m[1][0]) / det};
+  double b[2] = {(s1[0] * m[1][1] - m[0][1] * s1[1]) / det, (m[0][0] * s1[1] - s1[0] * m[1][0]) / det};
+  // |a + b rho|^2 = (R_1 + rho)^2
+  double qa = b[0] * b[0] + b[1] * b[1] - 1.0;
+  double qb = 2.0 * (a[0] * b[0] + a[1] * b[1] - r[0]);
+  double qc = a[0] * a[0] + a[1] * a[1] - r[0] * r[0];
+  double roots[2];
+  int nroots = 0;
+  if (std::abs(qa) < 1e-12) {
+    if (qb != 0) roots[nroots++] = -qc / qb;
+  } else {
+    double disc = qb * qb - 4 * qa * qc;
+    if (disc < 0) return 0.0;
+    double sq = std::sqrt(disc);
+    double q = -0.5 * (qb + std::copysign(sq, qb));  // stable quadratic roots
+    roots[nroots++] = q / qa;
+    if (q != 0) roots[nroots++] = qc / q;
+  }
+  std::sort(roots, roots + nroots);
+  for (int i = 0; i < nroots; ++i) {
+    double rho = roots[i];
+    if (!(rho > 0)) continue;
+    double c[2] = {a[0] + b[0] * rho, a[1] + b[1] * rho};
+    // the gap circle's centre lies inside the triangle (barycentric test, with slack)
+    double x1 = pl.p[1][0], x2 = pl.p[2][0], y2 = pl.p[2][1];
+    double area2 = x1 * y2;
+    double l1 = (x1 * c[1]) / area2;                                             // weight of P3
+    double l2 = (c[0] * y2 - x2 * c[1]) / area2;                                 // weight of P2
+    double l0 = 1.0 - l1 - l2;
+    const double slack = -1e-9;
+    if (l0 >= slack && l1 >= slack && l2 >= slack) return rho;
+  }
+  return 0.0;
+}
+
+double msp_radius(const std::array<Vec3, 3>& x, const std::array<double, 3>& r) {
+  const double r_ins = inscribed_radius(x, r);
+  if (!(r_ins > 0)) return 0.0;
+  FacetGeometry fg = facet_geometry(x, r);
+  double d[3];  // d[k]: distance between disc k and disc k+1
+  for (int k = 0; k < 3; ++k) d[k] = norm(sub(x[(k + 1) % 3], x[k]));
+
+  // f(rho) = gas area - rho * (gas-solid length + gas-liquid length)
+  auto balance = [&](double rho) {
+    double corner_area = 0, liquid_len = 0;
+    double used_angle[3] = {0, 0, 0};
+    for (int k = 0; k < 3; ++k) {
+      int l = (k + 1) % 3;
+      double a = r[k] + rho, b = r[l] + rho, dk = d[k];
+      if (dk >= a + b || dk <= std::abs(a - b)) continue;  // no meniscus bridges this pair
+      double ak = std::acos(std::clamp((dk * dk + a * a - b * b) / (2 * dk * a), -1.0, 1.0));
+      double al = std::acos(std::clamp((dk * dk + b * b - a * a) / (2 * dk * b), -1.0, 1.0));
+      double beta = M_PI - ak - al;
+      double tri = 0.5 * dk * a * std::sin(ak);
+      corner_area += tri - 0.5 * ak * r[k] * r[k] - 0.5 * al * r[l] * r[l] - 0.5 * beta * rho * rho +
+                     0.5 * lens_area(r[k], r[l], dk);
+      liquid_len += beta * rho;
+      used_angle[k] += ak;
+      used_angle[l] += al;
+    }
+    double solid_len = 0;
+    for (int k = 0; k < 3; ++k) solid_len += r[k] * std::max(0.0, fg.angle[k] - used_angle[k]);
+    double gas_area = fg.void_area - corner_area;
+    return gas_area - rho * (solid_len + liquid_len);
+  };
+
+  double lo = 0.0, hi = r_ins;
+  double flo = fg.void_area, fhi = balance(hi);
+  if (!(flo > 0) || fhi >= 0) return r_ins;  // no balance below the inscribed radius
+  // Illinois regula falsi: superlinear, keeps the bracket
+  int side = 0;
+  for (int it = 0; it < 100 && (hi - lo) > 1e-14 * r_ins; ++it) {
+    double m = (lo * fhi - hi * flo) / (fhi - flo);
+    if (!(m > lo && m < hi)) m = 0.5 * (lo + hi);
+    double fm = balance(m);
+    if (fm > 0) {
+      lo = m;
+      flo = fm;
+      if (side == -1) fhi *= 0.5;
+      side = -1;
+    } else {
+      hi = m;
+      fhi = fm;
+      if (side == 1) flo *= 0.5;
+      side = 1;
+    }
+    if (fm == 0) return m;
+  }
+  return 0.5 * (lo + hi);
+}
+
+}  // namespace poredry::geometry

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Install everything poredry needs on a fresh Debian bookworm machine, idempotently:
+# Debian packages for the C++ side, a venv with the Python side, then build.
+# Usage: scripts/setup.sh [--no-build]
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$here"
+
+debs=(build-essential cmake ninja-build pkg-config
+      liggghts libliggghts-dev libcgal-dev libeigen3-dev libsuitesparse-dev
+      libopenmpi-dev openmpi-bin libhdf5-dev libtomlplusplus-dev libspdlog-dev
+      libfmt-dev libcli11-dev libgtest-dev nlohmann-json3-dev
+      python3-venv python3-dev)
+
+missing=()
+for p in "${debs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "[setup] installing Debian packages: ${missing[*]}"
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  # --no-install-recommends: liggghts recommends ParaView and its Qt stack (platform notes)
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# Python side: Debian's python3 in a venv (the pyenv python3 on PATH has no numpy).
+venv="$here/.venv"
+if [ ! -x "$venv/bin/python" ]; then
+  echo "[setup] creating $venv"
+  /usr/bin/python3 -m venv "$venv"
+fi
+stamp="$venv/.poredry-deps"
+req="numpy h5py mpi4py matplotlib pytest"
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$req" ]; then
+  "$venv/bin/pip" install -q --upgrade pip
+  "$venv/bin/pip" install -q $req
+  echo "$req" > "$stamp"
+fi
+if [ -f python/pyproject.toml ]; then
+  "$venv/bin/pip" install -q --no-deps -e python
+fi
+
+if [ "${1:-}" != "--no-build" ]; then
+  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build build -j 2
+fi

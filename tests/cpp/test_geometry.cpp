@@ -1,0 +1,3 @@
+#include <gtest/gtest.h>
+#include "poredry/geometry.hpp"
+TEST(Placeholder, Builds) { EXPECT_EQ(1, 1); }
