@@ -1,3 +1,139 @@
+// Exact values of DESIGN.md section 3 for equal touching spheres of radius R.
+#include <cmath>
+
 #include <gtest/gtest.h>
+
 #include "poredry/geometry.hpp"
-TEST(Placeholder, Builds) { EXPECT_EQ(1, 1); }
+#include "poredry/network.hpp"
+
+using namespace poredry;
+namespace g = poredry::geometry;
+
+namespace {
+const double R = 1.7e-4;  // any scale: every value below is checked relative to R
+// Regular tetrahedron of edge 2R (four touching spheres).
+std::array<Vec3, 4> regular_tet() {
+  const double a = 2 * R;
+  return {Vec3{0, 0, 0}, Vec3{a, 0, 0}, Vec3{a / 2, a * std::sqrt(3.0) / 2, 0},
+          Vec3{a / 2, a * std::sqrt(3.0) / 6, a * std::sqrt(2.0 / 3.0)}};
+}
+std::array<Vec3, 3> triplet() {
+  const double a = 2 * R;
+  return {Vec3{0, 0, 0}, Vec3{a, 0, 0}, Vec3{a / 2, a * std::sqrt(3.0) / 2, 0}};
+}
+}  // namespace
+
+// Round-off only: these are closed forms evaluated in double precision.
+constexpr double kExact = 1e-12;
+
+TEST(Geometry, RegularTetrahedronVolume) {
+  auto x = regular_tet();
+  // (2R)^3 / (6 sqrt 2) = 0.942809... R^3
+  EXPECT_NEAR(g::tetrahedron_volume(x[0], x[1], x[2], x[3]) / std::pow(R, 3), 8.0 / (6.0 * std::sqrt(2.0)), kExact);
+  EXPECT_NEAR(g::tetrahedron_volume(x[0], x[1], x[2], x[3]) / std::pow(R, 3), 0.9428, 5e-5);
+}
+
+TEST(Geometry, RegularTetrahedronSolidAngle) {
+  auto x = regular_tet();
+  for (int i = 0; i < 4; ++i) {
+    int o[3], m = 0;
+    for (int k = 0; k < 4; ++k)
+      if (k != i) o[m++] = k;
+    EXPECT_NEAR(g::solid_angle(x[i], x[o[0]], x[o[1]], x[o[2]]), std::acos(23.0 / 27.0), kExact);
+  }
+  EXPECT_NEAR(std::acos(23.0 / 27.0), 0.5513, 5e-5);
+}
+
+TEST(Geometry, RegularTetrahedronVoid) {
+  auto x = regular_tet();
+  g::CellVoid cv = g::cell_void(x, {R, R, R, R});
+  const double expected = 8.0 / (6.0 * std::sqrt(2.0)) - 4.0 * std::acos(23.0 / 27.0) / 3.0;
+  EXPECT_NEAR(cv.void_volume / std::pow(R, 3), expected, kExact);
+  EXPECT_NEAR(cv.void_volume / std::pow(R, 3), 0.2078, 5e-5);
+  EXPECT_FALSE(cv.sector_crosses_face);
+  EXPECT_LT(cv.lens_addback, 1e-12 * std::pow(R, 3));  // touching: no overlap to add back
+}
+
+TEST(Geometry, SolidAnglesAroundAPointSumToFourPi) {
+  // the eight octants of a cube seen from its centre: 8 x pi/2 = 4 pi
+  double total = 0;
+  for (int sx : {-1, 1})
+    for (int sy : {-1, 1})
+      for (int sz : {-1, 1})
+        total += g::solid_angle({0, 0, 0}, {double(sx), 0, 0}, {0, double(sy), 0}, {0, 0, double(sz)});
+  EXPECT_NEAR(total, 4 * M_PI, kExact);
+}
+
+TEST(Geometry, TripletFacetVoidArea) {
+  g::FacetGeometry f = g::facet_geometry(triplet(), {R, R, R});
+  EXPECT_NEAR(f.void_area / (R * R), std::sqrt(3.0) - M_PI / 2, kExact);
+  EXPECT_NEAR(f.void_area / (R * R), 0.1613, 5e-5);
+  EXPECT_NEAR(f.raw_void_area, f.void_area, 1e-12 * R * R);
+}
+
+TEST(Geometry, TripletInscribedRadius) {
+  EXPECT_NEAR(g::inscribed_radius(triplet(), {R, R, R}) / R, 2.0 / std::sqrt(3.0) - 1.0, kExact);
+  // entry pressure 2 gamma / r_ins = 12.93 gamma / R
+  EXPECT_NEAR(entry_pressure(EntryRadius::inscribed, g::inscribed_radius(triplet(), {R, R, R}), 1.0) * R, 12.93, 5e-3);
+}
+
+TEST(Geometry, TripletMspRadius) {
+  // Mayer-Stowe-Princen, zero contact angle: r_msp = 0.0883 R, P_e = gamma / r = 11.32 gamma / R
+  double r = g::msp_radius(triplet(), {R, R, R});
+  EXPECT_NEAR(r / R, 0.0883, 5e-5);
+  EXPECT_NEAR(entry_pressure(EntryRadius::msp, r, 1.0) * R, 11.32, 5e-3);
+}
+
+TEST(Geometry, InscribedRadiusOfUnequalDiscs) {
+  // Descartes' theorem for three mutually touching discs of curvatures k1, k2, k3:
+  // k4 = k1 + k2 + k3 + 2 sqrt(k1 k2 + k2 k3 + k3 k1)
+  const double r1 = 1.0, r2 = 2.0, r3 = 3.0;
+  // centres of mutually touching discs with sides r1+r2, r2+r3, r1+r3
+  double a = r1 + r2, b = r1 + r3, c = r2 + r3;
+  double cx = (a * a + b * b - c * c) / (2 * a);
+  std::array<Vec3, 3> x{Vec3{0, 0, 0}, Vec3{a, 0, 0}, Vec3{cx, std::sqrt(b * b - cx * cx), 0}};
+  double k1 = 1 / r1, k2 = 1 / r2, k3 = 1 / r3;
+  double k4 = k1 + k2 + k3 + 2 * std::sqrt(k1 * k2 + k2 * k3 + k3 * k1);
+  EXPECT_NEAR(g::inscribed_radius(x, {r1, r2, r3}), 1.0 / k4, kExact);
+}
+
+TEST(Geometry, ClosedThroatHasNoRadius) {
+  // three discs overlapping so much that the gap between them closes
+  auto x = triplet();
+  EXPECT_EQ(g::inscribed_radius(x, {1.2 * R, 1.2 * R, 1.2 * R}), 0.0);
+  EXPECT_TRUE(std::isinf(entry_pressure(EntryRadius::inscribed, 0.0, 0.07)));
+}
+
+TEST(Geometry, LensAndCapVolumes) {
+  // two unit balls at distance 1: lens = 5 pi / 12
+  EXPECT_NEAR(g::lens_volume(1, 1, 1), 5 * M_PI / 12, kExact);
+  EXPECT_EQ(g::lens_volume(1, 1, 2.0000001), 0.0);
+  // a ball cut through its centre: half the ball
+  EXPECT_NEAR(g::cap_volume(1, 0), 2 * M_PI / 3, kExact);
+  EXPECT_NEAR(g::segment_area(1, 0), M_PI / 2, kExact);
+  // unit discs at distance 1: lens area 2 pi / 3 - sqrt(3) / 2
+  EXPECT_NEAR(g::lens_area(1, 1, 1), 2 * M_PI / 3 - std::sqrt(3.0) / 2, kExact);
+}
+
+TEST(Geometry, OverlapAddBackRestoresTheSolid) {
+  // A regular tetrahedron of spheres overlapping by 5 %: the void is V_tet minus the union
+  // of the sectors; the union is sum(sectors) - sum(lens parts inside). For equal spheres
+  // each lens lies in the wedge of its edge, so the add-back is lens * dihedral / (2 pi).
+  auto x = regular_tet();
+  const double r = 1.05 * R;
+  g::CellVoid cv = g::cell_void(x, {r, r, r, r});
+  double dihedral = std::acos(1.0 / 3.0);
+  double lens = g::lens_volume(r, r, 2 * R);
+  EXPECT_NEAR(cv.lens_addback, 6 * lens * dihedral / (2 * M_PI), 1e-12 * std::pow(R, 3));
+  EXPECT_NEAR(cv.void_volume, cv.tet_volume - cv.sector_sum + cv.lens_addback, 1e-15 * std::pow(R, 3));
+}
+
+TEST(Geometry, PowerCentreOfEqualSpheresIsTheCircumcentre) {
+  auto x = regular_tet();
+  Vec3 c;
+  ASSERT_TRUE(g::power_centre(x, {R, R, R, R}, c));
+  for (const auto& p : x) EXPECT_NEAR(g::norm(g::sub(p, c)), 2 * R * std::sqrt(6.0) / 4, 1e-12 * R);
+  // a flat cell has none
+  std::array<Vec3, 4> flat{Vec3{0, 0, 0}, Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{1, 1, 0}};
+  EXPECT_FALSE(g::power_centre(flat, {0.1, 0.1, 0.1, 0.1}, c));
+}

@@ -72,3 +72,13 @@ double inscribed_radius(const std::array<Vec3, 3>& x, const std::array<double, 3
 double msp_radius(const std::array<Vec3, 3>& x, const std::array<double, 3>& r);
 
 }  // namespace poredry::geometry
+
+namespace poredry::geometry {
+
+// Volume of the cap of a ball of radius r whose centre is at distance h from a plane,
+// beyond that plane (0 if h >= r).
+double cap_volume(double r, double h);
+// Area of the segment of a disc of radius r beyond a line at distance h from its centre.
+double segment_area(double r, double h);
+
+}  // namespace poredry::geometry

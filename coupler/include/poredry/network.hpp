@@ -53,7 +53,9 @@ struct Network {
   std::vector<std::uint8_t> pore_surface;              // 1: has an open face on the top
   std::vector<double> pore_surface_area;               // m^2, void area of its open faces
   std::vector<double> pore_surface_distance;           // m, centre to the open face plane
-  std::vector<double> pore_surface_entry_pressure;     // Pa, lowest over its open faces (inf if none)
+  std::vector<double> pore_surface_entry_pressure;     // Pa, of its open face (inf if none)
+  std::vector<std::uint8_t> pore_walls;                // bit f set: a vertex is box face f
+                                                       // (f = 2 axis + side: x- x+ y- y+ z- z+)
   // throat.*
   std::vector<std::array<std::int64_t, 2>> throat_conns;  // pore indices
   std::vector<double> throat_area;                     // m^2, void area (lens-corrected, >= 0)
@@ -75,9 +77,11 @@ struct Network {
   void validate(const std::string& source) const;
 };
 
-// Builds the network. The sample is the packing's box: hull facets whose outward normal
-// points mostly up (+z is its largest component) are open to the air; every other hull
-// facet is a zero-flux wall.
+// Builds the network. The sample is the packing's box: each of its six faces enters the
+// triangulation as a fictitious wall sphere whose surface is the face plane, so the cells
+// between the outer particles and the faces close the sample. Cells with the top (z+) wall
+// are the surface pores, open to the air through their shadow on the top plane; the other
+// faces are zero-flux walls.
 Network build_network(const ParticleSet& particles, const NetworkOptions& opt, NetworkReport* report = nullptr);
 
 // Entry pressure of a throat of entry radius r: 2 gamma / r (inscribed, spherical meniscus)

@@ -169,6 +169,8 @@ void write_network_h5(const std::string& path, const Network& net) {
     write_dataset(file, path, "pore.surface_area", H5T_NATIVE_DOUBLE, net.pore_surface_area.data(), {np});
     write_dataset(file, path, "pore.surface_distance", H5T_NATIVE_DOUBLE, net.pore_surface_distance.data(), {np});
     write_dataset(file, path, "pore.surface_entry_pressure", H5T_NATIVE_DOUBLE, net.pore_surface_entry_pressure.data(), {np});
+    if (!net.pore_walls.empty())
+      write_dataset(file, path, "pore.walls", H5T_NATIVE_UINT8, net.pore_walls.data(), {np});
     write_dataset(file, path, "throat.conns", H5T_NATIVE_INT64, flat(net.throat_conns), {nt, 2});
     write_dataset(file, path, "throat.area", H5T_NATIVE_DOUBLE, net.throat_area.data(), {nt});
     if (!net.throat_facet_void_area.empty())
@@ -222,6 +224,11 @@ Network read_network_h5(const std::string& path) {
   rd.expect_rows("pore.surface", rows, np);
   net.pore_surface.assign(surface.begin(), surface.end());
   for (auto& s : net.pore_surface) s = s ? 1 : 0;
+  if (rd.has("pore.walls")) {
+    auto w = rd.read<std::uint8_t>("pore.walls", H5T_NATIVE_UINT8, 1, &rows);
+    rd.expect_rows("pore.walls", rows, np);
+    net.pore_walls.assign(w.begin(), w.end());
+  }
   net.pore_surface_area = rd.doubles("pore.surface_area", np);
   net.pore_surface_distance = rd.doubles("pore.surface_distance", np);
   net.pore_surface_entry_pressure = rd.doubles("pore.surface_entry_pressure", np);

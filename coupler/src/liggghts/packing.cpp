@@ -1,4 +1,6 @@
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -24,6 +26,19 @@ int next_prime(int n) {
 }
 
 namespace {
+
+// A LIGGGHTS ERROR ends the process with exit(); with the screen off the user would see
+// nothing. While LIGGGHTS runs, an exit handler points at the log and its ERROR line.
+std::string g_running_log;
+void report_liggghts_exit() {
+  if (g_running_log.empty()) return;
+  std::ifstream log(g_running_log);
+  std::string line, error;
+  while (std::getline(log, line))
+    if (line.rfind("ERROR", 0) == 0) error = line;
+  std::fprintf(stderr, "poredry: error: LIGGGHTS stopped: %s\n  (full log: %s)\n",
+               error.empty() ? "no ERROR line in its log" : error.c_str(), g_running_log.c_str());
+}
 
 // Rayleigh time of a sphere of radius r: the time step scale of Hertzian contacts.
 double rayleigh_time(double r, double density, double youngs, double poisson) {
@@ -96,8 +111,9 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
 
   std::vector<std::string> args = {"liggghts", "-log", out.log_path, "-echo", "none"};
   if (!run.screen) {
+    // not "-screen none": LIGGGHTS 3.8 then writes to a null FILE* (Region::reset_random)
     args.push_back("-screen");
-    args.push_back("none");
+    args.push_back("/dev/null");
   }
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
@@ -129,14 +145,18 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
     lammps_command(lmp, cmd.data());
   }
   std::string script = run.script;
+  static const bool handler_installed = (std::atexit(report_liggghts_exit) == 0);
+  (void)handler_installed;
+  g_running_log = out.log_path;
   lammps_file(lmp, script.data());
 
-  char ke_name[] = "ke_now";
+  char ke_name[] = "ke_final";
   if (auto* ke = static_cast<double*>(lammps_extract_variable(lmp, ke_name, nullptr))) {
     out.kinetic_energy = *ke;
     free(ke);
   }
   if (auto* step = static_cast<long*>(lammps_extract_global(lmp, const_cast<char*>("ntimestep")))) out.steps = *step;
+  g_running_log.clear();
   out.ke_threshold = ke_threshold;
   return out;
 }

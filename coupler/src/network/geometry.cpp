@@ -240,3 +240,18 @@ double msp_radius(const std::array<Vec3, 3>& x, const std::array<double, 3>& r) 
 }
 
 }  // namespace poredry::geometry
+
+namespace poredry::geometry {
+
+double cap_volume(double r, double h) {
+  if (h >= r) return 0.0;
+  double a = r - h;  // cap height
+  return M_PI * a * a * (3.0 * r - a) / 3.0;
+}
+
+double segment_area(double r, double h) {
+  if (h >= r) return 0.0;
+  return r * r * std::acos(std::clamp(h / r, -1.0, 1.0)) - h * std::sqrt(std::max(0.0, r * r - h * h));
+}
+
+}  // namespace poredry::geometry

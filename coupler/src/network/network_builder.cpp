@@ -1,4 +1,5 @@
 // Regular triangulation of the packing (CGAL) -> pore network geometry.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -7,6 +8,9 @@
 #include <CGAL/Regular_triangulation_3.h>
 #include <CGAL/Triangulation_cell_base_with_info_3.h>
 #include <CGAL/Triangulation_vertex_base_with_info_3.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/convex_hull_3.h>
+#include <CGAL/Polygon_mesh_processing/measure.h>
 #include <fmt/format.h>
 
 #include "poredry/error.hpp"
@@ -43,6 +47,7 @@ void Network::validate(const std::string& source) const {
   check(throat_radius.size(), nt, "throat.radius");
   check(throat_length.size(), nt, "throat.length");
   check(throat_entry_pressure.size(), nt, "throat.entry_pressure");
+  if (!pore_walls.empty()) check(pore_walls.size(), np, "pore.walls");
   if (!throat_facet_void_area.empty()) check(throat_facet_void_area.size(), nt, "throat.facet_void_area");
   for (std::size_t t = 0; t < nt; ++t)
     for (auto p : throat_conns[t])
@@ -64,33 +69,168 @@ using Vb = CGAL::Triangulation_vertex_base_with_info_3<std::int64_t, K, CGAL::Re
 using Cb = CGAL::Triangulation_cell_base_with_info_3<std::int64_t, K, CGAL::Regular_triangulation_cell_base_3<K>>;
 using Tds = CGAL::Triangulation_data_structure_3<Vb, Cb>;
 using RT = CGAL::Regular_triangulation_3<K, Tds>;
+namespace g = geometry;
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// The six faces of the sample box, f = 2 * axis + side (side 0: lo, 1: hi). Each face is a
+// fictitious wall sphere so large that its surface is the face plane: the triangulation
+// then connects every particle whose power cell reaches a face to that face, and the
+// cells between the outer particles and the faces close the sample.
+constexpr int kTopFace = 5;
+constexpr std::int64_t kNoPore = -1;
+
+struct Box {
+  Vec3 lo, hi;
+  int axis(int f) const { return f / 2; }
+  double plane(int f) const { return f % 2 ? hi[f / 2] : lo[f / 2]; }
+  Vec3 normal(int f) const {  // outward
+    Vec3 n{0, 0, 0};
+    n[f / 2] = f % 2 ? 1.0 : -1.0;
+    return n;
+  }
+  double distance(int f, const Vec3& x) const { return f % 2 ? hi[f / 2] - x[f / 2] : x[f / 2] - lo[f / 2]; }
+  Vec3 project(int f, Vec3 x) const {
+    x[f / 2] = plane(f);
+    return x;
+  }
+};
+
+// A vertex of a cell: a particle or a wall.
+struct Vertex {
+  int face = -1;  // -1 for a particle
+  std::int64_t index = -1;  // particle index
+  Vec3 x{0, 0, 0};
+  double r = 0;
+  bool wall() const { return face >= 0; }
+};
+
+// Where vertex v sits as seen from point `from`: walls are at infinity along their normal.
+Vec3 seen_from(const Vertex& v, const Vec3& from, const Box& box) {
+  return v.wall() ? g::add(from, box.normal(v.face)) : v.x;
+}
+
+// Corners of a wall cell clipped by the box: every particle centre projected on every
+// compatible subset of the cell's walls (the ray towards a wall ends on its plane).
+std::vector<Vec3> clipped_corners(const std::vector<Vertex>& real, const std::vector<int>& faces, const Box& box) {
+  std::vector<Vec3> pts;
+  const int nf = static_cast<int>(faces.size());
+  for (const auto& v : real)
+    for (int mask = 0; mask < (1 << nf); ++mask) {
+      Vec3 p = v.x;
+      int axes = 0;
+      bool ok = true;
+      for (int k = 0; k < nf; ++k)
+        if (mask & (1 << k)) {
+          int ax = box.axis(faces[k]);
+          if (axes & (1 << ax)) ok = false;  // opposite faces: no common point
+          axes |= 1 << ax;
+          p = box.project(faces[k], p);
+        }
+      if (ok) pts.push_back(p);
+    }
+  return pts;
+}
+
+double hull_volume(const std::vector<Vec3>& pts) {
+  std::vector<K::Point_3> p;
+  p.reserve(pts.size());
+  for (const auto& q : pts) p.emplace_back(q[0], q[1], q[2]);
+  if (p.size() < 4) return 0.0;
+  // a flat set (a single particle layer between two walls) gives no closed hull: no volume
+  CGAL::Surface_mesh<K::Point_3> mesh;
+  CGAL::convex_hull_3(p.begin(), p.end(), mesh);
+  if (CGAL::is_closed(mesh) && num_faces(mesh) >= 4) return std::abs(CGAL::Polygon_mesh_processing::volume(mesh));
+  return 0.0;
+}
+
+double polygon_area_2d(std::vector<std::array<double, 2>> pts, std::vector<std::array<double, 2>>* hull_out) {
+  // Andrew's monotone chain
+  std::sort(pts.begin(), pts.end());
+  pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
+  auto crs = [](const std::array<double, 2>& o, const std::array<double, 2>& a, const std::array<double, 2>& b) {
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+  };
+  std::vector<std::array<double, 2>> h(2 * pts.size());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    while (k >= 2 && crs(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
+    h[k++] = pts[i];
+  }
+  for (std::size_t i = pts.size() - 1, t = k + 1; i-- > 0;) {
+    while (k >= t && crs(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
+    h[k++] = pts[i];
+  }
+  h.resize(k > 1 ? k - 1 : k);
+  double a = 0;
+  for (std::size_t i = 0; i < h.size(); ++i) {
+    const auto& p = h[i];
+    const auto& q = h[(i + 1) % h.size()];
+    a += p[0] * q[1] - q[0] * p[1];
+  }
+  if (hull_out) *hull_out = h;
+  return 0.5 * std::abs(a);
+}
+
+// Entry radius of a throat bounded by particle discs and wall lines, all in one plane. A
+// wall line is a disc so large (1e4 x the throat's size) that its curvature is negligible.
+double throat_radius_with_walls(std::vector<Vec3> centre, std::vector<double> radius, const std::vector<Vec3>& wall_foot,
+                                const std::vector<Vec3>& wall_normal, EntryRadius method) {
+  double size = 0;
+  for (std::size_t i = 0; i < centre.size(); ++i) size = std::max(size, radius[i]);
+  for (const auto& f : wall_foot)
+    for (const auto& c : centre) size = std::max(size, g::norm(g::sub(f, c)));
+  const double big = 1e4 * size;
+  for (std::size_t k = 0; k < wall_foot.size(); ++k) {
+    centre.push_back(g::add(wall_foot[k], g::scale(wall_normal[k], big)));
+    radius.push_back(big);
+  }
+  std::array<Vec3, 3> x{centre[0], centre[1], centre[2]};
+  std::array<double, 3> r{radius[0], radius[1], radius[2]};
+  double rins = g::inscribed_radius(x, r);
+  if (!(rins > 0) || method == EntryRadius::inscribed) return rins;
+  return g::msp_radius(x, r);
+}
+
 }  // namespace
 
 Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkReport* report_out) {
-  namespace g = geometry;
   NetworkReport rep;
   rep.particles = static_cast<std::int64_t>(ps.size());
-  if (ps.size() < 4) throw Error(fmt::format("a pore network needs at least 4 particles, the packing has {}", ps.size()));
+  if (ps.size() < 1) throw Error("a pore network needs particles; the packing is empty");
   if (!(opt.surface_tension_N_m > 0)) throw Error("surface tension must be positive");
+  const Box box{ps.box_lo, ps.box_hi};
+  double diag = 0;
+  for (int d = 0; d < 3; ++d) {
+    if (!(box.hi[d] > box.lo[d])) throw Error(fmt::format("the sample box is empty along {}", "xyz"[d]));
+    diag += (box.hi[d] - box.lo[d]) * (box.hi[d] - box.lo[d]);
+  }
+  diag = std::sqrt(diag);
 
   auto t0 = std::chrono::steady_clock::now();
   std::vector<std::pair<RT::Weighted_point, std::int64_t>> pts;
-  pts.reserve(ps.size());
+  pts.reserve(ps.size() + 6);
   for (std::size_t i = 0; i < ps.size(); ++i) {
     const auto& c = ps.centre[i];
     pts.emplace_back(RT::Weighted_point(K::Point_3(c[0], c[1], c[2]), ps.radius[i] * ps.radius[i]),
                      static_cast<std::int64_t>(i));
   }
+  // Wall spheres: radius 1e3 box diagonals, surface on the face plane. The sagitta over the
+  // face is 1/2000 of the diagonal, far below a particle radius.
+  const double big = 1e3 * diag;
+  Vec3 mid = g::scale(g::add(box.lo, box.hi), 0.5);
+  for (int f = 0; f < 6; ++f) {
+    Vec3 c = g::add(box.project(f, mid), g::scale(box.normal(f), big));
+    pts.emplace_back(RT::Weighted_point(K::Point_3(c[0], c[1], c[2]), big * big), -1 - f);
+  }
   RT rt;
   rt.insert(pts.begin(), pts.end());  // spatially sorted range insertion
-  if (rt.dimension() < 3)
-    throw Error(fmt::format("the {} particle centres are coplanar or collinear: no 3-D pore network exists", ps.size()));
-  rep.hidden_spheres = static_cast<std::int64_t>(ps.size()) - static_cast<std::int64_t>(rt.number_of_vertices());
+  std::int64_t walls_present = 0;
+  for (auto v = rt.finite_vertices_begin(); v != rt.finite_vertices_end(); ++v) walls_present += v->info() < 0;
+  if (walls_present != 6) throw Error("internal: a box wall vanished from the triangulation");
+  rep.hidden_spheres = static_cast<std::int64_t>(ps.size()) - (static_cast<std::int64_t>(rt.number_of_vertices()) - 6);
   rep.seconds_triangulation = seconds_since(t0);
 
   t0 = std::chrono::steady_clock::now();
@@ -98,117 +238,265 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
   net.box_lo = ps.box_lo;
   net.box_hi = ps.box_hi;
   net.hidden_spheres = rep.hidden_spheres;
-  const std::size_t nc = rt.number_of_finite_cells();
-  net.pore_volume.reserve(nc);
-  net.pore_centre.reserve(nc);
-  net.pore_spheres.reserve(nc);
-  net.pore_surface.assign(nc, 0);
-  net.pore_surface_area.assign(nc, 0.0);
-  net.pore_surface_distance.assign(nc, 0.0);
-  net.pore_surface_entry_pressure.assign(nc, std::numeric_limits<double>::infinity());
 
-  auto vertex_data = [&](RT::Vertex_handle v, Vec3& x, double& r) {
+  auto vertex_of = [&](RT::Vertex_handle v) {
+    Vertex out;
     std::int64_t i = v->info();
-    x = ps.centre[i];
-    r = ps.radius[i];
-    return i;
+    if (i < 0) {
+      out.face = static_cast<int>(-1 - i);
+    } else {
+      out.index = i;
+      out.x = ps.centre[i];
+      out.r = ps.radius[i];
+    }
+    return out;
   };
-
-  std::int64_t index = 0;
-  for (auto c = rt.finite_cells_begin(); c != rt.finite_cells_end(); ++c) {
-    c->info() = index++;
-    std::array<Vec3, 4> x;
-    std::array<double, 4> r;
-    std::array<std::int64_t, 4> ids;
-    for (int k = 0; k < 4; ++k) ids[k] = ps.id[vertex_data(c->vertex(k), x[k], r[k])];
-    g::CellVoid cv = g::cell_void(x, r);
-    if (cv.lens_addback > 0) ++rep.cells_with_overlap;
-    if (cv.sector_crosses_face) ++rep.cells_sector_crossing;
-    double v = cv.void_volume;
-    if (v < opt.min_cell_porosity * cv.tet_volume) {
-      v = opt.min_cell_porosity * cv.tet_volume;
-      ++rep.cells_clamped;
-    }
-    Vec3 centre;
-    if (!g::power_centre(x, r, centre)) {
-      centre = g::scale(g::add(g::add(x[0], x[1]), g::add(x[2], x[3])), 0.25);
-      ++rep.flat_cells;
-    }
-    net.hull_volume += cv.tet_volume;
-    net.solid_volume += cv.sector_sum - cv.lens_addback;
-    net.void_volume += v;
-    net.pore_volume.push_back(v);
-    net.pore_centre.push_back(centre);
-    net.pore_spheres.push_back(ids);
-  }
-
   const double gamma = opt.surface_tension_N_m;
-  auto length_floor = [&](const std::array<double, 3>& r) {
-    return opt.length_floor_fraction * (r[0] + r[1] + r[2]) / 3.0;
+  auto floor_length = [&](double len, double rmean) {
+    double lo = opt.length_floor_fraction * rmean;
+    if (len < lo) {
+      ++rep.floored_lengths;
+      return lo;
+    }
+    return len;
   };
-  auto throat_radius = [&](const std::array<Vec3, 3>& x, const std::array<double, 3>& r) {
-    double rins = g::inscribed_radius(x, r);
+  auto radius_of = [&](double rins, double rmsp) {
     if (!(rins > 0)) {
       ++rep.closed_throats;
       return 0.0;
     }
     if (opt.entry_radius == EntryRadius::inscribed) return rins;
-    double rm = g::msp_radius(x, r);
-    if (rm >= rins) ++rep.msp_fallbacks;
-    return rm;
+    if (rmsp >= rins) ++rep.msp_fallbacks;
+    return rmsp;
   };
+  std::vector<std::uint8_t> walls_of_pore;
 
+  // ---- pores -----------------------------------------------------------------------------
+  std::int64_t index = 0;
+  for (auto c = rt.finite_cells_begin(); c != rt.finite_cells_end(); ++c) {
+    std::array<Vertex, 4> v;
+    std::vector<Vertex> real;
+    std::vector<int> faces;
+    for (int k = 0; k < 4; ++k) {
+      v[k] = vertex_of(c->vertex(k));
+      if (v[k].wall())
+        faces.push_back(v[k].face);
+      else
+        real.push_back(v[k]);
+    }
+    if (real.empty()) {
+      c->info() = kNoPore;
+      continue;
+    }
+    c->info() = index++;
+    std::array<std::int64_t, 4> ids;
+    std::uint8_t wall_mask = 0;
+    for (int k = 0; k < 4; ++k) {
+      ids[k] = v[k].wall() ? -1 : ps.id[v[k].index];
+      if (v[k].wall()) wall_mask |= static_cast<std::uint8_t>(1u << v[k].face);
+    }
+    double region, sectors = 0, addback = 0;
+    Vec3 centre;
+    if (faces.empty()) {
+      std::array<Vec3, 4> x{v[0].x, v[1].x, v[2].x, v[3].x};
+      std::array<double, 4> r{v[0].r, v[1].r, v[2].r, v[3].r};
+      g::CellVoid cv = g::cell_void(x, r);
+      if (cv.sector_crosses_face) ++rep.cells_sector_crossing;
+      region = cv.tet_volume;
+      sectors = cv.sector_sum;
+      addback = cv.lens_addback;
+      if (!g::power_centre(x, r, centre)) {
+        centre = g::scale(g::add(g::add(x[0], x[1]), g::add(x[2], x[3])), 0.25);
+        ++rep.flat_cells;
+      }
+    } else {
+      auto corners = clipped_corners(real, faces, box);
+      if (faces.size() == 1) {
+        // a truncated prism between three centres and their feet: shadow area x mean height
+        int f = faces[0];
+        std::array<Vec3, 3> foot{box.project(f, real[0].x), box.project(f, real[1].x), box.project(f, real[2].x)};
+        double shadow = 0.5 * g::norm(g::cross(g::sub(foot[1], foot[0]), g::sub(foot[2], foot[0])));
+        region = shadow * (box.distance(f, real[0].x) + box.distance(f, real[1].x) + box.distance(f, real[2].x)) / 3.0;
+      } else {
+        region = hull_volume(corners);
+      }
+      centre = {0, 0, 0};
+      for (const auto& p : corners) centre = g::add(centre, p);
+      centre = g::scale(centre, 1.0 / corners.size());
+      for (int a = 0; a < 4; ++a) {
+        if (v[a].wall()) continue;
+        std::array<Vec3, 3> o;
+        for (int k = 0, m = 0; k < 4; ++k)
+          if (k != a) o[m++] = seen_from(v[k], v[a].x, box);
+        sectors += g::solid_angle(v[a].x, o[0], o[1], o[2]) * std::pow(v[a].r, 3) / 3.0;
+      }
+      // overlaps subtracted twice: pair lenses (particle-particle edges) and the caps that
+      // reach past a wall (particle-wall edges), each shared by dihedral angle
+      for (int a = 0; a < 4; ++a)
+        for (int b = a + 1; b < 4; ++b) {
+          if (v[a].wall() && v[b].wall()) continue;
+          const Vertex& p = v[a].wall() ? v[b] : v[a];
+          const Vertex& q = v[a].wall() ? v[a] : v[b];
+          double overlap = q.wall() ? g::cap_volume(p.r, box.distance(q.face, p.x))
+                                    : g::lens_volume(p.r, q.r, g::norm(g::sub(q.x, p.x)));
+          if (overlap <= 0) continue;
+          std::array<Vec3, 2> other;
+          for (int k = 0, m = 0; k < 4; ++k)
+            if (k != a && k != b) other[m++] = seen_from(v[k], p.x, box);
+          double dih = g::dihedral_angle(p.x, seen_from(q, p.x, box), other[0], other[1]);
+          addback += overlap * dih / (2.0 * M_PI);
+        }
+    }
+    if (addback > 0) ++rep.cells_with_overlap;
+    double vol = region - sectors + addback;
+    if (vol < opt.min_cell_porosity * region || !(vol > 0)) {
+      vol = std::max(opt.min_cell_porosity * region, 0.0);
+      ++rep.cells_clamped;
+    }
+    net.hull_volume += region;
+    net.solid_volume += sectors - addback;
+    net.void_volume += vol;
+    net.pore_volume.push_back(vol);
+    net.pore_centre.push_back(centre);
+    net.pore_spheres.push_back(ids);
+    walls_of_pore.push_back(wall_mask);
+
+    // open top: the cell's shadow on the top plane, less the particles' cross-sections
+    bool top = false;
+    for (int f : faces) top = top || f == kTopFace;
+    double area = 0, dist = 0, pe = std::numeric_limits<double>::infinity();
+    if (top) {
+      auto corners = clipped_corners(real, faces, box);
+      std::vector<std::array<double, 2>> flat;
+      for (const auto& p : corners) flat.push_back({p[0], p[1]});
+      std::vector<std::array<double, 2>> hull2;
+      area = polygon_area_2d(flat, &hull2);
+      std::vector<Vec3> disc_c;
+      std::vector<double> disc_r;
+      for (const auto& p : real) {
+        double h = box.distance(kTopFace, p.x);
+        double rho = h < p.r ? std::sqrt(p.r * p.r - h * h) : 0.0;
+        Vec3 foot = box.project(kTopFace, p.x);
+        disc_c.push_back(foot);
+        disc_r.push_back(rho);
+        if (rho <= 0) continue;
+        for (std::size_t k = 0; k < hull2.size(); ++k)  // the cross-section's sector inside the shadow
+          if (hull2[k][0] == foot[0] && hull2[k][1] == foot[1]) {
+            const auto& pr = hull2[(k + hull2.size() - 1) % hull2.size()];
+            const auto& nx = hull2[(k + 1) % hull2.size()];
+            Vec3 a3{pr[0], pr[1], foot[2]}, b3{nx[0], nx[1], foot[2]};
+            area -= 0.5 * g::interior_angle(foot, a3, b3) * rho * rho;
+          }
+      }
+      area = std::max(area, 0.0);
+      std::vector<Vec3> wall_foot, wall_n;
+      Vec3 ref = box.project(kTopFace, real[0].x);
+      for (int f : faces)
+        if (f != kTopFace) {
+          wall_foot.push_back(box.project(f, ref));
+          wall_n.push_back(box.normal(f));
+        }
+      double rad = 0;
+      if (disc_c.size() + wall_foot.size() >= 3) {
+        double rins = throat_radius_with_walls(disc_c, disc_r, wall_foot, wall_n, EntryRadius::inscribed);
+        double rmsp = opt.entry_radius == EntryRadius::msp
+                          ? throat_radius_with_walls(disc_c, disc_r, wall_foot, wall_n, EntryRadius::msp)
+                          : rins;
+        rad = radius_of(rins, rmsp);
+      }
+      double rmean = 0;
+      for (const auto& p : real) rmean += p.r / real.size();
+      dist = floor_length(box.distance(kTopFace, centre), rmean);
+      pe = entry_pressure(opt.entry_radius, rad, gamma);
+      ++rep.surface_facets;
+    }
+    net.pore_surface.push_back(top ? 1 : 0);
+    net.pore_surface_area.push_back(area);
+    net.pore_surface_distance.push_back(dist);
+    net.pore_surface_entry_pressure.push_back(pe);
+  }
+
+  // ---- throats: facets between two pores -------------------------------------------------
   for (auto c = rt.finite_cells_begin(); c != rt.finite_cells_end(); ++c) {
     const std::int64_t a = c->info();
+    if (a == kNoPore) continue;
     for (int i = 0; i < 4; ++i) {
       auto nb = c->neighbor(i);
-      const bool hull = rt.is_infinite(nb);
-      if (!hull && nb->info() < a) continue;  // each interior facet once
-      std::array<Vec3, 3> x;
-      std::array<double, 3> r;
-      for (int k = 0; k < 3; ++k) vertex_data(c->vertex((i + 1 + k) & 3), x[k], r[k]);
-      g::FacetGeometry fg = g::facet_geometry(x, r);
-      if (hull) {
-        // outward: away from the cell's vertex opposite the facet
-        Vec3 xo;
-        double ro;
-        vertex_data(c->vertex(i), xo, ro);
-        Vec3 n = fg.normal;
-        if (g::dot(n, g::sub(xo, x[0])) > 0) n = g::scale(n, -1.0);
-        const bool top = n[2] > 0 && n[2] >= std::abs(n[0]) && n[2] >= std::abs(n[1]);
-        if (!top) {
-          ++rep.wall_facets;
-          continue;
-        }
-        ++rep.surface_facets;
-        double dist = std::abs(g::dot(n, g::sub(net.pore_centre[a], x[0])));
-        if (dist < length_floor(r)) {
-          dist = length_floor(r);
-          ++rep.floored_lengths;
-        }
-        double pe = entry_pressure(opt.entry_radius, throat_radius(x, r), gamma);
-        if (!net.pore_surface[a]) net.pore_surface_distance[a] = dist;
-        net.pore_surface[a] = 1;
-        net.pore_surface_area[a] += fg.void_area;
-        net.pore_surface_distance[a] = std::min(net.pore_surface_distance[a], dist);
-        net.pore_surface_entry_pressure[a] = std::min(net.pore_surface_entry_pressure[a], pe);
+      if (rt.is_infinite(nb) || nb->info() == kNoPore) {
+        ++rep.wall_facets;
         continue;
       }
       const std::int64_t b = nb->info();
-      double len = g::norm(g::sub(net.pore_centre[a], net.pore_centre[b]));
-      if (len < length_floor(r)) {
-        len = length_floor(r);
-        ++rep.floored_lengths;
+      if (b < a) continue;  // each facet once
+      std::vector<Vertex> real;
+      std::vector<int> faces;
+      for (int k = 0; k < 3; ++k) {
+        Vertex w = vertex_of(c->vertex((i + 1 + k) & 3));
+        if (w.wall())
+          faces.push_back(w.face);
+        else
+          real.push_back(w);
       }
-      double rad = throat_radius(x, r);
+      double void_area, raw_area, rins, rmsp = 0;
+      double rmean = 0;
+      for (const auto& p : real) rmean += p.r / real.size();
+      if (faces.empty()) {
+        std::array<Vec3, 3> x{real[0].x, real[1].x, real[2].x};
+        std::array<double, 3> r{real[0].r, real[1].r, real[2].r};
+        g::FacetGeometry fg = g::facet_geometry(x, r);
+        void_area = fg.void_area;
+        raw_area = fg.raw_void_area;
+        rins = g::inscribed_radius(x, r);
+        if (opt.entry_radius == EntryRadius::msp && rins > 0) rmsp = g::msp_radius(x, r);
+      } else {
+        // a strip between particles and walls, bounded by the centres and their feet
+        double area;
+        double sector = 0, segment = 0, lens = 0;
+        if (real.size() == 2) {
+          const Vertex &p = real[0], &q = real[1];
+          int f = faces[0];
+          double hp = box.distance(f, p.x), hq = box.distance(f, q.x);
+          double lateral = g::norm(g::sub(box.project(f, p.x), box.project(f, q.x)));
+          area = 0.5 * (hp + hq) * lateral;
+          Vec3 n = box.normal(f);
+          sector = 0.5 * g::interior_angle(p.x, q.x, g::add(p.x, n)) * p.r * p.r +
+                   0.5 * g::interior_angle(q.x, p.x, g::add(q.x, n)) * q.r * q.r;
+          lens = 0.5 * g::lens_area(p.r, q.r, g::norm(g::sub(q.x, p.x)));
+          segment = 0.5 * (g::segment_area(p.r, hp) + g::segment_area(q.r, hq));
+        } else {  // one particle in the corner of two walls (a box edge)
+          const Vertex& p = real[0];
+          double h0 = box.distance(faces[0], p.x), h1 = box.distance(faces[1], p.x);
+          area = (box.axis(faces[0]) == box.axis(faces[1])) ? 0.0 : h0 * h1;
+          sector = 0.25 * M_PI * p.r * p.r;
+          segment = 0.5 * (g::segment_area(p.r, h0) + g::segment_area(p.r, h1));
+        }
+        raw_area = area - sector;
+        void_area = std::max(0.0, raw_area + lens + segment);
+        std::vector<Vec3> cen, foot, nrm;
+        std::vector<double> rad;
+        for (const auto& p : real) {
+          cen.push_back(p.x);
+          rad.push_back(p.r);
+        }
+        for (int f : faces) {
+          foot.push_back(box.project(f, real[0].x));
+          nrm.push_back(box.normal(f));
+        }
+        rins = throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::inscribed);
+        if (opt.entry_radius == EntryRadius::msp && rins > 0)
+          rmsp = throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::msp);
+      }
+      double len = floor_length(g::norm(g::sub(net.pore_centre[a], net.pore_centre[b])), rmean);
+      double rad = radius_of(rins, rmsp);
       net.throat_conns.push_back({a, b});
-      net.throat_area.push_back(fg.void_area);
-      net.throat_facet_void_area.push_back(fg.raw_void_area);
+      net.throat_area.push_back(void_area);
+      net.throat_facet_void_area.push_back(raw_area);
       net.throat_radius.push_back(rad);
       net.throat_length.push_back(len);
       net.throat_entry_pressure.push_back(entry_pressure(opt.entry_radius, rad, gamma));
     }
   }
+  net.pore_walls = std::move(walls_of_pore);
   rep.seconds_geometry = seconds_since(t0);
 
   net.attributes["entry_radius"] = to_string(opt.entry_radius);
@@ -216,7 +504,8 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
   net.attributes["min_cell_porosity"] = fmt::format("{}", opt.min_cell_porosity);
   net.attributes["length_floor_fraction"] = fmt::format("{}", opt.length_floor_fraction);
   net.attributes["boundary"] =
-      "convex hull of the sphere centres; hull facets facing +z are open, the others zero-flux";
+      "six fictitious wall spheres on the box faces; cells with the top wall are surface pores open to the air, "
+      "the other faces are zero-flux";
   if (report_out) *report_out = rep;
   return net;
 }
