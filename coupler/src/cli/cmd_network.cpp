@@ -1,4 +1,6 @@
 // `poredry network`: the pore network of a particle dump.
+#include <sys/resource.h>
+
 #include <chrono>
 #include <cmath>
 
@@ -14,6 +16,13 @@
 namespace poredry::cli {
 namespace {
 
+// Peak resident memory of this process so far, MiB.
+double peak_rss_mib() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss / 1024.0;
+}
+
 struct NetworkArgs {
   std::string dump;
   std::string out = "network.h5";
@@ -28,12 +37,14 @@ int run_network(const NetworkArgs& a, MPI_Comm comm) {
   auto t0 = std::chrono::steady_clock::now();
   ParticleSet ps = read_dump(a.dump, a.frame);
   double t_read = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  double mem_read = peak_rss_mib();
   NetworkOptions opt;
   opt.entry_radius = parse_entry_radius(a.entry_radius);
   if (!(a.surface_tension > 0)) throw Error(fmt::format("--surface-tension {}: must be positive (N/m)", a.surface_tension));
   opt.surface_tension_N_m = a.surface_tension;
   NetworkReport rep;
   Network net = build_network(ps, opt, &rep);
+  double mem_network = peak_rss_mib();
   auto t1 = std::chrono::steady_clock::now();
   io::write_network_h5(a.out, net);
   if (!a.vtk.empty()) io::write_network_vtk(a.vtk, net, ps);
@@ -46,7 +57,7 @@ int run_network(const NetworkArgs& a, MPI_Comm comm) {
                rep.hidden_spheres);
   spdlog::info("  {} pores, {} throats, {} surface pores ({} open facets, {} wall facets)", net.n_pores(),
                net.n_throats(), n_surface, rep.surface_facets, rep.wall_facets);
-  spdlog::info("  porosity of the hull {:.4f} (void {:.4g} m^3, hull {:.4g} m^3, solid {:.4g} m^3)",
+  spdlog::info("  porosity of the network {:.4f} (void {:.4g} m^3, hull {:.4g} m^3, solid {:.4g} m^3)",
                net.void_volume / net.hull_volume, net.void_volume, net.hull_volume, net.solid_volume);
   spdlog::info("  corrected cells: {} lens add-back, {} sector past a face, {} clamped, {} flat; {} closed throats, "
                "{} floored lengths{}",
@@ -55,6 +66,8 @@ int run_network(const NetworkArgs& a, MPI_Comm comm) {
                opt.entry_radius == EntryRadius::msp ? fmt::format(", {} MS-P fallbacks", rep.msp_fallbacks) : "");
   spdlog::info("  time: read {:.3f} s, triangulation {:.3f} s, geometry {:.3f} s, write {:.3f} s, total {:.3f} s",
                t_read, rep.seconds_triangulation, rep.seconds_geometry, t_write, total);
+  spdlog::info("  peak memory: {:.0f} MiB after reading, {:.0f} MiB after the network, {:.0f} MiB after writing",
+               mem_read, mem_network, peak_rss_mib());
   spdlog::info("wrote {}{}", a.out, a.vtk.empty() ? "" : fmt::format(" and {}/{{pores,throats,particles}}.vtp", a.vtk));
   return 0;
 }

@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Installs what is missing, builds, and runs every test: C++ (CTest/GoogleTest) and Python (pytest).
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$here"
+bash scripts/setup.sh
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+echo "[test] C++ tests (ctest)"
+ctest --test-dir build --output-on-failure -j 2
+echo "[test] Python tests (pytest)"
+.venv/bin/python -m pytest tests/python -q

@@ -1,0 +1,40 @@
+"""Shared fixtures: the built `poredry` executable and small packings made once per session."""
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(os.environ.get("POREDRY_BIN", ROOT / "build" / "poredry"))
+MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1"}
+
+
+def run(args, ranks=None, check=True, **kw):
+    """Runs poredry (under mpirun when ranks is given) and returns the CompletedProcess."""
+    cmd = [str(BIN), *map(str, args)]
+    env = dict(os.environ, **MPI_ENV)
+    if ranks:
+        cmd = ["mpirun", "-np", str(ranks), *cmd]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600, **kw)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+def read_dump(path):
+    """Minimal independent reader of the last snapshot: {column: list of floats}."""
+    lines = Path(path).read_text().splitlines()
+    start = max(i for i, l in enumerate(lines) if l.startswith("ITEM: TIMESTEP"))
+    n = int(lines[start + 3])
+    box = [tuple(map(float, lines[start + 5 + k].split()[:2])) for k in range(3)]
+    cols = lines[start + 8].split()[2:]
+    rows = [list(map(float, l.split())) for l in lines[start + 9:start + 9 + n]]
+    return {c: [r[i] for r in rows] for i, c in enumerate(cols)}, box
+
+
+@pytest.fixture(scope="session")
+def poly_pack(tmp_path_factory):
+    out = tmp_path_factory.mktemp("poly")
+    run(["pack", "--preset", "poly", "--particles", 500, "--seed", 3, "--out", out, "--quiet"])
+    return out

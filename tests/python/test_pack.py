@@ -1,0 +1,75 @@
+"""`poredry pack`: presets, reproducibility, MPI. Small packings (500 particles, ~3 s each);
+the 2,000-particle acceptance run is the README's documented command."""
+import json
+import math
+
+import pytest
+
+from conftest import read_dump, run
+
+
+def pack(tmp_path, preset, particles=500, seed=1, ranks=None):
+    out = tmp_path / f"{preset}-{seed}-{ranks or 1}"
+    run(["pack", "--preset", preset, "--particles", particles, "--seed", seed, "--out", out, "--quiet"], ranks=ranks)
+    return out, json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("preset", ["mono", "bi30", "bi70", "poly"])
+def test_preset_counts_sizes_and_fractions(tmp_path, preset):
+    out, s = pack(tmp_path, preset)
+    atoms, box = read_dump(out / "packing.dump")
+    assert s["particles"] == 500 == len(atoms["id"])
+    assert (out / "packing.restart").stat().st_size > 0
+    radii = atoms["radius"]
+    volume = sum(4 / 3 * math.pi * r**3 for r in radii)
+    box_volume = math.prod(hi - lo for lo, hi in box)
+    # the summary's solid fraction is the dump's, to the dump's 6 printed digits of the box
+    assert s["solid_fraction"] == pytest.approx(volume / box_volume, rel=1e-5)
+    assert s["relaxed"], s
+    # every preset has the same mean particle volume (4/3 pi r_v^3), so the same box
+    r_v = s["radius"]["volume_equivalent"]
+    assert volume / 500 == pytest.approx(4 / 3 * math.pi * r_v**3, rel=0.03)  # class counts are whole numbers
+    ratio = max(radii) / min(radii)
+    if preset == "mono":
+        assert ratio == pytest.approx(1.0, abs=1e-12)
+        assert 0.57 <= s["solid_fraction"] <= 0.66
+    elif preset.startswith("bi"):
+        assert ratio == pytest.approx(2.0, rel=1e-12)
+        target = 0.30 if preset == "bi30" else 0.70
+        coarse = sum(4 / 3 * math.pi * r**3 for r in radii if r > 1.5 * min(radii)) / volume
+        assert abs(coarse - target) <= 0.02, coarse
+        assert s["coarse_volume_fraction"] == pytest.approx(coarse, rel=1e-9)
+    else:
+        assert ratio >= 3.0 - 1e-9
+    # solid-like: particles touch (jammed), with small overlaps
+    assert s["contacts_per_particle"] > 3.5
+    assert s["mean_overlap"] < 0.04
+    # all inside the box
+    for axis, (lo, hi) in zip("xyz", box):
+        assert all(lo <= v <= hi for v in atoms[axis])
+
+
+def test_same_seed_same_packing(tmp_path):
+    a, _ = pack(tmp_path / "a", "poly", seed=7)
+    b, _ = pack(tmp_path / "b", "poly", seed=7)
+    c, _ = pack(tmp_path / "c", "poly", seed=8)
+    da, db, dc = (read_dump(p / "packing.dump")[0] for p in (a, b, c))
+    assert da == db  # to the last printed digit (17 significant)
+    assert da["x"] != dc["x"]
+
+
+def test_packing_under_mpi(tmp_path):
+    out, s = pack(tmp_path, "poly", ranks=2)
+    assert s["mpi_ranks"] == 2
+    assert s["particles"] == 500
+    assert s["relaxed"]
+    assert len(read_dump(out / "packing.dump")[0]["id"]) == 500
+
+
+def test_bad_options_are_refused(tmp_path):
+    p = run(["pack", "--preset", "tri", "--out", tmp_path], check=False)
+    assert p.returncode != 0 and "tri" in p.stderr and "mono" in p.stderr
+    p = run(["pack", "--radius", "-1e-4", "--out", tmp_path], check=False)
+    assert p.returncode == 2 and "--radius -0.0001 m: the radius must be a positive length" in p.stderr
+    p = run(["pack", "--solid-fraction", "0.9", "--out", tmp_path], check=False)
+    assert p.returncode == 2 and "--solid-fraction 0.9" in p.stderr
