@@ -43,7 +43,10 @@ add_library(poredry_core
   coupler/src/particles/packing_stats.cpp
   coupler/src/network/geometry.cpp
   coupler/src/network/network_builder.cpp
+  coupler/src/drying/drying.cpp
+  coupler/src/drying/vapour_solver.cpp
   coupler/src/io/atomic_file.cpp
+  coupler/src/io/config.cpp
   coupler/src/io/network_h5.cpp
   coupler/src/io/vtk.cpp
 )
@@ -63,6 +66,7 @@ add_executable(poredry
   coupler/src/cli/main.cpp
   coupler/src/cli/cmd_pack.cpp
   coupler/src/cli/cmd_network.cpp
+  coupler/src/cli/cmd_dry.cpp
 )
 target_include_directories(poredry PRIVATE ${CLI11_INCLUDE_DIR} coupler/src/cli)
 target_link_libraries(poredry PRIVATE poredry_liggghts poredry_core MPI::MPI_CXX)

@@ -47,3 +47,22 @@ void write_atomic(const std::string& path, F&& write) {
   std::filesystem::rename(tmp, path);
 }
 }  // namespace poredry::io
+
+#include "poredry/drying.hpp"
+
+namespace poredry::io {
+
+// One saved state of a drying run, with the vapour problem as solved.
+struct DryingSnapshot {
+  std::int64_t step = 0;
+  double time_s = 0, saturation = 0;
+  std::vector<double> liquid_volume;
+  std::vector<std::int64_t> cluster;
+  VapourProblem vapour;
+};
+// DIR/snapshots.h5: one group per saved step ("step_000042") holding pore.liquid_volume,
+// pore.cluster, vapour.conns, vapour.conductance, vapour.pv, vapour.dirichlet; attributes
+// step, time_s, saturation.
+void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps);
+
+}  // namespace poredry::io

@@ -37,6 +37,8 @@ int main(int argc, char** argv) {
   };
   register_cmd(poredry::cli::add_pack);
   register_cmd(poredry::cli::add_network);
+  register_cmd(poredry::cli::add_dry);
+  register_cmd(poredry::cli::add_config);
 
   int rc = 0;
   try {

@@ -256,3 +256,29 @@ Network read_network_h5(const std::string& path) {
 }
 
 }  // namespace poredry::io
+
+namespace poredry::io {
+
+void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps) {
+  write_atomic(path, [&](const std::string& tmp) {
+    H5Handle file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+    if (file < 0) throw Error(fmt::format("{}: cannot create the HDF5 file", tmp));
+    H5Handle booltype(make_bool_type(), H5Tclose);
+    for (const auto& s : snaps) {
+      std::string name = fmt::format("step_{:06d}", s.step);
+      H5Handle g(H5Gcreate2(file, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+      const hsize_t np = s.liquid_volume.size(), ne = s.vapour.conns.size(), nn = s.vapour.pv.size();
+      write_dataset(g, path, "pore.liquid_volume", H5T_NATIVE_DOUBLE, s.liquid_volume.data(), {np});
+      write_dataset(g, path, "pore.cluster", H5T_NATIVE_INT64, s.cluster.data(), {np});
+      write_dataset(g, path, "vapour.conns", H5T_NATIVE_INT64, flat(s.vapour.conns), {ne, 2});
+      write_dataset(g, path, "vapour.conductance", H5T_NATIVE_DOUBLE, s.vapour.conductance.data(), {ne});
+      write_dataset(g, path, "vapour.pv", H5T_NATIVE_DOUBLE, s.vapour.pv.data(), {nn});
+      write_dataset(g, path, "vapour.dirichlet", booltype, s.vapour.dirichlet.data(), {nn});
+      write_attr(g, "step", s.step);
+      write_attr(g, "time_s", s.time_s);
+      write_attr(g, "saturation", s.saturation);
+    }
+  });
+}
+
+}  // namespace poredry::io

@@ -1,0 +1,106 @@
+#pragma once
+// Isothermal drying of a pore network by invasion percolation driven by vapour diffusion
+// (with Stefan correction) through the gas-filled pores and a boundary layer, one Haines
+// jump at a time (DESIGN.md section 4). Knows the network, nothing after it.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "poredry/network.hpp"
+
+namespace poredry {
+
+enum class BoundaryLayerModel { grid, column };
+enum class SolverMode { exact, reference, batched };
+
+// Physics and numerics of a drying run; filled from the [environment], [liquid], [vapour],
+// [boundary_layer] and [solver] tables of the config (io/config.cpp documents each key).
+struct DryingOptions {
+  double temperature_K = 293.15;
+  double pressure_Pa = 101325.0;
+  double relative_humidity = 0.0;
+  double surface_tension_N_m = 0.0727;
+  double liquid_density_kg_m3 = 998.2;
+  double vapour_pressure_Pa = 0.0;  // 0: from temperature_K (water, Antoine)
+  double diffusivity_m2_s = 2.5e-5;
+  bool stefan = true;
+  double molar_mass_kg_kmol = 18.015;
+  double gas_constant_J_kmol_K = 8314.46;
+  BoundaryLayerModel boundary_layer = BoundaryLayerModel::grid;
+  double boundary_layer_thickness_m = 1.0e-3;
+  double boundary_layer_cell_size_m = 0.0;  // 0: the mean pore spacing
+  SolverMode mode = SolverMode::exact;
+  int jumps_per_solve = 1;
+
+  double saturation_pressure() const;  // p_v*, Pa
+  double bulk_vapour_pressure() const { return relative_humidity * saturation_pressure(); }
+  // Throws poredry::Error naming the key when a value is impossible.
+  void validate() const;
+};
+
+// Saturation vapour pressure of water, Pa (Antoine, 1-100 C: 2339 Pa at 20 C).
+double water_saturation_pressure(double temperature_K);
+// Boiling temperature of water at pressure P, K (the inverse of the above).
+double water_boiling_temperature(double pressure_Pa);
+
+// One Haines jump (or, batched, one vapour solve) of the drying.
+struct JumpRecord {
+  std::int64_t step = 0;
+  double time_s = 0;                   // drying time at the end of the step
+  double saturation = 0;               // liquid volume / pore volume
+  double evaporation_rate_kg_s = 0;    // total, during the step
+  std::int64_t n_clusters = 0;         // after the step
+  std::int64_t emptied_pore = -1;      // the (first) pore that emptied
+  std::int64_t n_emptied = 0;          // pores emptied in this step (ties)
+};
+
+// The vapour problem as solved at one step: nodes are pores 0..N-1, then boundary-layer
+// nodes N..N+B-1.
+struct VapourProblem {
+  std::vector<std::array<std::int64_t, 2>> conns;
+  std::vector<double> conductance;   // kg/s per unit of u (u = ln(P - p_v), or -p_v/P)
+  std::vector<double> pv;            // Pa, per node
+  std::vector<std::uint8_t> dirichlet;  // 1: fixed (wet pore at p_v*), 0: solved
+};
+
+class Drying {
+ public:
+  Drying(const Network& net, const DryingOptions& opt);
+  ~Drying();
+  Drying(const Drying&) = delete;
+  Drying& operator=(const Drying&) = delete;
+
+  // Advances to the next Haines jump; false when nothing more can happen (see stop_reason).
+  bool step(JumpRecord& out);
+  bool done() const;
+  const std::string& stop_reason() const { return stop_reason_; }
+
+  double time() const { return time_; }
+  double saturation() const;
+  double liquid_mass() const;       // kg
+  double evaporated_mass() const { return evaporated_; }  // kg, integral of the rate
+  double initial_liquid_mass() const { return initial_mass_; }
+  std::int64_t n_clusters() const;
+  std::int64_t n_pores() const { return static_cast<std::int64_t>(net_.n_pores()); }
+  std::int64_t n_boundary_nodes() const { return n_bl_; }
+  const std::vector<double>& liquid_volume() const { return liquid_; }
+  std::vector<std::int64_t> cluster_labels() const;  // -1 for empty pores
+  VapourProblem vapour_problem() const;
+  // Capillary pressure of the cluster of pore p (its entry pore's threshold), Pa; 0 if empty.
+  double capillary_pressure(std::int64_t p) const;
+  // Evaporation rate of a free water surface over the top face (E0), kg/s.
+  double free_surface_rate() const;
+
+ private:
+  struct Impl;
+  const Network& net_;
+  DryingOptions opt_;
+  std::unique_ptr<Impl> impl_;
+  std::vector<double> liquid_;
+  double time_ = 0, evaporated_ = 0, initial_mass_ = 0;
+  std::int64_t n_bl_ = 0;
+  std::string stop_reason_;
+};
+
+}  // namespace poredry

@@ -1,0 +1,167 @@
+// `poredry dry` and `poredry config`: dry a network, one Haines jump at a time.
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "commands.hpp"
+#include "poredry/config.hpp"
+#include "poredry/drying.hpp"
+#include "poredry/error.hpp"
+#include "poredry/io.hpp"
+#include "poredry/network.hpp"
+#include "poredry/particles.hpp"
+
+namespace poredry::cli {
+namespace {
+
+volatile std::sig_atomic_t g_interrupted = 0;
+void on_interrupt(int) { g_interrupted = 1; }
+
+struct DryArgs {
+  std::string dump, network, config, out = "dry";
+  int snapshot_every = 0;
+  std::int64_t max_jumps = 0;
+  bool quiet = false;
+};
+
+const char* mode_name(SolverMode m) {
+  return m == SolverMode::exact ? "exact" : m == SolverMode::reference ? "reference" : "batched";
+}
+
+int run_dry(const DryArgs& a, MPI_Comm comm) {
+  if (!is_root(comm)) return 0;
+  if (a.dump.empty() == a.network.empty()) throw Error("give either a DUMP file or --network net.h5 (one of them)");
+  RunConfig cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(a.out, ec);
+  if (ec) throw Error(fmt::format("{}: cannot create the output folder: {}", a.out, ec.message()));
+  auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+
+  Network net = a.network.empty() ? build_network(read_dump(a.dump), cfg.network) : io::read_network_h5(a.network);
+  Drying dry(net, cfg.drying);
+  const double e0 = dry.free_surface_rate();
+  spdlog::info("drying {} pores ({} boundary-layer nodes), initial liquid {:.4g} kg, solver {}, free-surface rate "
+               "E0 = {:.4g} kg/s",
+               dry.n_pores(), dry.n_boundary_nodes(), dry.initial_liquid_mass(), mode_name(cfg.drying.mode), e0);
+
+  const std::string csv_path = a.out + "/drying.csv";
+  const std::string csv_tmp = csv_path + ".tmp";
+  std::FILE* csv = std::fopen(csv_tmp.c_str(), "w");
+  if (!csv) throw Error(fmt::format("{}: cannot write", csv_tmp));
+  std::fprintf(csv, "step,time_s,saturation,evaporation_rate_kg_s,normalised_rate,n_clusters,emptied_pore,n_emptied\n");
+
+  std::vector<io::DryingSnapshot> snaps;
+  auto snapshot = [&](std::int64_t step) {
+    snaps.push_back({step, dry.time(), dry.saturation(), dry.liquid_volume(), dry.cluster_labels(), dry.vapour_problem()});
+  };
+  if (a.snapshot_every > 0) snapshot(0);
+
+  g_interrupted = 0;
+  auto old_handler = std::signal(SIGINT, on_interrupt);
+  JumpRecord rec;
+  double last_report = 0;
+  std::int64_t peak_clusters = dry.n_clusters();
+  while (!g_interrupted && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
+    peak_clusters = std::max(peak_clusters, rec.n_clusters);
+    std::fprintf(csv, "%lld,%.17g,%.17g,%.17g,%.17g,%lld,%lld,%lld\n", static_cast<long long>(rec.step), rec.time_s,
+                 rec.saturation, rec.evaporation_rate_kg_s, rec.evaporation_rate_kg_s / e0,
+                 static_cast<long long>(rec.n_clusters), static_cast<long long>(rec.emptied_pore),
+                 static_cast<long long>(rec.n_emptied));
+    if (a.snapshot_every > 0 && rec.step % a.snapshot_every == 0) snapshot(rec.step);
+    double now = elapsed();
+    if (!a.quiet && now - last_report > 2.0) {
+      last_report = now;
+      double done = 1.0 - rec.saturation;
+      spdlog::info("step {} saturation {:.4f} drying time {:.4g} s, {} clusters, wall {:.1f} s, about {:.0f} s left",
+                   rec.step, rec.saturation, rec.time_s, rec.n_clusters, now,
+                   done > 0 ? now * (1 - done) / done : 0.0);
+    }
+  }
+  std::signal(SIGINT, old_handler);
+  std::fclose(csv);
+  fs::rename(csv_tmp, csv_path);
+  if (a.snapshot_every > 0) {
+    if (snaps.back().step != rec.step) snapshot(rec.step);
+    io::write_snapshots_h5(a.out + "/snapshots.h5", snaps);
+  }
+  const bool interrupted = g_interrupted != 0;
+  const double remaining = dry.liquid_mass();
+  const double balance = (dry.initial_liquid_mass() - remaining - dry.evaporated_mass()) / dry.initial_liquid_mass();
+  nlohmann::json j;
+  j["total_drying_time_s"] = dry.time();
+  j["n_pores"] = dry.n_pores();
+  j["n_jumps"] = rec.step;
+  j["initial_liquid_mass_kg"] = dry.initial_liquid_mass();
+  j["remaining_liquid_mass_kg"] = remaining;
+  j["evaporated_mass_kg"] = dry.evaporated_mass();
+  j["mass_balance_error"] = balance;
+  j["final_saturation"] = dry.saturation();
+  j["peak_clusters"] = peak_clusters;
+  j["free_surface_rate_kg_s"] = e0;
+  j["wall_time_s"] = elapsed();
+  j["stop_reason"] = interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached";
+  j["options"] = {{"temperature_K", cfg.drying.temperature_K},
+                  {"pressure_Pa", cfg.drying.pressure_Pa},
+                  {"relative_humidity", cfg.drying.relative_humidity},
+                  {"vapour_pressure_Pa", cfg.drying.saturation_pressure()},
+                  {"surface_tension_N_m", cfg.drying.surface_tension_N_m},
+                  {"density_kg_m3", cfg.drying.liquid_density_kg_m3},
+                  {"diffusivity_m2_s", cfg.drying.diffusivity_m2_s},
+                  {"stefan", cfg.drying.stefan},
+                  {"boundary_layer", cfg.drying.boundary_layer == BoundaryLayerModel::grid ? "grid" : "column"},
+                  {"boundary_layer_thickness_m", cfg.drying.boundary_layer_thickness_m},
+                  {"solver_mode", mode_name(cfg.drying.mode)},
+                  {"jumps_per_solve", cfg.drying.jumps_per_solve},
+                  {"entry_radius", to_string(cfg.network.entry_radius)}};
+  io::write_json_atomic(a.out + "/summary.json", j);
+  spdlog::info("{}: {} jumps, drying time {:.4g} s, saturation {:.4f}, peak {} clusters, mass balance error {:.2e}, "
+               "wall {:.2f} s ({:.0f} jumps/s)",
+               j["stop_reason"].get<std::string>(), rec.step, dry.time(), dry.saturation(), peak_clusters, balance,
+               elapsed(), rec.step / std::max(elapsed(), 1e-9));
+  spdlog::info("drying curve: {}; summary: {}/summary.json{}", csv_path, a.out,
+               a.snapshot_every > 0 ? fmt::format("; snapshots: {}/snapshots.h5", a.out) : "");
+  return interrupted ? 130 : 0;
+}
+
+}  // namespace
+
+Command add_dry(CLI::App& app) {
+  auto args = std::make_shared<DryArgs>();
+  auto* sub = app.add_subcommand("dry", "Dry a pore network one Haines jump at a time");
+  sub->add_option("dump", args->dump, "LIGGGHTS dump to build the network from");
+  sub->add_option("--network", args->network, "network file (HDF5) instead of a dump");
+  sub->add_option("--config", args->config, "TOML config (poredry config --defaults prints every key)");
+  sub->add_option("--out", args->out, "output folder")->capture_default_str();
+  sub->add_option("--snapshot-every", args->snapshot_every, "save the state every K jumps to snapshots.h5 (0: never)");
+  sub->add_option("--max-jumps", args->max_jumps, "stop after this many jumps (0: until dry)");
+  sub->add_flag("--quiet", args->quiet, "no progress lines");
+  return [args](MPI_Comm comm) { return run_dry(*args, comm); };
+}
+
+Command add_config(CLI::App& app) {
+  auto defaults = std::make_shared<bool>(false);
+  auto check = std::make_shared<std::string>();
+  auto* sub = app.add_subcommand("config", "Print the documented default config, or check a config file");
+  sub->add_flag("--defaults", *defaults, "print every key at its default, documented");
+  sub->add_option("--check", *check, "parse and validate this config file");
+  return [defaults, check](MPI_Comm comm) {
+    if (!is_root(comm)) return 0;
+    if (!check->empty()) {
+      load_config(*check);
+      std::printf("%s: ok\n", check->c_str());
+      return 0;
+    }
+    std::fputs(default_config_toml().c_str(), stdout);
+    return 0;
+  };
+}
+
+}  // namespace poredry::cli

@@ -1,0 +1,512 @@
+#include "poredry/drying.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <queue>
+
+#include <fmt/format.h>
+
+#include "poredry/error.hpp"
+#include "vapour_solver.hpp"
+
+namespace poredry {
+
+double water_saturation_pressure(double T) {
+  // Buck (1996) over liquid water: 2338.4 Pa at 20 C, 101.31 kPa at 100 C
+  double c = T - 273.15;
+  return 611.21 * std::exp((18.678 - c / 234.5) * (c / (257.14 + c)));
+}
+
+double water_boiling_temperature(double P) {
+  double lo = 200.0, hi = 500.0;
+  for (int i = 0; i < 200; ++i) {
+    double m = 0.5 * (lo + hi);
+    (water_saturation_pressure(m) < P ? lo : hi) = m;
+  }
+  return 0.5 * (lo + hi);
+}
+
+double DryingOptions::saturation_pressure() const {
+  return vapour_pressure_Pa > 0 ? vapour_pressure_Pa : water_saturation_pressure(temperature_K);
+}
+
+void DryingOptions::validate() const {
+  auto positive = [](double v, const char* key, const char* unit) {
+    if (!(v > 0) || !std::isfinite(v))
+      throw Error(fmt::format("{} = {}: must be a positive number ({})", key, v, unit));
+  };
+  positive(temperature_K, "[environment] temperature_K", "K");
+  positive(pressure_Pa, "[environment] pressure_Pa", "Pa");
+  positive(surface_tension_N_m, "[liquid] surface_tension_N_m", "N/m");
+  positive(liquid_density_kg_m3, "[liquid] density_kg_m3", "kg/m^3");
+  positive(diffusivity_m2_s, "[vapour] diffusivity_m2_s", "m^2/s; water vapour in air is 2.5e-5");
+  positive(boundary_layer_thickness_m, "[boundary_layer] thickness_m", "m");
+  if (boundary_layer_cell_size_m < 0)
+    throw Error(fmt::format("[boundary_layer] cell_size_m = {}: must be positive (or left out for the default)",
+                            boundary_layer_cell_size_m));
+  if (!(relative_humidity >= 0 && relative_humidity < 1))
+    throw Error(fmt::format("[environment] relative_humidity = {}: must be in [0, 1) (a fraction, not percent; "
+                            "at 1 nothing evaporates)",
+                            relative_humidity));
+  if (vapour_pressure_Pa < 0) throw Error(fmt::format("[liquid] vapour_pressure_Pa = {}: must be positive", vapour_pressure_Pa));
+  double pv = saturation_pressure();
+  if (!(pv < pressure_Pa)) {
+    if (vapour_pressure_Pa > 0)
+      throw Error(fmt::format("[liquid] vapour_pressure_Pa = {} is not below [environment] pressure_Pa = {}: the liquid "
+                              "boils; lower the vapour pressure or raise the pressure",
+                              vapour_pressure_Pa, pressure_Pa));
+    throw Error(fmt::format("[environment] temperature_K = {}: water boils at {:.2f} K under pressure_Pa = {} "
+                            "(p_v* = {:.0f} Pa >= P); choose a temperature below boiling or a higher pressure",
+                            temperature_K, water_boiling_temperature(pressure_Pa), pressure_Pa, pv));
+  }
+  if (jumps_per_solve < 1) throw Error(fmt::format("[solver] jumps_per_solve = {}: must be >= 1", jumps_per_solve));
+  if (jumps_per_solve > 1 && mode != SolverMode::batched)
+    throw Error(fmt::format("[solver] jumps_per_solve = {} needs mode = \"batched\" (exact and reference solve at "
+                            "every jump)",
+                            jumps_per_solve));
+}
+
+// ---------------------------------------------------------------------------------------
+struct Drying::Impl {
+  struct Cluster {
+    bool alive = false;
+    std::int64_t size = 0;
+    std::int64_t partial = -1;  // its partially drained pore, the entry pore until empty
+    // (threshold, pore): lowest threshold first, ties on the lower pore index
+    std::priority_queue<std::pair<double, std::int64_t>, std::vector<std::pair<double, std::int64_t>>,
+                        std::greater<>>
+        heap;
+  };
+
+  std::int64_t np = 0;
+  drying::VapourGraph graph;
+  // pore-pore liquid/gas connectivity through open throats: neighbour, entry pressure
+  std::vector<std::int64_t> tstart, tadj;
+  std::vector<double> tpe;
+  std::vector<double> surface_pe;  // inf when not a surface pore
+  std::vector<std::uint8_t> gas;   // per node
+  std::vector<double> u;           // per node
+  double u_star = 0, u_bulk = 0, c = 0;
+  std::vector<std::int64_t> label;  // cluster per pore, -1 empty
+  std::vector<Cluster> clusters;
+  std::vector<double> threshold;  // current invasion threshold per wet pore (inf: no gas access)
+  std::vector<double> pore_flux;  // kg/s evaporating from each wet pore at the last solve
+  std::int64_t jumps_since_solve = 1 << 30;
+  double top_area = 0;
+  std::unique_ptr<drying::VapourSolver> solver;
+
+  bool interface(std::int64_t p) const { return label[p] >= 0 && std::isfinite(threshold[p]); }
+
+  void lower_threshold(std::int64_t p, double pe) {
+    if (pe < threshold[p]) {
+      threshold[p] = pe;
+      clusters[label[p]].heap.emplace(pe, p);
+    }
+  }
+
+  std::int64_t entry_pore(std::int64_t c) {
+    Cluster& cl = clusters[c];
+    if (cl.partial >= 0) return cl.partial;
+    while (!cl.heap.empty()) {
+      auto [t, p] = cl.heap.top();
+      if (label[p] == c && t == threshold[p]) return p;
+      cl.heap.pop();  // stale: emptied, moved to another cluster, or superseded
+    }
+    return -1;
+  }
+
+  // Cluster c lost pore p: split it into its connected parts by a lockstep search from
+  // p's wet neighbours, which stops as soon as one search is left running (the big part
+  // keeps the label; only the smaller parts are visited).
+  void relabel(std::int64_t c, std::int64_t p) {
+    std::vector<std::int64_t> seeds;
+    for (std::int64_t e = tstart[p]; e < tstart[p + 1]; ++e) {
+      std::int64_t q = tadj[e];
+      if (label[q] == c && std::find(seeds.begin(), seeds.end(), q) == seeds.end()) seeds.push_back(q);
+    }
+    clusters[c].size -= 1;
+    if (clusters[c].partial == p) clusters[c].partial = -1;
+    if (seeds.empty()) {
+      if (clusters[c].size == 0) clusters[c] = Cluster{};
+      return;
+    }
+    if (seeds.size() == 1) return;
+    const std::size_t k = seeds.size();
+    std::vector<std::size_t> parent(k);
+    std::iota(parent.begin(), parent.end(), 0);
+    auto find = [&](std::size_t a) {
+      while (parent[a] != a) a = parent[a] = parent[parent[a]];
+      return a;
+    };
+    std::vector<std::vector<std::int64_t>> frontier(k), members(k);
+    visited_.clear();
+    for (std::size_t s = 0; s < k; ++s) {
+      frontier[s].push_back(seeds[s]);
+      members[s].push_back(seeds[s]);
+      mark_[seeds[s]] = static_cast<std::int64_t>(s);
+      visited_.push_back(seeds[s]);
+    }
+    std::vector<std::size_t> head(k, 0);
+    for (;;) {
+      std::size_t running = 0;
+      for (std::size_t s = 0; s < k; ++s)
+        if (find(s) == s && head[s] < frontier[s].size()) ++running;
+      if (running <= 1) break;
+      for (std::size_t s = 0; s < k; ++s) {
+        if (find(s) != s || head[s] >= frontier[s].size()) continue;
+        std::int64_t x = frontier[s][head[s]++];
+        for (std::int64_t e = tstart[x]; e < tstart[x + 1]; ++e) {
+          std::int64_t y = tadj[e];
+          if (label[y] != c) continue;
+          const std::size_t me = find(s);  // s may have been merged during this sweep
+          if (mark_[y] < 0) {
+            mark_[y] = static_cast<std::int64_t>(me);
+            visited_.push_back(y);
+            frontier[me].push_back(y);
+            members[me].push_back(y);
+          } else {
+            std::size_t a = me, b = find(static_cast<std::size_t>(mark_[y]));
+            if (a != b) {  // the searches met: one part; merge the smaller into the larger
+              if (members[a].size() < members[b].size()) std::swap(a, b);
+              parent[b] = a;
+              members[a].insert(members[a].end(), members[b].begin(), members[b].end());
+              std::vector<std::int64_t> rest(frontier[b].begin() + static_cast<std::ptrdiff_t>(head[b]), frontier[b].end());
+              frontier[a].insert(frontier[a].end(), rest.begin(), rest.end());
+              members[b].clear();
+              frontier[b].clear();
+              head[b] = 0;
+            }
+          }
+        }
+      }
+    }
+    // finished searches are complete parts; the one still running (or, if none, the
+    // largest) keeps label c
+    std::size_t keep = k;
+    for (std::size_t s = 0; s < k; ++s)
+      if (find(s) == s && head[s] < frontier[s].size()) keep = s;
+    if (keep == k) {
+      std::size_t best = 0;
+      for (std::size_t s = 0; s < k; ++s)
+        if (find(s) == s && members[s].size() > best) best = members[s].size(), keep = s;
+    }
+    for (std::size_t s = 0; s < k; ++s) {
+      if (find(s) != s || s == keep) continue;
+      std::int64_t nc = static_cast<std::int64_t>(clusters.size());
+      clusters.emplace_back();
+      Cluster& cl = clusters.back();
+      cl.alive = true;
+      cl.size = static_cast<std::int64_t>(members[s].size());
+      for (auto q : members[s]) {
+        label[q] = nc;
+        if (clusters[c].partial == q) {
+          cl.partial = q;
+          clusters[c].partial = -1;
+        }
+        if (std::isfinite(threshold[q])) cl.heap.emplace(threshold[q], q);
+      }
+      clusters[c].size -= cl.size;
+    }
+    for (auto q : visited_) mark_[q] = -1;
+  }
+  std::array<std::int64_t, 3> grid{0, 0, 0};
+  std::vector<std::int64_t> mark_;
+  std::vector<std::int64_t> visited_;
+};
+
+
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+}
+
+Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(opt), impl_(std::make_unique<Impl>()) {
+  opt_.validate();
+  Impl& m = *impl_;
+  const std::int64_t np = static_cast<std::int64_t>(net.n_pores());
+  if (np == 0) throw Error("the network has no pores: nothing to dry");
+  m.np = np;
+  const double P = opt_.pressure_Pa, T = opt_.temperature_K;
+  const double pstar = opt_.saturation_pressure(), pinf = opt_.bulk_vapour_pressure();
+  // conductance factor: flux = c * A / L * (u_j - u_i), kg/s
+  m.c = opt_.diffusivity_m2_s * P * opt_.molar_mass_kg_kmol / (opt_.gas_constant_J_kmol_K * T);
+  if (opt_.stefan) {
+    m.u_star = std::log(P - pstar);
+    m.u_bulk = std::log(P - pinf);
+  } else {  // linear Fick in p_v: u = -p_v / P gives the same conductances
+    m.u_star = -pstar / P;
+    m.u_bulk = -pinf / P;
+  }
+
+  // open throats carry liquid and vapour; closed ones (zero area or radius) neither
+  std::vector<std::vector<std::pair<std::int64_t, std::size_t>>> nb(np);
+  for (std::size_t t = 0; t < net.n_throats(); ++t) {
+    if (!(net.throat_area[t] > 0) || !std::isfinite(net.throat_entry_pressure[t])) continue;
+    auto [a, b] = net.throat_conns[t];
+    nb[a].push_back({b, t});
+    nb[b].push_back({a, t});
+  }
+  m.tstart.assign(np + 1, 0);
+  for (std::int64_t p = 0; p < np; ++p) m.tstart[p + 1] = m.tstart[p] + static_cast<std::int64_t>(nb[p].size());
+  m.tadj.resize(m.tstart[np]);
+  m.tpe.resize(m.tstart[np]);
+  m.surface_pe.assign(np, kInf);
+  for (std::int64_t p = 0; p < np; ++p) {
+    for (std::size_t k = 0; k < nb[p].size(); ++k) {
+      m.tadj[m.tstart[p] + k] = nb[p][k].first;
+      m.tpe[m.tstart[p] + k] = net.throat_entry_pressure[nb[p][k].second];
+    }
+    if (net.pore_surface[p] && net.pore_surface_area[p] > 0) m.surface_pe[p] = net.pore_surface_entry_pressure[p];
+  }
+
+  // ---- vapour graph: pores, then boundary-layer nodes ------------------------------------
+  std::vector<std::vector<std::pair<std::int64_t, double>>> vg(np);
+  std::vector<double> bulk(np, 0.0);
+  for (std::int64_t p = 0; p < np; ++p)
+    for (auto [q, t] : nb[p]) vg[p].push_back({q, m.c * net.throat_area[t] / net.throat_length[t]});
+  const double lx = net.box_hi[0] - net.box_lo[0], ly = net.box_hi[1] - net.box_lo[1];
+  m.top_area = lx * ly;
+  const double s_bl = opt_.boundary_layer_thickness_m;
+  if (opt_.boundary_layer == BoundaryLayerModel::column) {
+    // one resistance per surface pore: centre -> open face -> through the layer
+    for (std::int64_t p = 0; p < np; ++p)
+      if (std::isfinite(m.surface_pe[p]))
+        bulk[p] = m.c * net.pore_surface_area[p] / (net.pore_surface_distance[p] + s_bl);
+  } else {
+    // grid: square columns of side h over the top face, layers of thickness h near the
+    // surface growing geometrically (ratio <= 1.2) when the layer is thick
+    double h = opt_.boundary_layer_cell_size_m;
+    if (!(h > 0)) {
+      double sum = 0;
+      for (double l : net.throat_length) sum += l;
+      h = net.n_throats() ? 2.0 * sum / net.n_throats() : std::cbrt(net.void_volume / np);
+    }
+    const std::int64_t nx = std::max<std::int64_t>(1, std::llround(lx / h));
+    const std::int64_t ny = std::max<std::int64_t>(1, std::llround(ly / h));
+    const double hx = lx / nx, hy = ly / ny;
+    const double hz = std::sqrt(hx * hy);
+    std::vector<double> dz;
+    if (s_bl <= 60 * hz) {
+      std::int64_t nz = std::max<std::int64_t>(1, std::llround(s_bl / hz));
+      dz.assign(nz, s_bl / nz);
+    } else {  // 60 layers, the first ones of about hz, growing geometrically
+      const int nz = 60;
+      double lo = 1.0, hi = 2.0;
+      for (int it = 0; it < 200; ++it) {
+        double r = 0.5 * (lo + hi);
+        ((std::pow(r, nz) - 1) / (r - 1) * hz < s_bl ? lo : hi) = r;
+      }
+      double r = 0.5 * (lo + hi), z0 = s_bl * (r - 1) / (std::pow(r, nz) - 1);
+      for (int k = 0; k < nz; ++k) dz.push_back(z0 * std::pow(r, k));
+    }
+    const std::int64_t nz = static_cast<std::int64_t>(dz.size());
+    m.grid = {nx, ny, nz};
+    const std::int64_t nb_nodes = nx * ny * nz;
+    n_bl_ = nb_nodes;
+    vg.resize(np + nb_nodes);
+    bulk.resize(np + nb_nodes, 0.0);
+    auto node = [&](std::int64_t i, std::int64_t j, std::int64_t k) { return np + (k * ny + j) * nx + i; };
+    auto link = [&](std::int64_t a, std::int64_t b, double g) {
+      vg[a].push_back({b, g});
+      vg[b].push_back({a, g});
+    };
+    for (std::int64_t k = 0; k < nz; ++k)
+      for (std::int64_t j = 0; j < ny; ++j)
+        for (std::int64_t i = 0; i < nx; ++i) {
+          std::int64_t a = node(i, j, k);
+          if (i + 1 < nx) link(a, node(i + 1, j, k), m.c * hy * dz[k] / hx);
+          if (j + 1 < ny) link(a, node(i, j + 1, k), m.c * hx * dz[k] / hy);
+          if (k + 1 < nz) link(a, node(i, j, k + 1), m.c * hx * hy / (0.5 * (dz[k] + dz[k + 1])));
+          if (k + 1 == nz) bulk[a] = m.c * hx * hy / (0.5 * dz[k]);
+        }
+    for (std::int64_t p = 0; p < np; ++p) {
+      if (!std::isfinite(m.surface_pe[p])) continue;
+      const auto& x = net.pore_centre[p];
+      std::int64_t i = std::clamp<std::int64_t>(static_cast<std::int64_t>((x[0] - net.box_lo[0]) / hx), 0, nx - 1);
+      std::int64_t j = std::clamp<std::int64_t>(static_cast<std::int64_t>((x[1] - net.box_lo[1]) / hy), 0, ny - 1);
+      link(p, node(i, j, 0), m.c * net.pore_surface_area[p] / (net.pore_surface_distance[p] + 0.5 * dz[0]));
+    }
+  }
+  const std::int64_t n = np + n_bl_;
+  m.graph.n = n;
+  m.graph.start.assign(n + 1, 0);
+  for (std::int64_t i = 0; i < n; ++i) m.graph.start[i + 1] = m.graph.start[i] + static_cast<std::int64_t>(vg[i].size());
+  for (std::int64_t i = 0; i < n; ++i)
+    for (auto [j, g] : vg[i]) {
+      m.graph.adj.push_back(j);
+      m.graph.g.push_back(g);
+    }
+  m.graph.bulk = bulk;
+
+  // ---- initial state: saturated, every pore wet ------------------------------------------
+  liquid_ = net.pore_volume;
+  for (double v : liquid_) initial_mass_ += v * opt_.liquid_density_kg_m3;
+  m.gas.assign(n, 0);
+  for (std::int64_t i = np; i < n; ++i) m.gas[i] = 1;
+  m.u.assign(n, m.u_star);
+  for (std::int64_t i = np; i < n; ++i) m.u[i] = m.u_bulk;
+  m.label.assign(np, -1);
+  m.mark_.assign(np, -1);
+  m.threshold.assign(np, kInf);
+  m.pore_flux.assign(np, 0.0);
+  for (std::int64_t s = 0; s < np; ++s) {  // clusters: connected wet pores
+    if (m.label[s] >= 0 || !(liquid_[s] > 0)) continue;
+    std::int64_t c = static_cast<std::int64_t>(m.clusters.size());
+    m.clusters.emplace_back();
+    m.clusters[c].alive = true;
+    std::vector<std::int64_t> stack{s};
+    m.label[s] = c;
+    while (!stack.empty()) {
+      std::int64_t x = stack.back();
+      stack.pop_back();
+      ++m.clusters[c].size;
+      for (std::int64_t e = m.tstart[x]; e < m.tstart[x + 1]; ++e)
+        if (m.label[m.tadj[e]] < 0) {
+          m.label[m.tadj[e]] = c;
+          stack.push_back(m.tadj[e]);
+        }
+    }
+  }
+  for (std::int64_t p = 0; p < np; ++p)
+    if (std::isfinite(m.surface_pe[p])) m.lower_threshold(p, m.surface_pe[p]);
+  if (opt_.mode == SolverMode::reference)
+    m.solver = drying::make_reference_solver(m.graph, m.gas);
+  else
+    m.solver = drying::make_rowadd_solver(m.graph, m.gas);
+}
+
+Drying::~Drying() = default;
+
+double Drying::saturation() const {
+  double l = 0;
+  for (double v : liquid_) l += v;
+  return net_.void_volume > 0 ? l / net_.void_volume : 0.0;
+}
+
+double Drying::liquid_mass() const {
+  double l = 0;
+  for (double v : liquid_) l += v;
+  return l * opt_.liquid_density_kg_m3;
+}
+
+std::int64_t Drying::n_clusters() const {
+  std::int64_t k = 0;
+  for (const auto& c : impl_->clusters) k += c.alive && c.size > 0;
+  return k;
+}
+
+bool Drying::done() const { return !stop_reason_.empty(); }
+
+std::vector<std::int64_t> Drying::cluster_labels() const { return impl_->label; }
+
+double Drying::capillary_pressure(std::int64_t p) const {
+  std::int64_t c = impl_->label[p];
+  if (c < 0) return 0.0;
+  std::int64_t e = impl_->entry_pore(c);
+  return e >= 0 ? impl_->threshold[e] : 0.0;
+}
+
+double Drying::free_surface_rate() const {
+  return impl_->top_area * impl_->c / opt_.boundary_layer_thickness_m * (impl_->u_bulk - impl_->u_star);
+}
+
+VapourProblem Drying::vapour_problem() const {
+  const Impl& m = *impl_;
+  VapourProblem vp;
+  for (std::int64_t i = 0; i < m.graph.n; ++i)
+    for (std::int64_t e = m.graph.start[i]; e < m.graph.start[i + 1]; ++e)
+      if (m.graph.adj[e] > i) {
+        vp.conns.push_back({i, m.graph.adj[e]});
+        vp.conductance.push_back(m.graph.g[e]);
+      }
+  const double P = opt_.pressure_Pa;
+  for (std::int64_t i = 0; i < m.graph.n; ++i) {
+    vp.pv.push_back(opt_.stefan ? P - std::exp(m.u[i]) : -m.u[i] * P);
+    vp.dirichlet.push_back(m.gas[i] ? 0 : 1);
+  }
+  return vp;
+}
+
+bool Drying::step(JumpRecord& rec) {
+  if (done()) return false;
+  Impl& m = *impl_;
+  const double rho = opt_.liquid_density_kg_m3;
+  const int batch = opt_.mode == SolverMode::batched ? opt_.jumps_per_solve : 1;
+  if (m.jumps_since_solve >= batch) {
+    m.solver->solve(m.gas, m.u_bulk, m.u);
+    m.jumps_since_solve = 0;
+  }
+  // evaporation from every wet pore that touches gas; each cluster drains through its entry pore
+  std::vector<double> rate(m.clusters.size(), 0.0);
+  for (std::int64_t p = 0; p < m.np; ++p) {
+    if (m.label[p] < 0) continue;
+    double f = m.graph.bulk[p] * (m.u_bulk - m.u_star);
+    for (std::int64_t e = m.graph.start[p]; e < m.graph.start[p + 1]; ++e) {
+      std::int64_t j = m.graph.adj[e];
+      if (m.gas[j]) f += m.graph.g[e] * (m.u[j] - m.u_star);
+    }
+    m.pore_flux[p] = f;
+    rate[m.label[p]] += f;
+  }
+  double dt = kInf;
+  std::vector<std::pair<std::int64_t, std::int64_t>> active;  // (cluster, entry pore)
+  std::int64_t waiting = 0;
+  for (std::size_t c = 0; c < m.clusters.size(); ++c) {
+    if (!m.clusters[c].alive || m.clusters[c].size == 0) continue;
+    std::int64_t e = m.entry_pore(static_cast<std::int64_t>(c));
+    if (e < 0 || !(rate[c] > 0)) {
+      ++waiting;
+      continue;
+    }
+    active.push_back({static_cast<std::int64_t>(c), e});
+    dt = std::min(dt, rho * liquid_[e] / rate[c]);
+  }
+  if (active.empty()) {
+    stop_reason_ = waiting ? fmt::format("{} liquid cluster(s) left, none evaporating (no gas access or zero rate)", waiting)
+                           : "dry: every pore is empty";
+    return false;
+  }
+  double total_rate = 0;
+  std::vector<std::int64_t> emptied;
+  for (auto [c, e] : active) {
+    total_rate += rate[c];
+    double tc = rho * liquid_[e] / rate[c];
+    if (tc <= dt * (1 + 1e-12)) {
+      evaporated_ += rho * liquid_[e];
+      liquid_[e] = 0.0;
+      emptied.push_back(e);
+    } else {
+      double dv = rate[c] * dt / rho;
+      evaporated_ += rho * dv;
+      liquid_[e] -= dv;
+      m.clusters[c].partial = e;
+    }
+  }
+  time_ += dt;
+  std::sort(emptied.begin(), emptied.end());
+  for (std::int64_t p : emptied) {
+    std::int64_t c = m.label[p];
+    m.label[p] = -1;
+    m.threshold[p] = kInf;
+    m.gas[p] = 1;
+    m.solver->set_gas(p);
+    m.relabel(c, p);
+    for (std::int64_t e = m.tstart[p]; e < m.tstart[p + 1]; ++e) {
+      std::int64_t q = m.tadj[e];
+      if (m.label[q] >= 0) m.lower_threshold(q, m.tpe[e]);
+    }
+  }
+  ++m.jumps_since_solve;
+  rec.step += 1;
+  rec.time_s = time_;
+  rec.saturation = saturation();
+  rec.evaporation_rate_kg_s = total_rate;
+  rec.n_clusters = n_clusters();
+  rec.emptied_pore = emptied.front();
+  rec.n_emptied = static_cast<std::int64_t>(emptied.size());
+  return true;
+}
+
+}  // namespace poredry

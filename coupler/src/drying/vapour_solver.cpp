@@ -1,0 +1,192 @@
+#include "vapour_solver.hpp"
+
+#include <algorithm>
+#include <cholmod.h>
+
+#include <fmt/format.h>
+
+#include "poredry/error.hpp"
+
+namespace poredry::drying {
+namespace {
+
+struct Common {
+  cholmod_common c;
+  Common() {
+    cholmod_start(&c);
+    c.supernodal = CHOLMOD_SIMPLICIAL;  // row-add works on simplicial LDL'
+    c.final_ll = 0;
+    c.print = 0;
+  }
+  ~Common() { cholmod_finish(&c); }
+};
+
+// Right-hand side: wet neighbours and the bulk air are the Dirichlet values.
+void build_rhs(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, double u_bulk, const std::vector<double>& u,
+               double* b, const std::vector<std::int64_t>* compact) {
+  for (std::int64_t i = 0; i < gr.n; ++i) {
+    if (!gas[i]) {
+      if (!compact) b[i] = u[i];
+      continue;
+    }
+    double s = gr.bulk[i] * u_bulk;
+    for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e)
+      if (!gas[gr.adj[e]]) s += gr.g[e] * u[gr.adj[e]];
+    b[compact ? (*compact)[i] : i] = s;
+  }
+}
+
+double diagonal(const VapourGraph& gr, std::int64_t i) {
+  double d = gr.bulk[i];
+  for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e) d += gr.g[e];
+  return d;
+}
+
+class Reference : public VapourSolver {
+ public:
+  explicit Reference(const VapourGraph& gr) : gr_(gr) {}
+  void set_gas(std::int64_t) override {}
+  void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
+    std::vector<std::int64_t> compact(gr_.n, -1);
+    std::int64_t m = 0;
+    for (std::int64_t i = 0; i < gr_.n; ++i)
+      if (gas[i]) compact[i] = m++;
+    if (m == 0) return;
+    std::int64_t nnz = 0;
+    for (std::int64_t i = 0; i < gr_.n; ++i)
+      if (gas[i]) nnz += 1 + (gr_.start[i + 1] - gr_.start[i]);
+    cholmod_triplet* t = cholmod_allocate_triplet(m, m, nnz, -1, CHOLMOD_REAL, &cm_.c);
+    auto* ti = static_cast<int*>(t->i);
+    auto* tj = static_cast<int*>(t->j);
+    auto* tx = static_cast<double*>(t->x);
+    std::size_t k = 0;
+    for (std::int64_t i = 0; i < gr_.n; ++i) {
+      if (!gas[i]) continue;
+      ti[k] = tj[k] = static_cast<int>(compact[i]);
+      tx[k++] = diagonal(gr_, i);
+      for (std::int64_t e = gr_.start[i]; e < gr_.start[i + 1]; ++e) {
+        std::int64_t j = gr_.adj[e];
+        if (gas[j] && j < i) {  // lower triangle
+          ti[k] = static_cast<int>(compact[i]);
+          tj[k] = static_cast<int>(compact[j]);
+          tx[k++] = -gr_.g[e];
+        }
+      }
+    }
+    t->nnz = k;
+    cholmod_sparse* a = cholmod_triplet_to_sparse(t, k, &cm_.c);
+    cholmod_free_triplet(&t, &cm_.c);
+    cholmod_factor* l = cholmod_analyze(a, &cm_.c);
+    cholmod_factorize(a, l, &cm_.c);
+    if (cm_.c.status != CHOLMOD_OK) throw Error("vapour system: CHOLMOD factorisation failed (not positive definite?)");
+    cholmod_dense* b = cholmod_zeros(m, 1, CHOLMOD_REAL, &cm_.c);
+    build_rhs(gr_, gas, u_bulk, u, static_cast<double*>(b->x), &compact);
+    cholmod_dense* x = cholmod_solve(CHOLMOD_A, l, b, &cm_.c);
+    const double* xv = static_cast<double*>(x->x);
+    for (std::int64_t i = 0; i < gr_.n; ++i)
+      if (gas[i]) u[i] = xv[compact[i]];
+    cholmod_free_dense(&x, &cm_.c);
+    cholmod_free_dense(&b, &cm_.c);
+    cholmod_free_factor(&l, &cm_.c);
+    cholmod_free_sparse(&a, &cm_.c);
+  }
+
+ private:
+  const VapourGraph& gr_;
+  Common cm_;
+};
+
+class RowAdd : public VapourSolver {
+ public:
+  RowAdd(const VapourGraph& gr, const std::vector<std::uint8_t>& gas) : gr_(gr), gas_(gas) {
+    // Analyse the pattern of the whole graph once (the fill of every future state), then
+    // factorise the initial matrix: Laplacian rows for gas nodes, identity for wet ones.
+    const std::int64_t n = gr.n;
+    std::int64_t nnz = n + gr.adj.size() / 2 + 1;
+    cholmod_triplet* t = cholmod_allocate_triplet(n, n, nnz, -1, CHOLMOD_REAL, &cm_.c);
+    auto* ti = static_cast<int*>(t->i);
+    auto* tj = static_cast<int*>(t->j);
+    auto* tx = static_cast<double*>(t->x);
+    std::size_t k = 0;
+    for (std::int64_t i = 0; i < n; ++i) {
+      ti[k] = tj[k] = static_cast<int>(i);
+      tx[k++] = gas_[i] ? diagonal(gr, i) : 1.0;
+      for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e) {
+        std::int64_t j = gr.adj[e];
+        if (j < i) {
+          ti[k] = static_cast<int>(i);
+          tj[k] = static_cast<int>(j);
+          tx[k++] = (gas_[i] && gas_[j]) ? -gr.g[e] : 0.0;  // explicit zeros keep the full pattern
+        }
+      }
+    }
+    t->nnz = k;
+    a_ = cholmod_triplet_to_sparse(t, k, &cm_.c);
+    cholmod_free_triplet(&t, &cm_.c);
+    l_ = cholmod_analyze(a_, &cm_.c);
+    cholmod_factorize(a_, l_, &cm_.c);
+    if (cm_.c.status != CHOLMOD_OK) throw Error("vapour system: CHOLMOD factorisation failed");
+    const int* perm = static_cast<int*>(l_->Perm);
+    iperm_.resize(n);
+    for (std::int64_t i = 0; i < n; ++i) iperm_[perm[i]] = i;
+    b_ = cholmod_zeros(n, 1, CHOLMOD_REAL, &cm_.c);
+  }
+  ~RowAdd() override {
+    cholmod_free_dense(&b_, &cm_.c);
+    cholmod_free_factor(&l_, &cm_.c);
+    cholmod_free_sparse(&a_, &cm_.c);
+  }
+
+  void set_gas(std::int64_t k) override {
+    if (gas_[k]) return;
+    gas_[k] = 1;
+    // column k of the new matrix, in the factor's permuted order
+    std::vector<std::pair<int, double>> col;
+    col.emplace_back(static_cast<int>(iperm_[k]), diagonal(gr_, k));
+    for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e)
+      if (gas_[gr_.adj[e]]) col.emplace_back(static_cast<int>(iperm_[gr_.adj[e]]), -gr_.g[e]);
+    std::sort(col.begin(), col.end());
+    cholmod_sparse* r = cholmod_allocate_sparse(gr_.n, 1, col.size(), 1, 1, 0, CHOLMOD_REAL, &cm_.c);
+    auto* p = static_cast<int*>(r->p);
+    auto* ri = static_cast<int*>(r->i);
+    auto* rx = static_cast<double*>(r->x);
+    p[0] = 0;
+    p[1] = static_cast<int>(col.size());
+    for (std::size_t q = 0; q < col.size(); ++q) {
+      ri[q] = col[q].first;
+      rx[q] = col[q].second;
+    }
+    cholmod_rowadd(iperm_[k], r, l_, &cm_.c);
+    cholmod_free_sparse(&r, &cm_.c);
+    if (cm_.c.status != CHOLMOD_OK) throw Error(fmt::format("vapour system: CHOLMOD row-add of node {} failed", k));
+  }
+
+  void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
+    build_rhs(gr_, gas, u_bulk, u, static_cast<double*>(b_->x), nullptr);
+    cholmod_dense* x = cholmod_solve(CHOLMOD_A, l_, b_, &cm_.c);
+    const double* xv = static_cast<double*>(x->x);
+    for (std::int64_t i = 0; i < gr_.n; ++i)
+      if (gas[i]) u[i] = xv[i];
+    cholmod_free_dense(&x, &cm_.c);
+  }
+
+ private:
+  const VapourGraph& gr_;
+  std::vector<std::uint8_t> gas_;
+  Common cm_;
+  cholmod_sparse* a_ = nullptr;
+  cholmod_factor* l_ = nullptr;
+  cholmod_dense* b_ = nullptr;
+  std::vector<std::int64_t> iperm_;
+};
+
+}  // namespace
+
+std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& g, const std::vector<std::uint8_t>&) {
+  return std::make_unique<Reference>(g);
+}
+std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& g, const std::vector<std::uint8_t>& gas) {
+  return std::make_unique<RowAdd>(g, gas);
+}
+
+}  // namespace poredry::drying

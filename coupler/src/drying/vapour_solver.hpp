@@ -1,0 +1,34 @@
+#pragma once
+// Linear solvers of the vapour balance sum_j g_ij (u_j - u_i) = 0 over the gas nodes.
+// The matrix over all nodes has the Laplacian rows of gas nodes and identity rows for the
+// wet (Dirichlet) ones, so that a node turning to gas changes exactly one row and column.
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+namespace poredry::drying {
+
+// Graph of the vapour problem in compressed rows: neighbours of node i are
+// adj[start[i] .. start[i+1]), with conductances g; bulk[i] links node i to the bulk air.
+struct VapourGraph {
+  std::int64_t n = 0;
+  std::vector<std::int64_t> start, adj;
+  std::vector<double> g, bulk;
+};
+
+class VapourSolver {
+ public:
+  virtual ~VapourSolver() = default;
+  // Node k turns from Dirichlet to gas (solved).
+  virtual void set_gas(std::int64_t k) = 0;
+  // Solves for u on gas nodes; u holds the Dirichlet values on entry for wet nodes.
+  virtual void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) = 0;
+};
+
+// reference: assembles and factorises the gas submatrix from scratch at every solve.
+std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& graph, const std::vector<std::uint8_t>& gas);
+// exact: one symbolic analysis of the whole graph; a node turning to gas is a CHOLMOD
+// row-add on the simplicial LDL' factor.
+std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const std::vector<std::uint8_t>& gas);
+
+}  // namespace poredry::drying

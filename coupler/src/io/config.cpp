@@ -1,0 +1,172 @@
+#include "poredry/config.hpp"
+
+#include <fstream>
+#include <functional>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <toml++/toml.h>
+
+#include "poredry/error.hpp"
+
+namespace poredry {
+namespace {
+
+// One documented key: where it lives, its default as TOML text, and how to store it.
+struct Key {
+  std::string table, name, default_text, doc;
+  std::function<void(const toml::node&, RunConfig&, const std::string& where)> set;
+};
+
+double as_number(const toml::node& n, const std::string& where) {
+  if (auto v = n.value<double>()) return *v;
+  throw Error(fmt::format("{}: expected a number", where));
+}
+std::string as_string(const toml::node& n, const std::string& where) {
+  if (auto v = n.value<std::string>()) return *v;
+  throw Error(fmt::format("{}: expected a string in quotes", where));
+}
+
+const std::vector<Key>& schema() {
+  static const std::vector<Key> keys = {
+      {"environment", "temperature_K", "293.15", "gas and liquid temperature [K] (isothermal drying)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.temperature_K = as_number(n, w); }},
+      {"environment", "pressure_Pa", "101325.0", "total gas pressure P [Pa]",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.pressure_Pa = as_number(n, w); }},
+      {"environment", "relative_humidity", "0.0", "bulk air humidity p_v,inf / p_v*, in [0, 1)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.relative_humidity = as_number(n, w); }},
+      {"liquid", "surface_tension_N_m", "0.0727", "surface tension gamma [N/m] (water at 20 C)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.surface_tension_N_m = c.network.surface_tension_N_m = as_number(n, w); }},
+      {"liquid", "density_kg_m3", "998.2", "liquid density rho_l [kg/m^3]",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.liquid_density_kg_m3 = as_number(n, w); }},
+      {"liquid", "vapour_pressure_Pa", "", "saturation vapour pressure p_v* [Pa]; default: water at temperature_K (Buck 1996)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.vapour_pressure_Pa = as_number(n, w); }},
+      {"vapour", "diffusivity_m2_s", "2.5e-5", "binary diffusion coefficient delta of vapour in air [m^2/s]",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.diffusivity_m2_s = as_number(n, w); }},
+      {"vapour", "stefan", "true", "Stefan correction: solve for ln(P - p_v); false: linear Fick diffusion in p_v",
+       [](const toml::node& n, RunConfig& c, const std::string& w) {
+         auto v = n.value<bool>();
+         if (!v) throw Error(fmt::format("{}: expected true or false", w));
+         c.drying.stefan = *v;
+       }},
+      {"vapour", "molar_mass_kg_kmol", "18.015", "molar mass of the vapour [kg/kmol]",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.molar_mass_kg_kmol = as_number(n, w); }},
+      {"boundary_layer", "model", "\"grid\"", "\"grid\": lateral grid of gas nodes up to the thickness; \"column\": one resistance per surface pore",
+       [](const toml::node& n, RunConfig& c, const std::string& w) {
+         auto s = as_string(n, w);
+         if (s == "grid") c.drying.boundary_layer = BoundaryLayerModel::grid;
+         else if (s == "column") c.drying.boundary_layer = BoundaryLayerModel::column;
+         else throw Error(fmt::format("{} = \"{}\": use \"grid\" or \"column\"", w, s));
+       }},
+      {"boundary_layer", "thickness_m", "1.0e-3", "boundary-layer thickness s_BL above the top face [m]",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.boundary_layer_thickness_m = as_number(n, w); }},
+      {"boundary_layer", "cell_size_m", "", "lateral grid spacing [m]; default: twice the mean pore-to-pore distance",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.boundary_layer_cell_size_m = as_number(n, w); }},
+      {"network", "entry_radius", "\"inscribed\"", "throat entry radius: \"inscribed\" (P_e = 2 gamma / r) or \"msp\" (P_e = gamma / r)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) {
+         auto s = as_string(n, w);
+         if (s != "inscribed" && s != "msp") throw Error(fmt::format("{} = \"{}\": use \"inscribed\" or \"msp\"", w, s));
+         c.network.entry_radius = parse_entry_radius(s);
+       }},
+      {"solver", "mode", "\"exact\"", "\"exact\" (CHOLMOD row-add per jump), \"reference\" (refactorise every jump), \"batched\"",
+       [](const toml::node& n, RunConfig& c, const std::string& w) {
+         auto s = as_string(n, w);
+         if (s == "exact") c.drying.mode = SolverMode::exact;
+         else if (s == "reference") c.drying.mode = SolverMode::reference;
+         else if (s == "batched") c.drying.mode = SolverMode::batched;
+         else throw Error(fmt::format("{} = \"{}\": use \"exact\", \"reference\" or \"batched\"", w, s));
+       }},
+      {"solver", "jumps_per_solve", "1", "Haines jumps per vapour solve (> 1 only with mode = \"batched\")",
+       [](const toml::node& n, RunConfig& c, const std::string& w) {
+         auto v = n.value<std::int64_t>();
+         if (!v) throw Error(fmt::format("{}: expected a whole number", w));
+         c.drying.jumps_per_solve = static_cast<int>(*v);
+       }},
+  };
+  return keys;
+}
+
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> d(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) d[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t prev = d[0];
+    d[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      std::size_t cur = d[j];
+      d[j] = std::min({d[j] + 1, d[j - 1] + 1, prev + (a[i - 1] != b[j - 1])});
+      prev = cur;
+    }
+  }
+  return d[b.size()];
+}
+
+std::string suggestion(const std::string& word, const std::vector<std::string>& choices) {
+  std::string best;
+  std::size_t bd = 1000;
+  for (const auto& c : choices) {
+    std::size_t d = edit_distance(word, c);
+    if (d < bd) bd = d, best = c;
+  }
+  if (bd <= std::max<std::size_t>(2, word.size() / 3)) return fmt::format(" (did you mean '{}'?)", best);
+  return fmt::format(" (known: {})", fmt::join(choices, ", "));
+}
+
+}  // namespace
+
+RunConfig parse_config(const std::string& text, const std::string& source) {
+  toml::table root;
+  try {
+    root = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    throw Error(fmt::format("{}:{}:{}: {}", source, e.source().begin.line, e.source().begin.column, e.description()));
+  }
+  RunConfig cfg;
+  std::vector<std::string> tables;
+  for (const auto& k : schema())
+    if (std::find(tables.begin(), tables.end(), k.table) == tables.end()) tables.push_back(k.table);
+  for (auto&& [tname, tnode] : root) {
+    std::string t(tname.str());
+    int line = tnode.source().begin.line;
+    if (std::find(tables.begin(), tables.end(), t) == tables.end())
+      throw Error(fmt::format("{}:{}: unknown table [{}]{}", source, line, t, suggestion(t, tables)));
+    const toml::table* tab = tnode.as_table();
+    if (!tab) throw Error(fmt::format("{}:{}: '{}' must be a table [{}]", source, line, t, t));
+    std::vector<std::string> names;
+    for (const auto& k : schema())
+      if (k.table == t) names.push_back(k.name);
+    for (auto&& [kname, knode] : *tab) {
+      std::string key(kname.str());
+      std::string where = fmt::format("{}:{}: [{}] {}", source, knode.source().begin.line, t, key);
+      auto it = std::find_if(schema().begin(), schema().end(), [&](const Key& k) { return k.table == t && k.name == key; });
+      if (it == schema().end()) throw Error(fmt::format("{}: unknown key{}", where, suggestion(key, names)));
+      it->set(knode, cfg, where);
+    }
+  }
+  cfg.drying.validate();
+  return cfg;
+}
+
+RunConfig load_config(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(fmt::format("{}: cannot open the config file", path));
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parse_config(ss.str(), path);
+}
+
+std::string default_config_toml() {
+  std::string out = "# poredry run configuration: every key, at its default. SI units.\n";
+  std::string current;
+  for (const auto& k : schema()) {
+    if (k.table != current) {
+      out += fmt::format("\n[{}]\n", k.table);
+      current = k.table;
+    }
+    out += fmt::format("# {}\n", k.doc);
+    out += k.default_text.empty() ? fmt::format("# {} = ...\n", k.name) : fmt::format("{} = {}\n", k.name, k.default_text);
+  }
+  return out;
+}
+
+}  // namespace poredry
