@@ -321,12 +321,29 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
           if (k + 1 < nz) link(a, node(i, j, k + 1), m.c * hx * hy / (0.5 * (dz[k] + dz[k + 1])));
           if (k + 1 == nz) bulk[a] = m.c * hx * hy / (0.5 * dz[k]);
         }
+    // A surface pore feeds the bottom layer over its open face, taken as a square of its
+    // open area centred under the pore: each column it covers gets the share it covers, so
+    // the wet rate does not depend on how the grid cuts the surface.
     for (std::int64_t p = 0; p < np; ++p) {
       if (!std::isfinite(m.surface_pe[p])) continue;
       const auto& x = net.pore_centre[p];
-      std::int64_t i = std::clamp<std::int64_t>(static_cast<std::int64_t>((x[0] - net.box_lo[0]) / hx), 0, nx - 1);
-      std::int64_t j = std::clamp<std::int64_t>(static_cast<std::int64_t>((x[1] - net.box_lo[1]) / hy), 0, ny - 1);
-      link(p, node(i, j, 0), m.c * net.pore_surface_area[p] / (net.pore_surface_distance[p] + 0.5 * dz[0]));
+      const double area = net.pore_surface_area[p], half = 0.5 * std::sqrt(area);
+      const double g_total = m.c * area / (net.pore_surface_distance[p] + 0.5 * dz[0]);
+      double x0 = std::clamp(x[0] - half, net.box_lo[0], net.box_hi[0] - 2 * half);
+      double y0 = std::clamp(x[1] - half, net.box_lo[1], net.box_hi[1] - 2 * half);
+      double x1 = std::min(x0 + 2 * half, net.box_hi[0]), y1 = std::min(y0 + 2 * half, net.box_hi[1]);
+      x0 = std::max(x0, net.box_lo[0]);
+      y0 = std::max(y0, net.box_lo[1]);
+      const double covered = (x1 - x0) * (y1 - y0);
+      auto col = [&](double v, double lo, double hcell, std::int64_t ncell) {
+        return std::clamp<std::int64_t>(static_cast<std::int64_t>((v - lo) / hcell), 0, ncell - 1);
+      };
+      for (std::int64_t j = col(y0, net.box_lo[1], hy, ny); j <= col(y1, net.box_lo[1], hy, ny); ++j)
+        for (std::int64_t i = col(x0, net.box_lo[0], hx, nx); i <= col(x1, net.box_lo[0], hx, nx); ++i) {
+          double ox = std::min(x1, net.box_lo[0] + (i + 1) * hx) - std::max(x0, net.box_lo[0] + i * hx);
+          double oy = std::min(y1, net.box_lo[1] + (j + 1) * hy) - std::max(y0, net.box_lo[1] + j * hy);
+          if (ox > 0 && oy > 0) link(p, node(i, j, 0), g_total * ox * oy / covered);
+        }
     }
   }
   const std::int64_t n = np + n_bl_;

@@ -36,6 +36,20 @@ void build_rhs(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, doub
   }
 }
 
+// residual r = b - A u over the gas nodes (A from the graph), for iterative refinement
+void residual(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, double u_bulk, const std::vector<double>& u,
+              double* r) {
+  for (std::int64_t i = 0; i < gr.n; ++i) {
+    if (!gas[i]) {
+      r[i] = 0.0;
+      continue;
+    }
+    double s = gr.bulk[i] * (u_bulk - u[i]);
+    for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e) s += gr.g[e] * (u[gr.adj[e]] - u[i]);
+    r[i] = s;
+  }
+}
+
 double diagonal(const VapourGraph& gr, std::int64_t i) {
   double d = gr.bulk[i];
   for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e) d += gr.g[e];
@@ -44,7 +58,7 @@ double diagonal(const VapourGraph& gr, std::int64_t i) {
 
 class Reference : public VapourSolver {
  public:
-  explicit Reference(const VapourGraph& gr) : gr_(gr) {}
+  Reference(const VapourGraph& gr, const std::vector<std::uint8_t>&) : gr_(gr) {}
   void set_gas(std::int64_t) override {}
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
     std::vector<std::int64_t> compact(gr_.n, -1);
@@ -168,6 +182,14 @@ class RowAdd : public VapourSolver {
     for (std::int64_t i = 0; i < gr_.n; ++i)
       if (gas[i]) u[i] = xv[i];
     cholmod_free_dense(&x, &cm_.c);
+    // one step of iterative refinement: a factor carried through thousands of row-adds
+    // loses a few digits; the residual is computed from the graph itself
+    residual(gr_, gas, u_bulk, u, static_cast<double*>(b_->x));
+    cholmod_dense* dx = cholmod_solve(CHOLMOD_A, l_, b_, &cm_.c);
+    const double* dv = static_cast<double*>(dx->x);
+    for (std::int64_t i = 0; i < gr_.n; ++i)
+      if (gas[i]) u[i] += dv[i];
+    cholmod_free_dense(&dx, &cm_.c);
   }
 
  private:
@@ -180,13 +202,40 @@ class RowAdd : public VapourSolver {
   std::vector<std::int64_t> iperm_;
 };
 
+// The same graph with conductances divided by their mean: Laplacian rows of order one next
+// to the identity rows of the wet nodes (the solution u does not change).
+VapourGraph scaled(const VapourGraph& g) {
+  VapourGraph s = g;
+  double mean = 0;
+  for (double v : g.g) mean += v;
+  mean = g.g.empty() ? 1.0 : mean / g.g.size();
+  if (!(mean > 0)) mean = 1.0;
+  for (double& v : s.g) v /= mean;
+  for (double& v : s.bulk) v /= mean;
+  return s;
+}
+
+template <class Solver>
+class Owning : public VapourSolver {
+ public:
+  Owning(const VapourGraph& g, const std::vector<std::uint8_t>& gas) : graph_(scaled(g)), solver_(graph_, gas) {}
+  void set_gas(std::int64_t k) override { solver_.set_gas(k); }
+  void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
+    solver_.solve(gas, u_bulk, u);
+  }
+
+ private:
+  VapourGraph graph_;
+  Solver solver_;
+};
+
 }  // namespace
 
-std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& g, const std::vector<std::uint8_t>&) {
-  return std::make_unique<Reference>(g);
+std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& g, const std::vector<std::uint8_t>& gas) {
+  return std::make_unique<Owning<Reference>>(g, gas);
 }
 std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& g, const std::vector<std::uint8_t>& gas) {
-  return std::make_unique<RowAdd>(g, gas);
+  return std::make_unique<Owning<RowAdd>>(g, gas);
 }
 
 }  // namespace poredry::drying

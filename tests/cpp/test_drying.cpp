@@ -1,0 +1,250 @@
+// Drying against exact results (Stefan tube, free water surface) and invariants (mass,
+// monotone saturation, exact = reference, determinism), plus config errors.
+#include <cmath>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+#include "poredry/config.hpp"
+#include "poredry/drying.hpp"
+#include "poredry/error.hpp"
+#include "poredry/network.hpp"
+#include "poredry/particles.hpp"
+#include "test_util.hpp"
+
+using namespace poredry;
+
+namespace {
+
+// A straight chain of n equal pores below the top face: pore 0 is the surface pore.
+Network stefan_tube(int n, double V, double A, double L, double ds) {
+  Network net;
+  const double side = std::sqrt(A);
+  net.box_lo = {0, 0, 0};
+  net.box_hi = {side, side, n * L};
+  for (int k = 0; k < n; ++k) {
+    net.pore_volume.push_back(V);
+    net.pore_centre.push_back({side / 2, side / 2, n * L - ds - k * L});
+    net.pore_spheres.push_back({-1, -1, -1, -1});
+    net.pore_surface.push_back(k == 0);
+    net.pore_surface_area.push_back(k == 0 ? A : 0.0);
+    net.pore_surface_distance.push_back(k == 0 ? ds : 0.0);
+    net.pore_surface_entry_pressure.push_back(k == 0 ? 1000.0 : std::numeric_limits<double>::infinity());
+    if (k > 0) {
+      net.throat_conns.push_back({k - 1, k});
+      net.throat_area.push_back(A);
+      net.throat_radius.push_back(1e-4);
+      net.throat_length.push_back(L);
+      net.throat_entry_pressure.push_back(1000.0);
+    }
+  }
+  for (double v : net.pore_volume) net.void_volume += v;
+  return net;
+}
+
+std::vector<JumpRecord> dry_all(Drying& d) {
+  std::vector<JumpRecord> out;
+  JumpRecord r;
+  while (d.step(r)) out.push_back(r);
+  return out;
+}
+
+double duration_factor(const DryingOptions& o) {
+  const double P = o.pressure_Pa, pv = o.saturation_pressure(), pinf = o.bulk_vapour_pressure();
+  return o.stefan ? std::log((P - pinf) / (P - pv)) : (pv - pinf) / P;
+}
+
+}  // namespace
+
+class StefanTube : public ::testing::TestWithParam<std::tuple<BoundaryLayerModel, bool>> {};
+
+TEST_P(StefanTube, EmptyingTimeGrowsLinearlyWithDepth) {
+  auto [bl, stefan] = GetParam();
+  const int n = 30;
+  const double V = 2e-12, A = 4e-8, L = 1.5e-4, ds = 5e-5;
+  Network net = stefan_tube(n, V, A, L, ds);
+  DryingOptions o;
+  o.boundary_layer = bl;
+  o.stefan = stefan;
+  o.relative_humidity = 0.3;
+  o.boundary_layer_thickness_m = 7e-4;
+  o.boundary_layer_cell_size_m = std::sqrt(A);  // one column over the tube: a 1-D problem
+  Drying d(net, o);
+  auto rec = dry_all(d);
+  ASSERT_EQ(rec.size(), static_cast<std::size_t>(n));
+  // slope = rho V L R T / (A delta P M ln((P - p_inf)/(P - p*)))
+  const double slope = o.liquid_density_kg_m3 * V * L * o.gas_constant_J_kmol_K * o.temperature_K /
+                       (A * o.diffusivity_m2_s * o.pressure_Pa * o.molar_mass_kg_kmol * duration_factor(o));
+  const double first = slope * (ds + o.boundary_layer_thickness_m) / L;
+  double prev = 0, prev_duration = 0;
+  for (int k = 0; k < n; ++k) {
+    EXPECT_EQ(rec[k].emptied_pore, k);  // a receding front
+    double duration = rec[k].time_s - prev;
+    if (k == 0) EXPECT_NEAR(duration / first, 1.0, 1e-9);
+    if (k > 0) EXPECT_NEAR((duration - prev_duration) / slope, 1.0, 1e-9) << "pore " << k;
+    prev = rec[k].time_s;
+    prev_duration = duration;
+  }
+  EXPECT_NEAR(d.liquid_mass(), 0.0, 1e-30);
+}
+
+INSTANTIATE_TEST_SUITE_P(Models, StefanTube,
+                         ::testing::Combine(::testing::Values(BoundaryLayerModel::grid, BoundaryLayerModel::column),
+                                            ::testing::Bool()));
+
+TEST(Drying, FreeSurfaceRateIsReachedForThickBoundaryLayers) {
+  // Fully wet surface: E = E0 s_BL / (s_BL + d), d ~ the depth of the surface pores' centres
+  // (a quarter diameter in a dense packing): within 3 % from 20 diameters on.
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/mono500.dump");
+  Network net = build_network(ps, {});
+  const double diameter = 2 * ps.radius[0];
+  double prev_ratio = 0;
+  for (double k : {2.0, 5.0, 10.0, 20.0, 50.0}) {
+    DryingOptions o;
+    o.boundary_layer_thickness_m = k * diameter;
+    Drying d(net, o);
+    JumpRecord r;
+    ASSERT_TRUE(d.step(r));
+    double ratio = r.evaporation_rate_kg_s / d.free_surface_rate();
+    std::printf("  s_BL = %4.0f diameters: E/E0 = %.5f\n", k, ratio);
+    EXPECT_GT(ratio, prev_ratio);  // approaches 1 from below
+    EXPECT_LT(ratio, 1.0);
+    if (k >= 20) EXPECT_NEAR(ratio, 1.0, 0.03);
+    prev_ratio = ratio;
+  }
+}
+
+TEST(Drying, WetRateIsGridIndependent) {
+  // The default lateral spacing (twice the mean pore distance, about one mean diameter here)
+  // against grids refined 2x and 4x: the fully wet rate converges from below; the default
+  // is within 1 % of the 4x refined grid (measured 0.84 %).
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  double sum = 0;
+  for (double l : net.throat_length) sum += l;
+  const double h = 2 * sum / net.n_throats();
+  double rate[3];
+  int i = 0;
+  for (double cell : {0.0, h / 2, h / 4}) {
+    DryingOptions o;
+    o.boundary_layer_cell_size_m = cell;
+    Drying d(net, o);
+    JumpRecord r;
+    ASSERT_TRUE(d.step(r));
+    rate[i++] = r.evaporation_rate_kg_s;
+  }
+  EXPECT_LT(rate[0], rate[1]);
+  EXPECT_LT(rate[1], rate[2]);
+  EXPECT_NEAR(rate[0] / rate[2], 1.0, 0.01);
+}
+
+// LIGGGHTS packings of 500 particles (poredry pack --particles 500 --seed 1)
+class MassBalance : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(MassBalance, LiquidPlusEvaporatedIsConserved) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/" + GetParam());
+  Network net = build_network(ps, {});
+  Drying d(net, {});
+  const double m0 = d.initial_liquid_mass();
+  double integral = 0, prev_t = 0, prev_s = 1.0;
+  JumpRecord r;
+  while (d.step(r)) {
+    integral += r.evaporation_rate_kg_s * (r.time_s - prev_t);
+    prev_t = r.time_s;
+    ASSERT_LE(r.saturation, prev_s);  // saturation never rises
+    prev_s = r.saturation;
+  }
+  // pores closed in by overlapping particles (all throats of zero area) never see gas
+  std::int64_t enclosed = 0;
+  for (double v : d.liquid_volume()) enclosed += v > 0;
+  if (enclosed) EXPECT_NE(d.stop_reason().find("none evaporating"), std::string::npos);
+  EXPECT_LT(d.liquid_mass() / m0, 1e-3);
+  EXPECT_NEAR((m0 - d.liquid_mass() - integral) / m0, 0.0, 1e-12);
+  EXPECT_NEAR((m0 - d.liquid_mass() - d.evaporated_mass()) / m0, 0.0, 1e-12);
+}
+
+INSTANTIATE_TEST_SUITE_P(MonoAndPoly, MassBalance, ::testing::Values("mono500.dump", "poly500.dump"));
+
+TEST(Drying, ExactEqualsReference) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions exact, reference;
+  reference.mode = SolverMode::reference;
+  Drying a(net, exact), b(net, reference);
+  auto ra = dry_all(a), rb = dry_all(b);
+  ASSERT_EQ(ra.size(), rb.size());
+  for (std::size_t k = 0; k < ra.size(); ++k) {
+    ASSERT_EQ(ra[k].emptied_pore, rb[k].emptied_pore) << "jump " << k;
+    ASSERT_NEAR(ra[k].time_s / rb[k].time_s, 1.0, 1e-9) << "jump " << k;
+  }
+}
+
+TEST(Drying, LatticeTiesAreDeterministic) {
+  // FCC: every throat has the same entry pressure; ties break on the pore index
+  auto ps = fixtures::fcc_block(2, 1e-4);
+  Network net = build_network(ps, {});
+  Drying a(net, {}), b(net, {});
+  auto ra = dry_all(a), rb = dry_all(b);
+  ASSERT_EQ(ra.size(), rb.size());
+  for (std::size_t k = 0; k < ra.size(); ++k) ASSERT_EQ(ra[k].emptied_pore, rb[k].emptied_pore);
+  EXPECT_EQ(a.liquid_mass(), 0.0);
+}
+
+TEST(Drying, ExtremesStayFiniteAndConserveMass) {
+  auto ps = fixtures::random_packing(150, 1e-4, 3e-4, 2e-3, 12, 0.0);
+  Network net = build_network(ps, {});
+  for (auto [T, rh] : {std::pair{353.15, 0.0}, std::pair{293.15, 0.99}}) {
+    DryingOptions o;
+    o.temperature_K = T;
+    o.relative_humidity = rh;
+    Drying d(net, o);
+    auto rec = dry_all(d);
+    ASSERT_FALSE(rec.empty());
+    for (const auto& r : rec) ASSERT_TRUE(std::isfinite(r.time_s) && r.evaporation_rate_kg_s > 0);
+    EXPECT_NEAR((d.initial_liquid_mass() - d.liquid_mass() - d.evaporated_mass()) / d.initial_liquid_mass(), 0.0, 1e-12);
+  }
+}
+
+TEST(Drying, OnePoreAndAClusterWithoutGasAccess) {
+  Network one = stefan_tube(1, 1e-12, 1e-8, 1e-4, 3e-5);
+  Drying d(one, {});
+  auto rec = dry_all(d);
+  ASSERT_EQ(rec.size(), 1u);
+  EXPECT_EQ(d.stop_reason(), "dry: every pore is empty");
+  // cut the chain: pores below a closed throat never see gas
+  Network cut = stefan_tube(5, 1e-12, 1e-8, 1e-4, 3e-5);
+  cut.throat_entry_pressure[2] = std::numeric_limits<double>::infinity();
+  cut.throat_area[2] = 0.0;
+  Drying e(cut, {});
+  rec = dry_all(e);
+  EXPECT_EQ(rec.size(), 3u);
+  EXPECT_NE(e.stop_reason().find("1 liquid cluster(s) left, none evaporating"), std::string::npos) << e.stop_reason();
+  EXPECT_NEAR(e.liquid_mass(), 2 * 1e-12 * 998.2, 1e-24);
+}
+
+namespace {
+void expect_config_error(const std::string& toml, const std::string& fragment) {
+  try {
+    parse_config(toml, "cfg.toml");
+    FAIL() << "no error for:\n" << toml;
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+  }
+}
+}  // namespace
+
+TEST(Config, DefaultsParseAndBadValuesAreRefused) {
+  RunConfig c = parse_config(default_config_toml(), "defaults");
+  EXPECT_EQ(c.drying.pressure_Pa, 101325.0);
+  EXPECT_NEAR(c.drying.saturation_pressure(), 2338.8, 1.0);  // DESIGN.md: 2338.8 Pa at 20 C
+  expect_config_error("[environment]\ntemperature_K = 380.0\n", "temperature_K = 380: water boils at 373.");
+  expect_config_error("[liquid]\nvapour_pressure_Pa = 2e5\n", "vapour_pressure_Pa = 200000 is not below");
+  expect_config_error("[environment]\nrelative_humidity = 1.2\n", "relative_humidity = 1.2: must be in [0, 1)");
+  expect_config_error("[environment]\nrelative_humidity = -0.1\n", "relative_humidity = -0.1");
+  expect_config_error("[boundary_layer]\nthickness_m = 0.0\n", "[boundary_layer] thickness_m = 0: must be a positive");
+  expect_config_error("[vapour]\ndiffusivity_m2_s = -1.0\n", "[vapour] diffusivity_m2_s = -1: must be a positive");
+  expect_config_error("[environment]\ntemperatur_K = 300.0\n", "cfg.toml:2: [environment] temperatur_K: unknown key (did you mean 'temperature_K'?)");
+  expect_config_error("[enviroment]\n", "unknown table [enviroment] (did you mean 'environment'?)");
+  expect_config_error("[solver]\njumps_per_solve = 5\n", "needs mode = \"batched\"");
+  expect_config_error("[boundary_layer]\nmodel = \"grdi\"\n", "use \"grid\" or \"column\"");
+}
