@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job on the built-in default scene (DESIGN.md section 1): installs what is
 # missing, builds, packs the `poly` aggregate (2,000 spheres, radii 50-150 um) with
-# LIGGGHTS and builds its pore network. Results in runs/default/ (or $1).
+# LIGGGHTS, builds its pore network and dries it (exact mode, 1 mm boundary layer into dry
+# air at 20 C). Results in runs/default/ (or $1).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
@@ -10,6 +11,8 @@ out="${1:-runs/default}"
 mkdir -p "$out"
 ./build/poredry pack --preset poly --particles 2000 --seed 1 --out "$out/pack" --quiet
 ./build/poredry network "$out/pack/packing.dump" --out "$out/network.h5" --vtk "$out/vtk"
+./build/poredry dry --network "$out/network.h5" --out "$out/dry" --snapshot-every 1000
 echo
 echo "[run] packing: $out/pack/summary.json and $out/pack/packing.dump"
 echo "[run] network: $out/network.h5; for ParaView: $out/vtk/{pores,throats,particles}.vtp"
+echo "[run] drying curve: $out/dry/drying.csv (summary $out/dry/summary.json, states $out/dry/snapshots.h5)"

@@ -1,4 +1,6 @@
 // `poredry dry` and `poredry config`: dry a network, one Haines jump at a time.
+#include <sys/resource.h>
+
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -107,6 +109,9 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   j["peak_clusters"] = peak_clusters;
   j["free_surface_rate_kg_s"] = e0;
   j["wall_time_s"] = elapsed();
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  j["peak_memory_mib"] = usage.ru_maxrss / 1024.0;
   j["stop_reason"] = interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached";
   j["options"] = {{"temperature_K", cfg.drying.temperature_K},
                   {"pressure_Pa", cfg.drying.pressure_Pa},

@@ -1,0 +1,120 @@
+"""`poredry dry` and `poredry config`: the output contract of DESIGN.md section 7, config
+errors from the command line, interruption."""
+import csv
+import json
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import BIN, ROOT, run
+
+FIXTURE = ROOT / "tests" / "fixtures" / "mono500.dump"
+
+
+def rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def dried(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dry")
+    run(["network", FIXTURE, "--out", out / "net.h5"])
+    run(["dry", "--network", out / "net.h5", "--out", out / "run", "--snapshot-every", 500, "--quiet"])
+    return out
+
+
+def test_drying_csv_and_summary(dried):
+    r = rows(dried / "run" / "drying.csv")
+    for col in ["step", "time_s", "saturation", "evaporation_rate_kg_s", "n_clusters", "emptied_pore"]:
+        assert col in r[0]
+    s = json.loads((dried / "run" / "summary.json").read_text())
+    for key in ["total_drying_time_s", "n_pores", "n_jumps", "initial_liquid_mass_kg", "mass_balance_error",
+                "wall_time_s", "options"]:
+        assert key in s
+    assert len(r) == s["n_jumps"]
+    t = np.array([float(x["time_s"]) for x in r])
+    sat = np.array([float(x["saturation"]) for x in r])
+    rate = np.array([float(x["evaporation_rate_kg_s"]) for x in r])
+    assert (np.diff(t) > 0).all() and (np.diff(sat) <= 0).all()
+    assert t[-1] == pytest.approx(s["total_drying_time_s"], rel=1e-15)
+    # the integral of the rate over time is the liquid that left, to round-off
+    dt = np.diff(np.concatenate([[0.0], t]))
+    evaporated = float(np.sum(rate * dt))
+    m0 = s["initial_liquid_mass_kg"]
+    assert evaporated + s["remaining_liquid_mass_kg"] == pytest.approx(m0, rel=1e-12)
+    assert abs(s["mass_balance_error"]) < 1e-12
+    with h5py.File(dried / "net.h5") as f:
+        assert s["n_pores"] == f["pore.volume"].shape[0]
+        assert m0 == pytest.approx(f["pore.volume"][:].sum() * 998.2, rel=1e-12)
+
+
+def test_snapshots_hold_the_vapour_problem(dried):
+    s = json.loads((dried / "run" / "summary.json").read_text())
+    with h5py.File(dried / "run" / "snapshots.h5") as f:
+        names = sorted(f)
+        assert names[0] == "step_000000" and "step_000500" in names
+        g = f["step_000500"]
+        n = s["n_pores"]
+        assert g["pore.liquid_volume"].shape == (n,) and g["pore.cluster"].shape == (n,)
+        nodes = g["vapour.pv"].shape[0]
+        assert nodes > n  # boundary-layer nodes after the pores
+        conns = g["vapour.conns"][:]
+        assert conns.shape[1] == 2 and conns.max() < nodes
+        assert g["vapour.conductance"].shape == (conns.shape[0],)
+        d = g["vapour.dirichlet"][:]
+        assert d.dtype == bool
+        pv = g["vapour.pv"][:]
+        # wet pores sit at p_v* = 2338 Pa, the gas below it, the boundary layer towards 0
+        wet = g["pore.liquid_volume"][:] > 0
+        assert np.allclose(pv[:n][wet], s["options"]["vapour_pressure_Pa"], rtol=1e-12)
+        assert (pv[n:] < s["options"]["vapour_pressure_Pa"]).all() and (pv[n:] > 0).all()
+        assert (d[:n] == wet).all() and not d[n:].any()
+        # the solved field balances: net flux into every gas pore is zero
+        gas = np.where(~d)[0]
+        u = np.log(101325.0 - pv)
+        net = np.zeros(nodes)
+        gcond = g["vapour.conductance"][:]
+        np.add.at(net, conns[:, 0], gcond * (u[conns[:, 1]] - u[conns[:, 0]]))
+        np.add.at(net, conns[:, 1], gcond * (u[conns[:, 0]] - u[conns[:, 1]]))
+        pore_gas = gas[gas < n]
+        scale = np.abs(gcond).max() * np.abs(u).max()
+        assert np.abs(net[pore_gas]).max() < 1e-9 * scale
+
+
+def test_config_defaults_and_errors(tmp_path):
+    p = run(["config", "--defaults"])
+    (tmp_path / "d.toml").write_text(p.stdout)
+    assert "ok" in run(["config", "--check", tmp_path / "d.toml"]).stdout
+    for key in ["temperature_K", "relative_humidity", "thickness_m", "diffusivity_m2_s", "mode", "jumps_per_solve"]:
+        assert key in p.stdout
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[environment]\nrelative_humidty = 0.5\n")
+    p = run(["dry", FIXTURE, "--config", bad, "--out", tmp_path / "o"], check=False)
+    assert p.returncode == 2
+    assert f"{bad}:2: [environment] relative_humidty: unknown key (did you mean 'relative_humidity'?)" in p.stderr
+    bad.write_text("[environment]\ntemperature_K = 400.0\n")
+    p = run(["dry", FIXTURE, "--config", bad, "--out", tmp_path / "o"], check=False)
+    assert p.returncode == 2 and "water boils at" in p.stderr
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_interrupt_keeps_the_results_so_far(tmp_path):
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text('[solver]\nmode = "reference"\n')  # slow on purpose: time to interrupt
+    proc = subprocess.Popen([str(BIN), "dry", str(FIXTURE), "--config", str(cfg), "--out", str(tmp_path / "o")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.5)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out + err
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["stop_reason"] == "interrupted"
+    r = rows(tmp_path / "o" / "drying.csv")
+    assert 0 < len(r) == s["n_jumps"] < s["n_pores"]
+    assert not list((tmp_path / "o").glob("*.tmp"))
