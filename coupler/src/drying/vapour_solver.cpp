@@ -1,6 +1,7 @@
 #include "vapour_solver.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cholmod.h>
 
 #include <fmt/format.h>
@@ -182,9 +183,25 @@ class RowAdd : public VapourSolver {
     for (std::int64_t i = 0; i < gr_.n; ++i)
       if (gas[i]) u[i] = xv[i];
     cholmod_free_dense(&x, &cm_.c);
-    // one step of iterative refinement: a factor carried through thousands of row-adds
-    // loses a few digits; the residual is computed from the graph itself
-    residual(gr_, gas, u_bulk, u, static_cast<double*>(b_->x));
+    // Iterative refinement when needed: a factor carried through thousands of row-adds
+    // loses digits. The residual comes from the graph itself (cheaper than a solve);
+    // refine while it is above 1e-13 of the right-hand side (at most twice).
+    double bmax = 0;
+    for (std::int64_t i = 0; i < gr_.n; ++i)
+      if (gas[i]) bmax = std::max(bmax, std::abs(static_cast<double*>(b_->x)[i]));
+    for (int pass = 0; pass < 2; ++pass) {
+      residual(gr_, gas, u_bulk, u, static_cast<double*>(b_->x));
+      double rmax = 0;
+      for (std::int64_t i = 0; i < gr_.n; ++i) rmax = std::max(rmax, std::abs(static_cast<double*>(b_->x)[i]));
+      if (rmax <= 1e-13 * bmax) break;
+      ++refinements_;
+      refine_once(gas, u);
+    }
+  }
+  std::int64_t refinements_ = 0;
+
+ private:
+  void refine_once(const std::vector<std::uint8_t>& gas, std::vector<double>& u) {
     cholmod_dense* dx = cholmod_solve(CHOLMOD_A, l_, b_, &cm_.c);
     const double* dv = static_cast<double*>(dx->x);
     for (std::int64_t i = 0; i < gr_.n; ++i)
@@ -192,7 +209,6 @@ class RowAdd : public VapourSolver {
     cholmod_free_dense(&dx, &cm_.c);
   }
 
- private:
   const VapourGraph& gr_;
   std::vector<std::uint8_t> gas_;
   Common cm_;
