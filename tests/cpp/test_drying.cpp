@@ -248,3 +248,26 @@ TEST(Config, DefaultsParseAndBadValuesAreRefused) {
   expect_config_error("[solver]\njumps_per_solve = 5\n", "needs mode = \"batched\"");
   expect_config_error("[boundary_layer]\nmodel = \"grdi\"\n", "use \"grid\" or \"column\"");
 }
+
+TEST(Drying, BatchedSolvesApproximateTheExactRun) {
+  // Reusing the vapour field for K jumps is an approximation: the run still conserves mass
+  // to round-off and ends dry; its total drying time stays close to the exact one (measured:
+  // printed below; the bound is loose on purpose, the benchmark reports the error).
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  Drying exact(net, {});
+  auto re = dry_all(exact);
+  for (int k : {2, 10}) {
+    DryingOptions o;
+    o.mode = SolverMode::batched;
+    o.jumps_per_solve = k;
+    Drying b(net, o);
+    auto rb = dry_all(b);
+    double err = b.time() / exact.time() - 1.0;
+    std::printf("  jumps_per_solve = %d: total drying time %+.3f %% vs exact\n", k, 100 * err);
+    EXPECT_NEAR((b.initial_liquid_mass() - b.liquid_mass() - b.evaporated_mass()) / b.initial_liquid_mass(), 0.0, 1e-12);
+    EXPECT_NEAR(b.liquid_mass(), exact.liquid_mass(), 1e-20);
+    EXPECT_LT(std::abs(err), 0.25);
+    EXPECT_GT(std::abs(err), 0.0);  // it is an approximation: not the exact sequence
+  }
+}

@@ -139,7 +139,13 @@ class RowAdd : public VapourSolver {
     a_ = cholmod_triplet_to_sparse(t, k, &cm_.c);
     cholmod_free_triplet(&t, &cm_.c);
     l_ = cholmod_analyze(a_, &cm_.c);
-    cholmod_factorize(a_, l_, &cm_.c);
+    // Factorise without the explicit zeros: the factor holds only what the gas nodes fill
+    // in and grows with every row-add, so early solves (mostly wet network) stay cheap.
+    // The fill-reducing order is still that of the whole graph.
+    cholmod_sparse* m0 = cholmod_copy_sparse(a_, &cm_.c);
+    cholmod_drop(0.0, m0, &cm_.c);
+    cholmod_factorize(m0, l_, &cm_.c);
+    cholmod_free_sparse(&m0, &cm_.c);
     if (cm_.c.status != CHOLMOD_OK) throw Error("vapour system: CHOLMOD factorisation failed");
     const int* perm = static_cast<int*>(l_->Perm);
     iperm_.resize(n);
