@@ -2,6 +2,7 @@
 // Isothermal drying of a pore network by invasion percolation driven by vapour diffusion
 // (with Stefan correction) through the gas-filled pores and a boundary layer, one Haines
 // jump at a time (DESIGN.md section 4). Knows the network, nothing after it.
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -79,7 +80,7 @@ class Drying {
   double time() const { return time_; }
   double saturation() const;
   double liquid_mass() const;       // kg
-  double evaporated_mass() const { return evaporated_; }  // kg, integral of the rate
+  double evaporated_mass() const { return evaporated_ + evaporated_comp_; }  // kg, integral of the rate
   double initial_liquid_mass() const { return initial_mass_; }
   std::int64_t n_clusters() const;
   std::int64_t n_pores() const { return static_cast<std::int64_t>(net_.n_pores()); }
@@ -98,7 +99,13 @@ class Drying {
   DryingOptions opt_;
   std::unique_ptr<Impl> impl_;
   std::vector<double> liquid_;
-  double time_ = 0, evaporated_ = 0, initial_mass_ = 0;
+  double time_ = 0, evaporated_ = 0, evaporated_comp_ = 0, initial_mass_ = 0;
+  double liquid_total_ = 0;  // m^3, kept up to date (saturation every jump without a sum)
+  void add_evaporated(double m) {  // Neumaier: millions of small terms into one sum
+    double t = evaporated_ + m;
+    evaporated_comp_ += std::abs(evaporated_) >= std::abs(m) ? (evaporated_ - t) + m : (m - t) + evaporated_;
+    evaporated_ = t;
+  }
   std::int64_t n_bl_ = 0;
   std::string stop_reason_;
 };

@@ -197,6 +197,7 @@ struct Drying::Impl {
       if (find(s) != s || s == keep) continue;
       std::int64_t nc = static_cast<std::int64_t>(clusters.size());
       clusters.emplace_back();
+      alive.push_back(nc);
       Cluster& cl = clusters.back();
       cl.alive = true;
       cl.size = static_cast<std::int64_t>(members[s].size());
@@ -213,6 +214,17 @@ struct Drying::Impl {
     for (auto q : visited_) mark_[q] = -1;
   }
   std::array<std::int64_t, 3> grid{0, 0, 0};
+  // wet pores that touch gas (vapour neighbours or the bulk): the only ones that evaporate
+  std::vector<std::int64_t> interface_list;
+  std::vector<std::uint8_t> in_interface;
+  std::vector<std::int64_t> alive;  // ids of live clusters (compacted as they die)
+  std::vector<double> rate;         // per cluster id, kg/s
+  void add_interface(std::int64_t p) {
+    if (!in_interface[p]) {
+      in_interface[p] = 1;
+      interface_list.push_back(p);
+    }
+  }
   std::vector<std::int64_t> mark_;
   std::vector<std::int64_t> visited_;
 };
@@ -388,6 +400,14 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   }
   for (std::int64_t p = 0; p < np; ++p)
     if (std::isfinite(m.surface_pe[p])) m.lower_threshold(p, m.surface_pe[p]);
+  for (std::size_t c = 0; c < m.clusters.size(); ++c) m.alive.push_back(static_cast<std::int64_t>(c));
+  m.in_interface.assign(np, 0);
+  for (std::int64_t p = 0; p < np; ++p) {
+    bool touches = m.graph.bulk[p] > 0;
+    for (std::int64_t e = m.graph.start[p]; e < m.graph.start[p + 1]; ++e) touches = touches || m.gas[m.graph.adj[e]];
+    if (touches) m.add_interface(p);
+  }
+  for (double v : liquid_) liquid_total_ += v;
   if (opt_.mode == SolverMode::reference)
     m.solver = drying::make_reference_solver(m.graph, m.gas);
   else
@@ -397,20 +417,23 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
 Drying::~Drying() = default;
 
 double Drying::saturation() const {
-  double l = 0;
-  for (double v : liquid_) l += v;
-  return net_.void_volume > 0 ? l / net_.void_volume : 0.0;
+  return net_.void_volume > 0 ? std::max(0.0, liquid_total_) / net_.void_volume : 0.0;
 }
 
 double Drying::liquid_mass() const {
-  double l = 0;
-  for (double v : liquid_) l += v;
-  return l * opt_.liquid_density_kg_m3;
+  // summed afresh: the mass balance compares it with the evaporated mass
+  double l = 0, comp = 0;
+  for (double v : liquid_) {  // Neumaier summation
+    double t = l + v;
+    comp += std::abs(l) >= std::abs(v) ? (l - t) + v : (v - t) + l;
+    l = t;
+  }
+  return (l + comp) * opt_.liquid_density_kg_m3;
 }
 
 std::int64_t Drying::n_clusters() const {
   std::int64_t k = 0;
-  for (const auto& c : impl_->clusters) k += c.alive && c.size > 0;
+  for (auto c : impl_->alive) k += impl_->clusters[c].alive && impl_->clusters[c].size > 0;
   return k;
 }
 
@@ -456,30 +479,42 @@ bool Drying::step(JumpRecord& rec) {
     m.jumps_since_solve = 0;
   }
   // evaporation from every wet pore that touches gas; each cluster drains through its entry pore
-  std::vector<double> rate(m.clusters.size(), 0.0);
-  for (std::int64_t p = 0; p < m.np; ++p) {
-    if (m.label[p] < 0) continue;
+  std::size_t keep = 0;  // compact the lists as pores empty and clusters die
+  for (std::int64_t c : m.alive)
+    if (m.clusters[c].alive && m.clusters[c].size > 0) m.alive[keep++] = c;
+  m.alive.resize(keep);
+  if (m.rate.size() < m.clusters.size()) m.rate.resize(m.clusters.size(), 0.0);
+  for (std::int64_t c : m.alive) m.rate[c] = 0.0;
+  keep = 0;
+  for (std::int64_t p : m.interface_list) {
+    if (m.label[p] < 0) {
+      m.in_interface[p] = 0;
+      continue;
+    }
+    m.interface_list[keep++] = p;
     double f = m.graph.bulk[p] * (m.u_bulk - m.u_star);
     for (std::int64_t e = m.graph.start[p]; e < m.graph.start[p + 1]; ++e) {
       std::int64_t j = m.graph.adj[e];
       if (m.gas[j]) f += m.graph.g[e] * (m.u[j] - m.u_star);
     }
     m.pore_flux[p] = f;
-    rate[m.label[p]] += f;
+    m.rate[m.label[p]] += f;
   }
+  m.interface_list.resize(keep);
   double dt = kInf;
   std::vector<std::pair<std::int64_t, std::int64_t>> active;  // (cluster, entry pore)
   std::int64_t waiting = 0;
-  for (std::size_t c = 0; c < m.clusters.size(); ++c) {
-    if (!m.clusters[c].alive || m.clusters[c].size == 0) continue;
-    std::int64_t e = m.entry_pore(static_cast<std::int64_t>(c));
-    if (e < 0 || !(rate[c] > 0)) {
+  for (std::int64_t c : m.alive) {
+    std::int64_t e = m.entry_pore(c);
+    if (e < 0 || !(m.rate[c] > 0)) {
       ++waiting;
       continue;
     }
-    active.push_back({static_cast<std::int64_t>(c), e});
-    dt = std::min(dt, rho * liquid_[e] / rate[c]);
+    active.push_back({c, e});
+    dt = std::min(dt, rho * liquid_[e] / m.rate[c]);
   }
+  std::sort(active.begin(), active.end());
+  const std::vector<double>& rate = m.rate;
   if (active.empty()) {
     stop_reason_ = waiting ? fmt::format("{} liquid cluster(s) left, none evaporating (no gas access or zero rate)", waiting)
                            : "dry: every pore is empty";
@@ -490,13 +525,13 @@ bool Drying::step(JumpRecord& rec) {
   for (auto [c, e] : active) {
     total_rate += rate[c];
     double tc = rho * liquid_[e] / rate[c];
-    if (tc <= dt * (1 + 1e-12)) {
-      evaporated_ += rho * liquid_[e];
+    double dv = tc <= dt * (1 + 1e-12) ? liquid_[e] : rate[c] * dt / rho;
+    add_evaporated(rho * dv);
+    liquid_total_ -= dv;
+    if (dv == liquid_[e]) {
       liquid_[e] = 0.0;
       emptied.push_back(e);
     } else {
-      double dv = rate[c] * dt / rho;
-      evaporated_ += rho * dv;
       liquid_[e] -= dv;
       m.clusters[c].partial = e;
     }
@@ -506,15 +541,20 @@ bool Drying::step(JumpRecord& rec) {
   for (std::int64_t p : emptied) {
     std::int64_t c = m.label[p];
     m.label[p] = -1;
+    m.in_interface[p] = 0;
     m.threshold[p] = kInf;
     m.gas[p] = 1;
     m.solver->set_gas(p);
     m.relabel(c, p);
     for (std::int64_t e = m.tstart[p]; e < m.tstart[p + 1]; ++e) {
       std::int64_t q = m.tadj[e];
-      if (m.label[q] >= 0) m.lower_threshold(q, m.tpe[e]);
+      if (m.label[q] >= 0) {
+        m.lower_threshold(q, m.tpe[e]);
+        m.add_interface(q);
+      }
     }
   }
+  if (liquid_total_ < 0) liquid_total_ = 0;  // round-off at the very end
   ++m.jumps_since_solve;
   rec.step += 1;
   rec.time_s = time_;

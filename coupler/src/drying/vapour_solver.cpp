@@ -151,8 +151,12 @@ class RowAdd : public VapourSolver {
     iperm_.resize(n);
     for (std::int64_t i = 0; i < n; ++i) iperm_[perm[i]] = i;
     b_ = cholmod_zeros(n, 1, CHOLMOD_REAL, &cm_.c);
+    work_.assign(n, 0.0);
   }
   ~RowAdd() override {
+    cholmod_free_dense(&x_, &cm_.c);
+    cholmod_free_dense(&y_, &cm_.c);
+    cholmod_free_dense(&e_, &cm_.c);
     cholmod_free_dense(&b_, &cm_.c);
     cholmod_free_factor(&l_, &cm_.c);
     cholmod_free_sparse(&a_, &cm_.c);
@@ -161,6 +165,7 @@ class RowAdd : public VapourSolver {
   void set_gas(std::int64_t k) override {
     if (gas_[k]) return;
     gas_[k] = 1;
+    update_rhs(k);
     // column k of the new matrix, in the factor's permuted order
     std::vector<std::pair<int, double>> col;
     col.emplace_back(static_cast<int>(iperm_[k]), diagonal(gr_, k));
@@ -183,37 +188,75 @@ class RowAdd : public VapourSolver {
   }
 
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
-    build_rhs(gr_, gas, u_bulk, u, static_cast<double*>(b_->x), nullptr);
-    cholmod_dense* x = cholmod_solve(CHOLMOD_A, l_, b_, &cm_.c);
-    const double* xv = static_cast<double*>(x->x);
-    for (std::int64_t i = 0; i < gr_.n; ++i)
-      if (gas[i]) u[i] = xv[i];
-    cholmod_free_dense(&x, &cm_.c);
-    // Iterative refinement when needed: a factor carried through thousands of row-adds
-    // loses digits. The residual comes from the graph itself (cheaper than a solve);
-    // refine while it is above 1e-13 of the right-hand side (at most twice).
-    double bmax = 0;
-    for (std::int64_t i = 0; i < gr_.n; ++i)
-      if (gas[i]) bmax = std::max(bmax, std::abs(static_cast<double*>(b_->x)[i]));
-    for (int pass = 0; pass < 2; ++pass) {
-      residual(gr_, gas, u_bulk, u, static_cast<double*>(b_->x));
-      double rmax = 0;
-      for (std::int64_t i = 0; i < gr_.n; ++i) rmax = std::max(rmax, std::abs(static_cast<double*>(b_->x)[i]));
-      if (rmax <= 1e-13 * bmax) break;
-      ++refinements_;
-      refine_once(gas, u);
+    if (!rhs_ready_) {  // first solve: the right-hand side from scratch, then kept up to date
+      u_star_ = wet_value(gas, u);
+      u_bulk_ = u_bulk;
+      build_rhs(gr_, gas, u_bulk, u, static_cast<double*>(b_->x), nullptr);
+      rhs_ready_ = true;
+    }
+    cholmod_solve2(CHOLMOD_A, l_, b_, nullptr, &x_, nullptr, &y_, &e_, &cm_.c);
+    if (cm_.c.status != CHOLMOD_OK) throw Error("vapour system: CHOLMOD solve failed");
+    // identity rows return their right-hand side (u*) exactly: x is the whole field
+    std::copy_n(static_cast<const double*>(x_->x), gr_.n, u.begin());
+    // A factor carried through thousands of row-adds can lose digits: every 64 solves the
+    // residual is computed from the graph itself; once it exceeds 1e-13 of the right-hand
+    // side, every later solve gets one step of iterative refinement.
+    if (refine_always_ || ++solves_ % 64 == 0) {
+      if (!refine_always_ && relative_residual(gas, u) > 1e-13) refine_always_ = true;
+      if (refine_always_) refine_once(gas, u);
     }
   }
-  std::int64_t refinements_ = 0;
+  std::int64_t solves_ = 0;
+  bool refine_always_ = false;
 
  private:
+  static double wet_value(const std::vector<std::uint8_t>& gas, const std::vector<double>& u) {
+    for (std::size_t i = 0; i < gas.size(); ++i)
+      if (!gas[i]) return u[i];
+    return 0.0;
+  }
+  double relative_residual(const std::vector<std::uint8_t>& gas, const std::vector<double>& u) {
+    residual(gr_, gas, u_bulk_, u, work_.data());
+    double rmax = 0, bmax = 0;
+    const double* b = static_cast<const double*>(b_->x);
+    for (std::int64_t i = 0; i < gr_.n; ++i)
+      if (gas[i]) {
+        rmax = std::max(rmax, std::abs(work_[i]));
+        bmax = std::max(bmax, std::abs(b[i]));
+      }
+    return bmax > 0 ? rmax / bmax : 0.0;
+  }
   void refine_once(const std::vector<std::uint8_t>& gas, std::vector<double>& u) {
-    cholmod_dense* dx = cholmod_solve(CHOLMOD_A, l_, b_, &cm_.c);
+    residual(gr_, gas, u_bulk_, u, work_.data());
+    cholmod_dense* r = cholmod_zeros(gr_.n, 1, CHOLMOD_REAL, &cm_.c);
+    std::copy(work_.begin(), work_.end(), static_cast<double*>(r->x));
+    cholmod_dense* dx = cholmod_solve(CHOLMOD_A, l_, r, &cm_.c);
     const double* dv = static_cast<double*>(dx->x);
     for (std::int64_t i = 0; i < gr_.n; ++i)
       if (gas[i]) u[i] += dv[i];
     cholmod_free_dense(&dx, &cm_.c);
+    cholmod_free_dense(&r, &cm_.c);
   }
+  // node k turned to gas: its row of the right-hand side, and its gas neighbours lose it
+  // as a Dirichlet neighbour
+  void update_rhs(std::int64_t k) {
+    if (!rhs_ready_) return;
+    double* b = static_cast<double*>(b_->x);
+    double bk = gr_.bulk[k] * u_bulk_;
+    for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e) {
+      std::int64_t j = gr_.adj[e];
+      if (gas_[j])
+        b[j] -= gr_.g[e] * u_star_;
+      else
+        bk += gr_.g[e] * u_star_;
+    }
+    b[k] = bk;
+  }
+
+  bool rhs_ready_ = false;
+  double u_star_ = 0, u_bulk_ = 0;
+  cholmod_dense *x_ = nullptr, *y_ = nullptr, *e_ = nullptr;
+  std::vector<double> work_;
 
   const VapourGraph& gr_;
   std::vector<std::uint8_t> gas_;
