@@ -7,11 +7,12 @@ packing (per jump, over the same jumps), and writes benchmarks/results/drying.cs
     .venv/bin/python benchmarks/drying.py [--sizes 1000 5000 20000] [--presets mono poly]
 """
 import argparse
-import csv
 import json
 import subprocess
 import time
 from pathlib import Path
+
+from results_table import print_row, write_table
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -61,7 +62,7 @@ def main():
                                  "jumps": s["n_jumps"], "drying_time_s": s["total_drying_time_s"],
                                  "wall_s": round(s["wall_time_s"], 3), "jumps_per_s": round(s["n_jumps"] / s["wall_time_s"], 1),
                                  "peak_mib": round(s["peak_memory_mib"]), "mass_balance_error": s["mass_balance_error"]})
-                    print(", ".join(f"{k}={v}" for k, v in rows[-1].items()), flush=True)
+                    print_row(rows[-1])
     # speed-up over the same first jumps
     for r in rows:
         if r["mode"] == "reference":
@@ -74,12 +75,7 @@ def main():
                        and x["particles"] == r["particles"]), None)
             if ef and r["run"] == "full":
                 print(f"speed-up exact/reference, {r['preset']} {r['particles']}, full drying: {r['wall_s'] / ef['wall_s']:.1f}x")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    with open(args.out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    print(f"wrote {args.out}")
+    write_table(rows, args.out)
 
 
 if __name__ == "__main__":

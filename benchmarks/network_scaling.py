@@ -8,7 +8,6 @@ collected. Not a test: it prints a table and writes it to benchmarks/results/.
     .venv/bin/python benchmarks/network_scaling.py [--sizes 10000 100000 1000000]
 """
 import argparse
-import csv
 import re
 import subprocess
 import tempfile
@@ -16,6 +15,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from results_table import print_row, write_table
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -68,13 +69,8 @@ def main():
             }
             row["pores_per_s"] = round(row["pores"] / (row["triangulation_s"] + row["geometry_s"]))
             rows.append(row)
-            print(", ".join(f"{k}={v}" for k, v in row.items()), flush=True)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    with open(args.out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    print(f"wrote {args.out}")
+            print_row(row)
+    write_table(rows, args.out)
 
 
 if __name__ == "__main__":
