@@ -13,10 +13,13 @@ namespace {
 
 struct Common {
   cholmod_common c;
-  Common() {
+  // simplicial: row-add works on simplicial LDL' only; otherwise CHOLMOD's own choice
+  explicit Common(bool simplicial) {
     cholmod_start(&c);
-    c.supernodal = CHOLMOD_SIMPLICIAL;  // row-add works on simplicial LDL'
-    c.final_ll = 0;
+    if (simplicial) {
+      c.supernodal = CHOLMOD_SIMPLICIAL;
+      c.final_ll = 0;
+    }
     c.print = 0;
   }
   ~Common() { cholmod_finish(&c); }
@@ -108,7 +111,7 @@ class Reference : public VapourSolver {
 
  private:
   const VapourGraph& gr_;
-  Common cm_;
+  Common cm_{false};  // the baseline gets CHOLMOD's best (supernodal for large systems)
 };
 
 class RowAdd : public VapourSolver {
@@ -260,7 +263,7 @@ class RowAdd : public VapourSolver {
 
   const VapourGraph& gr_;
   std::vector<std::uint8_t> gas_;
-  Common cm_;
+  Common cm_{true};
   cholmod_sparse* a_ = nullptr;
   cholmod_factor* l_ = nullptr;
   cholmod_dense* b_ = nullptr;
