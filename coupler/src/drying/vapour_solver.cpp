@@ -111,7 +111,7 @@ class Reference : public VapourSolver {
 
  private:
   const VapourGraph& gr_;
-  Common cm_{false};  // the baseline gets CHOLMOD's best (supernodal for large systems)
+  Common cm_{false};  // the baseline: CHOLMOD's own choice of method and ordering
 };
 
 class RowAdd : public VapourSolver {
