@@ -42,7 +42,7 @@ def test_preset_counts_sizes_and_fractions(tmp_path, preset):
     else:
         assert ratio >= 3.0 - 1e-9
     # solid-like: particles touch (jammed), with small overlaps
-    assert s["contacts_per_particle"] > 3.5
+    assert s["contacts_per_particle"] > 3.5 and s["jammed"]
     assert s["mean_overlap"] < 0.04
     # all inside the box
     for axis, (lo, hi) in zip("xyz", box):

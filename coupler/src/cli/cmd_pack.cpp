@@ -77,6 +77,9 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   j["coarse_volume_fraction"] = st.volume_fraction_type1;
   j["target_coarse_volume_fraction"] = dist.volume_fraction_of_type(1);
   j["contacts_per_particle"] = st.contacts_per_particle;
+  // a jammed random packing has about 4 or more contacts per particle (rattlers included)
+  const bool jammed = st.contacts_per_particle >= 3.0;
+  j["jammed"] = jammed;
   j["mean_overlap"] = st.mean_overlap;
   j["max_overlap"] = st.max_overlap;
   j["final_kinetic_energy_J"] = res.kinetic_energy;
@@ -96,6 +99,11 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
                st.particles, wall, st.solid_fraction, st.interior_solid_fraction, st.radius_min, st.radius_max,
                st.contacts_per_particle, 100 * st.mean_overlap, res.kinetic_energy, res.ke_threshold,
                res.kinetic_energy < res.ke_threshold ? "" : " NOT RELAXED: raise max_checks");
+  if (!jammed)
+    spdlog::warn("the packing is not jammed ({:.2f} contacts per particle): the target solid fraction {} is below "
+                 "this size distribution's jamming density in this box; raise --solid-fraction (0.64-0.66 for large "
+                 "polydisperse packings)",
+                 st.contacts_per_particle, a.solid_fraction);
   spdlog::info("wrote {}, {}, {}/summary.json", res.dump_path, res.restart_path, a.out);
   return 0;
 }
