@@ -45,6 +45,7 @@ add_library(poredry_core
   coupler/src/network/network_builder.cpp
   coupler/src/drying/drying.cpp
   coupler/src/drying/vapour_solver.cpp
+  coupler/src/forces/capillary.cpp
   coupler/src/io/atomic_file.cpp
   coupler/src/io/config.cpp
   coupler/src/io/network_h5.cpp

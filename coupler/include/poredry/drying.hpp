@@ -90,6 +90,9 @@ class Drying {
   VapourProblem vapour_problem() const;
   // Capillary pressure of the cluster of pore p (its entry pore's threshold), Pa; 0 if empty.
   double capillary_pressure(std::int64_t p) const;
+  // Gauge pressure of every pore, Pa: gas 0, liquid -P_c of its cluster, a partial pore
+  // -S P_c (S its saturation); a cluster without gas access has no meniscus: 0.
+  std::vector<double> pore_pressures() const;
   // Evaporation rate of a free water surface over the top face (E0), kg/s.
   double free_surface_rate() const;
 

@@ -76,8 +76,9 @@ struct Drying::Impl {
     std::int64_t size = 0;
     std::int64_t partial = -1;  // its partially drained pore, the entry pore until empty
     // (threshold, pore): lowest threshold first, ties on the lower pore index
-    std::priority_queue<std::pair<double, std::int64_t>, std::vector<std::pair<double, std::int64_t>>,
-                        std::greater<>>
+    // mutable: dropping stale entries while looking up the entry pore changes nothing visible
+    mutable std::priority_queue<std::pair<double, std::int64_t>, std::vector<std::pair<double, std::int64_t>>,
+                                std::greater<>>
         heap;
   };
 
@@ -107,8 +108,8 @@ struct Drying::Impl {
     }
   }
 
-  std::int64_t entry_pore(std::int64_t c) {
-    Cluster& cl = clusters[c];
+  std::int64_t entry_pore(std::int64_t c) const {
+    const Cluster& cl = clusters[c];
     if (cl.partial >= 0) return cl.partial;
     while (!cl.heap.empty()) {
       auto [t, p] = cl.heap.top();
@@ -446,6 +447,22 @@ double Drying::capillary_pressure(std::int64_t p) const {
   if (c < 0) return 0.0;
   std::int64_t e = impl_->entry_pore(c);
   return e >= 0 ? impl_->threshold[e] : 0.0;
+}
+
+std::vector<double> Drying::pore_pressures() const {
+  const Impl& m = *impl_;
+  std::vector<double> pc(m.clusters.size(), 0.0);
+  for (std::int64_t c : m.alive) {
+    std::int64_t e = m.entry_pore(c);
+    if (e >= 0) pc[c] = m.threshold[e];
+  }
+  std::vector<double> p(m.np, 0.0);
+  for (std::int64_t i = 0; i < m.np; ++i) {
+    if (m.label[i] < 0) continue;
+    double s = net_.pore_volume[i] > 0 ? liquid_[i] / net_.pore_volume[i] : 1.0;
+    p[i] = -(s < 1.0 ? s : 1.0) * pc[m.label[i]];
+  }
+  return p;
 }
 
 double Drying::free_surface_rate() const {

@@ -1,0 +1,25 @@
+#pragma once
+// Capillary forces on the particles from a filling state (DESIGN.md section 5): the fluid
+// pressure of every pore on the sphere sectors inside it, plus the pressure jump carried
+// by every interface face (liquid | gas, liquid | air at the open top), shared among the
+// face's spheres by contact-line arc length (Yuan & Chareyre's form). Knows the network
+// and the particles, nothing of how the pressures came about.
+#include <array>
+#include <vector>
+
+#include "poredry/network.hpp"
+#include "poredry/particles.hpp"
+
+namespace poredry {
+
+struct CapillaryForces {
+  std::vector<Vec3> particle;  // N, newtons, in the order of the ParticleSet
+  std::array<Vec3, 6> wall{};  // box faces x- x+ y- y+ z- z+, newtons
+};
+
+// pore_pressure: gauge pressure of every pore, Pa (gas 0, liquid -P_c, partial -S P_c);
+// the air above the open top is at 0. The network must have been built from `particles`
+// (pore.spheres holds their ids, pore.walls the box faces).
+CapillaryForces capillary_forces(const Network& net, const ParticleSet& particles, const std::vector<double>& pore_pressure);
+
+}  // namespace poredry

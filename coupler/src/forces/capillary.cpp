@@ -1,0 +1,295 @@
+// Every pore is a closed polyhedron: the cell clipped by the box. Its faces are the facets
+// it shares with other pores (through 3 centres, through 2 centres and a wall direction,
+// through 1 centre and 2 wall directions) and its faces on the box walls. On each face the
+// solid part is the set of sphere sectors (1/2 theta R^2 through a centre, the
+// cross-section's sector on a wall plane) and the rest is the void area. The pressure p_a
+// pushes on the solid parts (exact for a ball cut by planes through its centre) and on the
+// walls; a face whose two sides differ carries the jump on its void area. Because the
+// faces of a closed polyhedron have zero vector area, the total over particles and walls
+// vanishes for any state, and a particle inside uniform pressure feels nothing.
+#include "poredry/forces.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+
+#include <fmt/format.h>
+
+#include "poredry/error.hpp"
+#include "poredry/geometry.hpp"
+
+namespace poredry {
+namespace {
+namespace g = geometry;
+
+constexpr int kTop = 5;
+
+struct Box {
+  Vec3 lo, hi;
+  Vec3 normal(int f) const {
+    Vec3 n{0, 0, 0};
+    n[f / 2] = f % 2 ? 1.0 : -1.0;
+    return n;
+  }
+  double plane(int f) const { return f % 2 ? hi[f / 2] : lo[f / 2]; }
+  double distance(int f, const Vec3& x) const { return f % 2 ? hi[f / 2] - x[f / 2] : x[f / 2] - lo[f / 2]; }
+  Vec3 project(int f, Vec3 x) const {
+    x[f / 2] = plane(f);
+    return x;
+  }
+};
+
+// One face of a pore: unit normal into the pore, full area, and the spheres it cuts with
+// their sector area and contact-line length.
+struct Face {
+  Vec3 normal{0, 0, 0};
+  double area = 0;
+  std::vector<std::size_t> sphere;
+  std::vector<double> solid, arc;
+  int wall = -1;  // a face on box wall `wall`
+  // the pore's vertex that is not on this face: the neighbour across lacks it
+  std::int64_t omit_id = -1;
+  int omit_wall = -1;
+};
+
+double triangle_area(const Vec3& a, const Vec3& b, const Vec3& c) {
+  return 0.5 * g::norm(g::cross(g::sub(b, a), g::sub(c, a)));
+}
+Vec3 unit(const Vec3& v) {
+  double l = g::norm(v);
+  return l > 0 ? g::scale(v, 1.0 / l) : Vec3{0, 0, 0};
+}
+
+// The face of a pore shared with the neighbour across the vertex `omit`.
+Face facet(const std::vector<std::size_t>& real_idx, const std::vector<int>& walls, const ParticleSet& ps,
+           const Box& box, const Vec3& toward) {
+  Face f;
+  auto x = [&](std::size_t k) { return ps.centre[real_idx[k]]; };
+  auto r = [&](std::size_t k) { return ps.radius[real_idx[k]]; };
+  if (walls.empty()) {
+    std::array<Vec3, 3> p{x(0), x(1), x(2)};
+    f.normal = unit(g::cross(g::sub(p[1], p[0]), g::sub(p[2], p[0])));
+    f.area = triangle_area(p[0], p[1], p[2]);
+    for (int k = 0; k < 3; ++k) {
+      double th = g::interior_angle(p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
+      f.sphere.push_back(real_idx[k]);
+      f.solid.push_back(0.5 * th * r(k) * r(k));
+      f.arc.push_back(th * r(k));
+    }
+  } else if (walls.size() == 1) {
+    Vec3 n = box.normal(walls[0]);
+    Vec3 a = x(0), b = x(1);
+    f.normal = unit(g::cross(g::sub(b, a), n));
+    double ha = box.distance(walls[0], a), hb = box.distance(walls[0], b);
+    f.area = 0.5 * (ha + hb) * g::norm(g::sub(box.project(walls[0], a), box.project(walls[0], b)));
+    double ta = g::interior_angle(a, b, g::add(a, n)), tb = g::interior_angle(b, a, g::add(b, n));
+    f.sphere = {real_idx[0], real_idx[1]};
+    f.solid = {0.5 * ta * r(0) * r(0), 0.5 * tb * r(1) * r(1)};
+    f.arc = {ta * r(0), tb * r(1)};
+  } else if (walls.size() == 2) {
+    Vec3 n0 = box.normal(walls[0]), n1 = box.normal(walls[1]);
+    f.normal = unit(g::cross(n0, n1));
+    f.area = box.distance(walls[0], x(0)) * box.distance(walls[1], x(0));
+    double th = std::acos(std::clamp(g::dot(n0, n1), -1.0, 1.0));
+    f.sphere = {real_idx[0]};
+    f.solid = {0.5 * th * r(0) * r(0)};
+    f.arc = {th * r(0)};
+  }
+  if (g::dot(f.normal, toward) < 0) f.normal = g::scale(f.normal, -1.0);
+  return f;
+}
+
+// The face of a wall cell on box wall w: the convex polygon of the cell's corners on that
+// plane; spheres that cut the plane own the sector of their cross-section.
+Face wall_face(const std::vector<std::size_t>& real_idx, const std::vector<int>& walls, int w, const ParticleSet& ps,
+               const Box& box) {
+  Face f;
+  f.wall = w;
+  f.normal = g::scale(box.normal(w), -1.0);  // into the pore
+  const int ax = w / 2, u = (ax + 1) % 3, v = (ax + 2) % 3;
+  std::vector<std::array<double, 2>> pts;
+  std::vector<std::size_t> owner;  // the particle whose foot a corner is, if a plain foot
+  const int nw = static_cast<int>(walls.size());
+  for (std::size_t k = 0; k < real_idx.size(); ++k)
+    for (int mask = 0; mask < (1 << nw); ++mask) {
+      Vec3 p = ps.centre[real_idx[k]];
+      int axes = 0;
+      bool ok = true, on_w = false;
+      for (int q = 0; q < nw; ++q)
+        if (mask & (1 << q)) {
+          if (axes & (1 << (walls[q] / 2))) ok = false;
+          axes |= 1 << (walls[q] / 2);
+          p = box.project(walls[q], p);
+          on_w = on_w || walls[q] == w;
+        }
+      if (!ok || !on_w) continue;
+      pts.push_back({p[u], p[v]});
+      owner.push_back(mask == (1 << static_cast<int>(std::find(walls.begin(), walls.end(), w) - walls.begin()))
+                          ? k
+                          : static_cast<std::size_t>(-1));
+    }
+  // convex hull (monotone chain) keeping owners
+  std::vector<std::size_t> idx(pts.size());
+  for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;
+  std::sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t b) { return pts[a] < pts[b]; });
+  auto crs = [&](std::size_t o, std::size_t a, std::size_t b) {
+    return (pts[a][0] - pts[o][0]) * (pts[b][1] - pts[o][1]) - (pts[a][1] - pts[o][1]) * (pts[b][0] - pts[o][0]);
+  };
+  std::vector<std::size_t> h(2 * idx.size() + 1);
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < idx.size(); ++i) {
+    while (m >= 2 && crs(h[m - 2], h[m - 1], idx[i]) <= 0) --m;
+    h[m++] = idx[i];
+  }
+  for (std::size_t i = idx.size() - 1, t = m + 1; i-- > 0;) {
+    while (m >= t && crs(h[m - 2], h[m - 1], idx[i]) <= 0) --m;
+    h[m++] = idx[i];
+  }
+  h.resize(m > 1 ? m - 1 : m);
+  double area = 0;
+  for (std::size_t i = 0; i < h.size(); ++i) {
+    const auto& p = pts[h[i]];
+    const auto& q = pts[h[(i + 1) % h.size()]];
+    area += p[0] * q[1] - q[0] * p[1];
+  }
+  f.area = 0.5 * std::abs(area);
+  for (std::size_t i = 0; i < h.size(); ++i) {
+    std::size_t k = owner[h[i]];
+    if (k == static_cast<std::size_t>(-1)) continue;
+    std::size_t pi = real_idx[k];
+    double hgt = box.distance(w, ps.centre[pi]), R = ps.radius[pi];
+    if (hgt >= R || h.size() < 3) continue;
+    double rho = std::sqrt(R * R - hgt * hgt);
+    const auto& a = pts[h[i]];
+    const auto& pr = pts[h[(i + h.size() - 1) % h.size()]];
+    const auto& nx = pts[h[(i + 1) % h.size()]];
+    Vec3 a3{a[0], a[1], 0}, p3{pr[0], pr[1], 0}, n3{nx[0], nx[1], 0};
+    double th = g::interior_angle(a3, p3, n3);
+    f.sphere.push_back(pi);
+    f.solid.push_back(0.5 * th * rho * rho);
+    f.arc.push_back(th * rho);
+  }
+  return f;
+}
+
+// Faces of pore p, each with the pore on its other side (-1: a wall; -2: the open air).
+void pore_faces(const Network& net, std::size_t p, const std::unordered_map<std::int64_t, std::size_t>& index,
+                const ParticleSet& ps, const Box& box, std::vector<Face>& faces) {
+  faces.clear();
+  std::vector<std::size_t> real;
+  std::vector<int> walls;
+  for (auto id : net.pore_spheres[p])
+    if (id >= 0) {
+      auto it = index.find(id);
+      if (it == index.end())
+        throw Error(fmt::format("pore {} names particle id {}, which the particle set does not have", p, id));
+      real.push_back(it->second);
+    }
+  std::uint8_t mask = net.pore_walls.empty() ? 0 : net.pore_walls[p];
+  for (int f = 0; f < 6; ++f)
+    if (mask & (1u << f)) walls.push_back(f);
+  if (real.size() + walls.size() != 4)
+    throw Error(fmt::format("pore {}: {} particles and {} walls (a pore has 4 vertices; is pore.walls missing?)", p,
+                            real.size(), walls.size()));
+  // the facet opposite each vertex; "toward" points from the facet into the pore
+  for (std::size_t o = 0; o < real.size(); ++o) {
+    std::vector<std::size_t> r2;
+    for (std::size_t k = 0; k < real.size(); ++k)
+      if (k != o) r2.push_back(real[k]);
+    if (r2.empty()) continue;
+    Vec3 toward = g::sub(ps.centre[real[o]], ps.centre[r2[0]]);
+    faces.push_back(facet(r2, walls, ps, box, toward));
+    faces.back().omit_id = ps.id[real[o]];
+  }
+  for (std::size_t o = 0; o < walls.size(); ++o) {
+    std::vector<int> w2;
+    for (std::size_t k = 0; k < walls.size(); ++k)
+      if (k != o) w2.push_back(walls[k]);
+    if (real.size() + w2.size() < 3 || real.empty()) continue;
+    faces.push_back(facet(real, w2, ps, box, box.normal(walls[o])));
+    faces.back().omit_wall = walls[o];
+  }
+  for (int w : walls) faces.push_back(wall_face(real, walls, w, ps, box));
+}
+
+}  // namespace
+
+CapillaryForces capillary_forces(const Network& net, const ParticleSet& ps, const std::vector<double>& pressure) {
+  if (pressure.size() != net.n_pores())
+    throw Error(fmt::format("{} pore pressures for {} pores", pressure.size(), net.n_pores()));
+  CapillaryForces out;
+  out.particle.assign(ps.size(), Vec3{0, 0, 0});
+  std::unordered_map<std::int64_t, std::size_t> index;
+  index.reserve(ps.size() * 2);
+  for (std::size_t i = 0; i < ps.size(); ++i) index[ps.id[i]] = i;
+  const Box box{net.box_lo, net.box_hi};
+
+  const std::uint64_t np = net.n_pores();
+  std::vector<std::vector<std::int64_t>> nbrs(np);
+  for (const auto& c : net.throat_conns) {
+    nbrs[c[0]].push_back(c[1]);
+    nbrs[c[1]].push_back(c[0]);
+  }
+  auto add = [](Vec3& acc, const Vec3& v, double s) {
+    for (int d = 0; d < 3; ++d) acc[d] += v[d] * s;
+  };
+  auto shares = [&](const Face& f, double force_scale) {  // a jump carried by the face, by arc length
+    double total = 0;
+    for (double l : f.arc) total += l;
+    if (total <= 0) return false;
+    for (std::size_t k = 0; k < f.sphere.size(); ++k) add(out.particle[f.sphere[k]], f.normal, force_scale * f.arc[k] / total);
+    return true;
+  };
+
+  std::vector<Face> faces;
+  for (std::size_t p = 0; p < np; ++p) {
+    const double pa = pressure[p];
+    pore_faces(net, p, index, ps, box, faces);
+    for (const auto& f : faces) {
+      double solid = 0;
+      for (std::size_t k = 0; k < f.sphere.size(); ++k) {
+        add(out.particle[f.sphere[k]], f.normal, -pa * f.solid[k]);
+        solid += f.solid[k];
+      }
+      const double void_area = f.area - solid;
+      if (f.wall >= 0 && f.wall != kTop) {
+        add(out.wall[f.wall], f.normal, -pa * void_area);  // the fluid pushes on the wall
+        continue;
+      }
+      if (f.wall == kTop) {
+        // the open top: the air is at 0; the jump pulls the face's spheres (or, where no
+        // sphere cuts the plane, the pore's spheres by radius) towards the liquid
+        if (pa == 0) continue;
+        if (!shares(f, -pa * void_area)) {
+          std::vector<std::size_t> own;
+          double rsum = 0;
+          for (auto id : net.pore_spheres[p])
+            if (id >= 0) own.push_back(index.at(id)), rsum += ps.radius[index.at(id)];
+          for (auto i : own) add(out.particle[i], f.normal, -pa * void_area * ps.radius[i] / rsum);
+        }
+        continue;
+      }
+      // an interior face: the pore across it has every vertex of the face but the omitted one
+      double pb = pa;
+      const std::uint8_t wp = net.pore_walls.empty() ? 0 : net.pore_walls[p];
+      for (auto q : nbrs[p]) {
+        const auto& sq = net.pore_spheres[q];
+        const std::uint8_t wq = net.pore_walls.empty() ? 0 : net.pore_walls[q];
+        if (f.omit_id >= 0 && std::find(sq.begin(), sq.end(), f.omit_id) != sq.end()) continue;
+        if (f.omit_wall >= 0 && (wq & (1u << f.omit_wall))) continue;
+        bool all = true;
+        for (auto s : f.sphere) all = all && std::find(sq.begin(), sq.end(), ps.id[s]) != sq.end();
+        std::uint8_t face_walls = f.omit_wall >= 0 ? static_cast<std::uint8_t>(wp & ~(1u << f.omit_wall)) : wp;
+        if (all && (wq & face_walls) == face_walls) {
+          pb = pressure[q];
+          break;
+        }
+      }
+      // each face is met from both sides: carry the jump once, from the lower-index side
+      if (pb != pa) shares(f, 0.5 * (pb - pa) * void_area);
+    }
+  }
+  return out;
+}
+
+}  // namespace poredry
