@@ -118,3 +118,27 @@ def test_interrupt_keeps_the_results_so_far(tmp_path):
     r = rows(tmp_path / "o" / "drying.csv")
     assert 0 < len(r) == s["n_jumps"] < s["n_pores"]
     assert not list((tmp_path / "o").glob("*.tmp"))
+
+
+def test_forces_at_snapshots(tmp_path):
+    run(["dry", ROOT / "tests" / "fixtures" / "poly500.dump", "--out", tmp_path, "--snapshot-every", 800, "--forces",
+         "--quiet"])
+    with h5py.File(tmp_path / "snapshots.h5") as f:
+        ids = None
+        for name in f:
+            g = f[name]
+            force, wall = g["particle.capillary_force"][:], g["wall.capillary_force"][:]
+            assert force.shape == (500, 3) and wall.shape == (6, 3)
+            ids = g["particle.id"][:]
+            assert sorted(ids.tolist()) == list(range(1, 501))
+            biggest = np.abs(force).max()
+            # every liquid body is in equilibrium: particles + walls sum to zero
+            assert np.abs(force.sum(axis=0) + wall.sum(axis=0)).max() <= 1e-12 * max(biggest, 1e-30) * 500
+            if g.attrs["saturation"] == 0:
+                assert biggest == 0
+            elif 0.2 < g.attrs["saturation"] < 0.9:
+                # suction of order 2 gamma / r_throat on areas of order R^2: 1e-5 .. 1e-3 N here
+                assert 1e-5 < biggest < 1e-2
+    p = run(["dry", "--network", tmp_path / "x.h5", "--out", tmp_path / "o", "--forces", "--snapshot-every", 10],
+            check=False)
+    assert p.returncode == 2 and "--forces needs the particles" in p.stderr

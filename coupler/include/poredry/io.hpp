@@ -59,10 +59,15 @@ struct DryingSnapshot {
   std::vector<double> liquid_volume;
   std::vector<std::int64_t> cluster;
   VapourProblem vapour;
+  // optional (--forces): capillary forces beside the state
+  std::vector<std::int64_t> particle_id;
+  std::vector<Vec3> particle_force;  // N x 3, newtons
+  std::vector<Vec3> wall_force;      // 6 x 3, newtons (x- x+ y- y+ z- z+)
 };
 // DIR/snapshots.h5: one group per saved step ("step_000042") holding pore.liquid_volume,
-// pore.cluster, vapour.conns, vapour.conductance, vapour.pv, vapour.dirichlet; attributes
-// step, time_s, saturation.
+// pore.cluster, vapour.conns, vapour.conductance, vapour.pv, vapour.dirichlet (and, with
+// forces, particle.id, particle.capillary_force, wall.capillary_force); attributes step,
+// time_s, saturation.
 void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps);
 
 }  // namespace poredry::io

@@ -15,6 +15,7 @@
 #include "poredry/config.hpp"
 #include "poredry/drying.hpp"
 #include "poredry/error.hpp"
+#include "poredry/forces.hpp"
 #include "poredry/io.hpp"
 #include "poredry/network.hpp"
 #include "poredry/particles.hpp"
@@ -30,6 +31,7 @@ struct DryArgs {
   int snapshot_every = 0;
   std::int64_t max_jumps = 0;
   bool quiet = false;
+  bool forces = false;
 };
 
 const char* mode_name(SolverMode m) {
@@ -47,7 +49,12 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
 
-  Network net = a.network.empty() ? build_network(read_dump(a.dump), cfg.network) : io::read_network_h5(a.network);
+  if (a.forces && a.snapshot_every <= 0) throw Error("--forces saves forces at every snapshot: add --snapshot-every K");
+  if (a.forces && a.dump.empty())
+    throw Error("--forces needs the particles: give the DUMP (the network is built from it) instead of --network");
+  ParticleSet particles;
+  if (!a.dump.empty()) particles = read_dump(a.dump);
+  Network net = a.network.empty() ? build_network(particles, cfg.network) : io::read_network_h5(a.network);
   Drying dry(net, cfg.drying);
   const double e0 = dry.free_surface_rate();
   spdlog::info("drying {} pores ({} boundary-layer nodes), initial liquid {:.4g} kg, solver {}, free-surface rate "
@@ -62,7 +69,15 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
 
   std::vector<io::DryingSnapshot> snaps;
   auto snapshot = [&](std::int64_t step) {
-    snaps.push_back({step, dry.time(), dry.saturation(), dry.liquid_volume(), dry.cluster_labels(), dry.vapour_problem()});
+    io::DryingSnapshot s{step, dry.time(), dry.saturation(), dry.liquid_volume(), dry.cluster_labels(),
+                         dry.vapour_problem(), {}, {}, {}};
+    if (a.forces) {
+      CapillaryForces f = capillary_forces(net, particles, dry.pore_pressures());
+      s.particle_id = particles.id;
+      s.particle_force = f.particle;
+      s.wall_force.assign(f.wall.begin(), f.wall.end());
+    }
+    snaps.push_back(std::move(s));
   };
   if (a.snapshot_every > 0) snapshot(0);
 
@@ -147,6 +162,7 @@ Command add_dry(CLI::App& app) {
   sub->add_option("--out", args->out, "output folder")->capture_default_str();
   sub->add_option("--snapshot-every", args->snapshot_every, "save the state every K jumps to snapshots.h5 (0: never)");
   sub->add_option("--max-jumps", args->max_jumps, "stop after this many jumps (0: until dry)");
+  sub->add_flag("--forces", args->forces, "also save the capillary forces at every snapshot (needs DUMP)");
   sub->add_flag("--quiet", args->quiet, "no progress lines");
   return [args](MPI_Comm comm) { return run_dry(*args, comm); };
 }

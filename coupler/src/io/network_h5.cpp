@@ -274,6 +274,12 @@ void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapsho
       write_dataset(g, path, "vapour.conductance", H5T_NATIVE_DOUBLE, s.vapour.conductance.data(), {ne});
       write_dataset(g, path, "vapour.pv", H5T_NATIVE_DOUBLE, s.vapour.pv.data(), {nn});
       write_dataset(g, path, "vapour.dirichlet", booltype, s.vapour.dirichlet.data(), {nn});
+      if (!s.particle_id.empty()) {
+        const hsize_t n = s.particle_id.size(), nw = s.wall_force.size();
+        write_dataset(g, path, "particle.id", H5T_NATIVE_INT64, s.particle_id.data(), {n});
+        write_dataset(g, path, "particle.capillary_force", H5T_NATIVE_DOUBLE, flat(s.particle_force), {n, 3});
+        write_dataset(g, path, "wall.capillary_force", H5T_NATIVE_DOUBLE, flat(s.wall_force), {nw, 3});
+      }
       write_attr(g, "step", s.step);
       write_attr(g, "time_s", s.time_s);
       write_attr(g, "saturation", s.saturation);
