@@ -58,6 +58,7 @@ target_link_libraries(poredry_core PUBLIC CGAL::CGAL Eigen3::Eigen HDF5::HDF5 sp
 # Only this library sees LIGGGHTS headers.
 add_library(poredry_liggghts
   coupler/src/liggghts/packing.cpp
+  coupler/src/liggghts/coupling.cpp
 )
 target_include_directories(poredry_liggghts PRIVATE ${LIGGGHTS_HEADER_PARENT})
 target_compile_definitions(poredry_liggghts PRIVATE LAMMPS_SMALLBIG)
@@ -68,6 +69,7 @@ add_executable(poredry
   coupler/src/cli/cmd_pack.cpp
   coupler/src/cli/cmd_network.cpp
   coupler/src/cli/cmd_dry.cpp
+  coupler/src/cli/cmd_couple.cpp
 )
 target_include_directories(poredry PRIVATE ${CLI11_INCLUDE_DIR} coupler/src/cli)
 target_link_libraries(poredry PRIVATE poredry_liggghts poredry_core MPI::MPI_CXX)

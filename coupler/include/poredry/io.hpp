@@ -27,6 +27,8 @@ Network read_network_h5(const std::string& path);
 // DIR/throats.vtp (lines between pore centres: radius, area, entry pressure),
 // DIR/particles.vtp (points: radius, id).
 void write_network_vtk(const std::string& dir, const Network& net, const ParticleSet& particles);
+// Particles as points with radius, id and (if given) force vector and magnitude.
+void write_particles_vtk(const std::string& path, const ParticleSet& particles, const std::vector<Vec3>* force);
 
 }  // namespace poredry::io
 

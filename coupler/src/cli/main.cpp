@@ -39,6 +39,7 @@ int main(int argc, char** argv) {
   register_cmd(poredry::cli::add_network);
   register_cmd(poredry::cli::add_dry);
   register_cmd(poredry::cli::add_config);
+  register_cmd(poredry::cli::add_couple);
 
   int rc = 0;
   try {

@@ -22,6 +22,12 @@ double as_number(const toml::node& n, const std::string& where) {
   if (auto v = n.value<double>()) return *v;
   throw Error(fmt::format("{}: expected a number", where));
 }
+long whole(const toml::node& n, const std::string& where, long minimum) {
+  auto v = n.value<std::int64_t>();
+  if (!v) throw Error(fmt::format("{}: expected a whole number", where));
+  if (*v < minimum) throw Error(fmt::format("{} = {}: must be at least {}", where, *v, minimum));
+  return static_cast<long>(*v);
+}
 std::string as_string(const toml::node& n, const std::string& where) {
   if (auto v = n.value<std::string>()) return *v;
   throw Error(fmt::format("{}: expected a string in quotes", where));
@@ -82,6 +88,20 @@ const std::vector<Key>& schema() {
          if (!v) throw Error(fmt::format("{}: expected a whole number", w));
          c.drying.jumps_per_solve = static_cast<int>(*v);
        }},
+      {"coupling", "fix_id", "\"capillary\"", "ID of the script's `fix ID all external pf/callback 1 1`",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.fix_id = as_string(n, w); }},
+      {"coupling", "jumps_per_event", "10", "Haines jumps between two force updates (coupling events)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.jumps_per_event = static_cast<int>(whole(n, w, 1)); }},
+      {"coupling", "dem_steps_per_event", "100", "DEM steps run with each force field",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.dem_steps_per_event = whole(n, w, 0); }},
+      {"coupling", "output_every", "1", "save the state, forces and VTK every K-th event",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.output_every = static_cast<int>(whole(n, w, 1)); }},
+      {"coupling", "end_saturation", "0.0", "stop when the saturation falls to this value",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.end_saturation = as_number(n, w); }},
+      {"coupling", "end_time_s", "0.0", "stop after this drying time [s] (0: no limit)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.end_time_s = as_number(n, w); }},
+      {"coupling", "max_events", "0", "stop after this many coupling events (0: no limit)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.max_events = whole(n, w, 0); }},
   };
   return keys;
 }

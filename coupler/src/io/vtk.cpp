@@ -98,10 +98,22 @@ void write_network_vtk(const std::string& dir, const Network& net, const Particl
   for (double p : net.throat_entry_pressure) closed.values.push_back(std::isfinite(p) ? 0 : 1);
   write_polydata(dir + "/throats.vtp", net.pore_centre, &net.throat_conns, {}, {radius, area, pe, closed});
 
-  Array prad{"radius", 1, particles.radius};
-  Array pid{"id", 1, {}, true};
-  for (auto i : particles.id) pid.values.push_back(static_cast<double>(i));
-  write_polydata(dir + "/particles.vtp", particles.centre, nullptr, {prad, pid}, {});
+  write_particles_vtk(dir + "/particles.vtp", particles, nullptr);
+}
+
+void write_particles_vtk(const std::string& path, const ParticleSet& particles, const std::vector<Vec3>* force) {
+  std::vector<Array> arrays{{"radius", 1, particles.radius}, {"id", 1, {}, true}};
+  for (auto i : particles.id) arrays[1].values.push_back(static_cast<double>(i));
+  if (force) {
+    Array f{"capillary_force", 3, {}}, mag{"capillary_force_magnitude", 1, {}};
+    for (const auto& v : *force) {
+      f.values.insert(f.values.end(), v.begin(), v.end());
+      mag.values.push_back(std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+    }
+    arrays.push_back(f);
+    arrays.push_back(mag);
+  }
+  write_polydata(path, particles.centre, nullptr, arrays, {});
 }
 
 }  // namespace poredry::io

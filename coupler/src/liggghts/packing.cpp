@@ -140,6 +140,13 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
       {"skin", fmt::format("{:.6g}", 0.5 * rmin)},
   };
   for (const auto& [k, v] : run.variables) vars[k] = v;
+  if (rank == 0) {  // the contact model and time step, for scripts that continue from the restart
+    std::ofstream f(run.out_dir + "/dem_settings.in");
+    f << "# written by poredry pack: the DEM settings the packing was made with\n";
+    for (const char* k : {"dt", "youngs", "poisson", "damping", "skin"})
+      f << fmt::format("variable {} index {}\n", k, vars[k]);
+    f << "variable restitution index 0.3\nvariable friction index 0.1\n";
+  }
   for (const auto& [k, v] : vars) {
     std::string cmd = fmt::format("variable {} index \"{}\"", k, v);
     lammps_command(lmp, cmd.data());

@@ -1,0 +1,193 @@
+// `poredry couple`: the drying's capillary forces fed into a running LIGGGHTS simulation.
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "commands.hpp"
+#include "poredry/config.hpp"
+#include "poredry/coupling.hpp"
+#include "poredry/drying.hpp"
+#include "poredry/error.hpp"
+#include "poredry/forces.hpp"
+#include "poredry/io.hpp"
+#include "poredry/network.hpp"
+
+namespace poredry::cli {
+namespace {
+
+volatile std::sig_atomic_t g_stop = 0;
+void on_interrupt(int) { g_stop = 1; }
+
+struct CoupleArgs {
+  std::string script, config, out = "couple";
+  std::vector<std::string> vars;  // NAME VALUE pairs
+  bool quiet = false, liggghts_screen = false;
+};
+
+// Runs f on rank 0; an Error there ends every rank with the same message.
+template <class F>
+void on_root(MPI_Comm comm, F&& f) {
+  int rank = 0;
+  MPI_Comm_rank(comm, &rank);
+  std::string msg;
+  if (rank == 0) try {
+      f();
+    } catch (const std::exception& e) {
+      msg = e.what();
+    }
+  int len = static_cast<int>(msg.size());
+  MPI_Bcast(&len, 1, MPI_INT, 0, comm);
+  if (len > 0) {
+    msg.resize(len);
+    MPI_Bcast(msg.data(), len, MPI_CHAR, 0, comm);
+    throw Error(msg);
+  }
+}
+
+int run_couple(const CoupleArgs& a, MPI_Comm comm) {
+  const bool root = is_root(comm);
+  auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  RunConfig cfg;
+  on_root(comm, [&] { cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config); });
+  if (!root) cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
+  const CouplingOptions& co = cfg.coupling;
+  if (a.vars.size() % 2) throw Error("--var takes NAME VALUE pairs");
+  on_root(comm, [&] {
+    std::error_code ec;
+    std::filesystem::create_directories(a.out + "/vtk", ec);
+    if (ec) throw Error(fmt::format("{}: cannot create the output folder: {}", a.out, ec.message()));
+  });
+  MPI_Barrier(comm);
+
+  // LIGGGHTS: the user's script with our variables first (index variables defined first win)
+  const std::string prelude = a.out + "/poredry_variables.in";
+  on_root(comm, [&] {
+    std::string text = fmt::format("variable out index \"{}\"\n", a.out);
+    for (std::size_t i = 0; i + 1 < a.vars.size(); i += 2) text += fmt::format("variable {} index \"{}\"\n", a.vars[i], a.vars[i + 1]);
+    text += fmt::format("include \"{}\"\n", std::filesystem::absolute(a.script).string());
+    io::write_text_atomic(prelude, text);
+  });
+  MPI_Barrier(comm);
+  LiggghtsSession dem(comm, prelude, co.fix_id, a.out + "/log.liggghts", a.liggghts_screen);
+
+  ParticleSet initial = dem.gather();
+  std::unique_ptr<Network> net;
+  std::unique_ptr<Drying> dry;
+  std::FILE* csv = nullptr;
+  on_root(comm, [&] {
+    net = std::make_unique<Network>(build_network(initial, cfg.network));
+    dry = std::make_unique<Drying>(*net, cfg.drying);
+    csv = std::fopen((a.out + "/coupling.csv.tmp").c_str(), "w");
+    if (!csv) throw Error(fmt::format("{}/coupling.csv.tmp: cannot write", a.out));
+    std::fprintf(csv, "event,dem_step,time_s,saturation,n_jumps,n_clusters,max_force_N,net_force_N\n");
+    spdlog::info("coupling {} particles, {} pores: {} jumps and {} DEM steps per event", initial.size(), net->n_pores(),
+                 co.jumps_per_event, co.dem_steps_per_event);
+  });
+
+  std::vector<io::DryingSnapshot> saved;
+  std::vector<std::int64_t> ids = initial.id;
+  std::int64_t n = static_cast<std::int64_t>(ids.size());
+  MPI_Bcast(&n, 1, MPI_INT64_T, 0, comm);
+  ids.resize(n);
+  MPI_Bcast(ids.data(), static_cast<int>(n), MPI_INT64_T, 0, comm);
+  std::vector<Vec3> force(n);
+  g_stop = 0;
+  auto old = std::signal(SIGINT, on_interrupt);
+  long event = 0, jumps = 0;
+  std::string reason;
+  JumpRecord rec;
+  for (;;) {
+    int go = 1;
+    on_root(comm, [&] {
+      for (int k = 0; k < co.jumps_per_event && dry->step(rec); ++k) ++jumps;
+      if (g_stop) reason = "interrupted";
+      else if (dry->done()) reason = dry->stop_reason();
+      else if (dry->saturation() <= co.end_saturation) reason = "end_saturation reached";
+      else if (co.end_time_s > 0 && dry->time() >= co.end_time_s) reason = "end_time_s reached";
+      else if (co.max_events > 0 && event + 1 >= co.max_events) reason = "max_events reached";
+      CapillaryForces f = capillary_forces(*net, initial, dry->pore_pressures());
+      force = f.particle;
+      double fmax = 0;
+      Vec3 total{0, 0, 0};
+      for (const auto& v : f.particle) {
+        fmax = std::max(fmax, std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+        for (int d = 0; d < 3; ++d) total[d] += v[d];
+      }
+      for (const auto& v : f.wall)
+        for (int d = 0; d < 3; ++d) total[d] += v[d];
+      std::fprintf(csv, "%ld,%ld,%.17g,%.17g,%ld,%lld,%.9g,%.3g\n", event, dem.timestep(), dry->time(),
+                   dry->saturation(), jumps, static_cast<long long>(dry->n_clusters()), fmax,
+                   std::sqrt(total[0] * total[0] + total[1] * total[1] + total[2] * total[2]));
+      std::fflush(csv);
+      if (event % co.output_every == 0 || !reason.empty()) {
+        io::DryingSnapshot s{event, dry->time(), dry->saturation(), dry->liquid_volume(), dry->cluster_labels(), {},
+                             ids, f.particle, {f.wall.begin(), f.wall.end()}};
+        saved.push_back(std::move(s));
+      }
+      if (!a.quiet)
+        spdlog::info("event {} saturation {:.4f} drying time {:.4g} s, {} clusters, max force {:.3g} N, wall {:.1f} s",
+                     event, dry->saturation(), dry->time(), dry->n_clusters(), fmax, elapsed());
+    });
+    MPI_Bcast(force.data(), static_cast<int>(3 * n), MPI_DOUBLE, 0, comm);
+    dem.set_forces(ids, force);
+    dem.run(co.dem_steps_per_event);
+    const bool save = root && !saved.empty() && saved.back().step == event;
+    ParticleSet now = dem.gather();  // collective
+    if (save) io::write_particles_vtk(fmt::format("{}/vtk/particles_{:06d}.vtp", a.out, event), now, &force);
+    int len = static_cast<int>(reason.size());
+    MPI_Bcast(&len, 1, MPI_INT, 0, comm);
+    if (len > 0) go = 0;
+    ++event;
+    if (!go) break;
+  }
+  std::signal(SIGINT, old);
+  on_root(comm, [&] {
+    std::fclose(csv);
+    std::filesystem::rename(a.out + "/coupling.csv.tmp", a.out + "/coupling.csv");
+    io::write_snapshots_h5(a.out + "/events.h5", saved);
+    nlohmann::json j;
+    j["events"] = event;
+    j["n_jumps"] = jumps;
+    j["total_drying_time_s"] = dry->time();
+    j["final_saturation"] = dry->saturation();
+    j["n_pores"] = dry->n_pores();
+    j["particles"] = n;
+    j["dem_steps"] = dem.timestep();
+    j["stop_reason"] = reason;
+    j["wall_time_s"] = elapsed();
+    int ranks = 1;
+    MPI_Comm_size(comm, &ranks);
+    j["mpi_ranks"] = ranks;
+    j["options"] = {{"fix_id", co.fix_id},
+                    {"jumps_per_event", co.jumps_per_event},
+                    {"dem_steps_per_event", co.dem_steps_per_event},
+                    {"coupling", "one-way"}};
+    io::write_json_atomic(a.out + "/summary.json", j);
+    spdlog::info("{}: {} events, {} jumps, drying time {:.4g} s, saturation {:.4f}, wall {:.1f} s", reason, event, jumps,
+                 dry->time(), dry->saturation(), elapsed());
+    spdlog::info("wrote {0}/coupling.csv, {0}/events.h5 (state and forces), {0}/vtk/particles_*.vtp", a.out);
+  });
+  return reason == "interrupted" ? 130 : 0;
+}
+
+}  // namespace
+
+Command add_couple(CLI::App& app) {
+  auto args = std::make_shared<CoupleArgs>();
+  auto* sub = app.add_subcommand("couple", "Dry a packing inside a running LIGGGHTS simulation (one-way coupling)");
+  sub->add_option("--in", args->script, "LIGGGHTS input script defining `fix ID all external pf/callback 1 1`")->required();
+  sub->add_option("--config", args->config, "TOML config ([coupling] and the drying tables)");
+  sub->add_option("--out", args->out, "output folder")->capture_default_str();
+  sub->add_option("--var", args->vars, "NAME VALUE: an index variable for the script (repeatable)")->expected(2)->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  sub->add_flag("--liggghts-screen", args->liggghts_screen, "show LIGGGHTS' own screen output");
+  sub->add_flag("--quiet", args->quiet, "no progress lines");
+  return [args](MPI_Comm comm) { return run_couple(*args, comm); };
+}
+
+}  // namespace poredry::cli

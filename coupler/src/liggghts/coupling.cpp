@@ -1,0 +1,161 @@
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+
+#include <fmt/format.h>
+#include <liggghts/atom.h>
+#include <liggghts/domain.h>
+#include <liggghts/fix.h>
+#include <liggghts/fix_external.h>
+#include <liggghts/lammps.h>
+#include <liggghts/library.h>
+#include <liggghts/modify.h>
+#include <liggghts/update.h>
+
+#include "poredry/coupling.hpp"
+#include "poredry/error.hpp"
+
+namespace poredry {
+
+struct LiggghtsSession::Impl {
+  MPI_Comm comm;
+  void* handle = nullptr;
+  LAMMPS_NS::LAMMPS* lmp = nullptr;
+  // force per atom tag, identical on every rank (tags index it directly)
+  std::vector<double> force_by_tag;  // 3 * (max tag + 1)
+
+  static void callback(void* self, LAMMPS_NS::bigint, int nlocal, int* tag, double**, double** fext) {
+    auto* m = static_cast<Impl*>(self);
+    const std::size_t n = m->force_by_tag.size() / 3;
+    for (int i = 0; i < nlocal; ++i) {
+      const std::size_t t = static_cast<std::size_t>(tag[i]);
+      for (int d = 0; d < 3; ++d) fext[i][d] = t < n ? m->force_by_tag[3 * t + d] : 0.0;
+    }
+  }
+};
+
+LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const std::string& fix_id,
+                                 const std::string& log_path, bool screen)
+    : impl_(std::make_unique<Impl>()) {
+  if (!std::filesystem::exists(script)) throw Error(fmt::format("{}: the LIGGGHTS input script does not exist", script));
+  impl_->comm = comm;
+  std::vector<std::string> args = {"liggghts", "-log", log_path, "-echo", "none"};
+  if (!screen) {  // not "-screen none": LIGGGHTS 3.8 then writes to a null FILE*
+    args.push_back("-screen");
+    args.push_back("/dev/null");
+  }
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  lammps_open(static_cast<int>(argv.size()), argv.data(), comm, &impl_->handle);
+  if (!impl_->handle) throw Error("LIGGGHTS could not be started (lammps_open failed)");
+  impl_->lmp = static_cast<LAMMPS_NS::LAMMPS*>(impl_->handle);
+  std::string s = script;
+  lammps_file(impl_->handle, s.data());
+  int ifix = impl_->lmp->modify->find_fix(fix_id.c_str());
+  auto fail = [&](const std::string& msg) {  // the destructor does not run for a throwing constructor
+    lammps_close(impl_->handle);
+    impl_->handle = nullptr;
+    throw Error(msg);
+  };
+  if (ifix < 0)
+    fail(fmt::format("{}: the script defines no fix '{}': add `fix {} all external pf/callback 1 1` (or set "
+                            "[coupling] fix_id)",
+                            script, fix_id, fix_id));
+  LAMMPS_NS::Fix* fix = impl_->lmp->modify->fix[ifix];
+  if (std::strcmp(fix->style, "external") != 0)
+    fail(fmt::format("{}: fix '{}' has style '{}', expected 'external' (fix {} all external pf/callback 1 1)",
+                            script, fix_id, fix->style, fix_id));
+  static_cast<LAMMPS_NS::FixExternal*>(fix)->set_callback(&Impl::callback, impl_.get());
+}
+
+LiggghtsSession::~LiggghtsSession() {
+  if (impl_ && impl_->handle) lammps_close(impl_->handle);
+}
+
+namespace {
+template <class T>
+std::vector<T> gather_to_root(MPI_Comm comm, const std::vector<T>& local, MPI_Datatype type, int width) {
+  int rank = 0, size = 1;
+  MPI_Comm_rank(comm, &rank);
+  MPI_Comm_size(comm, &size);
+  int n = static_cast<int>(local.size());
+  std::vector<int> counts(size), displs(size);
+  MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, comm);
+  std::vector<T> all;
+  if (rank == 0) {
+    std::partial_sum(counts.begin(), counts.end() - 1, displs.begin() + 1);
+    all.resize(std::accumulate(counts.begin(), counts.end(), 0));
+  }
+  MPI_Gatherv(local.data(), n, type, all.data(), counts.data(), displs.data(), type, 0, comm);
+  (void)width;
+  return all;
+}
+}  // namespace
+
+ParticleSet LiggghtsSession::gather() const {
+  std::vector<Vec3> dummy;
+  return gather_forces(dummy);
+}
+
+ParticleSet LiggghtsSession::gather_forces(std::vector<Vec3>& force) const {
+  auto* atom = impl_->lmp->atom;
+  const int n = atom->nlocal;
+  std::vector<long long> tag(n);
+  std::vector<double> xr(5 * n), f(3 * n);
+  for (int i = 0; i < n; ++i) {
+    tag[i] = atom->tag[i];
+    for (int d = 0; d < 3; ++d) xr[5 * i + d] = atom->x[i][d];
+    xr[5 * i + 3] = atom->radius ? atom->radius[i] : 0.0;
+    xr[5 * i + 4] = atom->type[i];
+    for (int d = 0; d < 3; ++d) f[3 * i + d] = atom->f[i][d];
+  }
+  auto tags = gather_to_root(impl_->comm, tag, MPI_LONG_LONG, 1);
+  auto all = gather_to_root(impl_->comm, xr, MPI_DOUBLE, 5);
+  auto fall = gather_to_root(impl_->comm, f, MPI_DOUBLE, 3);
+  ParticleSet ps;
+  int rank = 0;
+  MPI_Comm_rank(impl_->comm, &rank);
+  if (rank != 0) return ps;
+  std::vector<std::size_t> order(tags.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return tags[a] < tags[b]; });
+  force.clear();
+  for (auto k : order) {
+    ps.id.push_back(tags[k]);
+    ps.centre.push_back({all[5 * k], all[5 * k + 1], all[5 * k + 2]});
+    ps.radius.push_back(all[5 * k + 3]);
+    ps.type.push_back(static_cast<int>(all[5 * k + 4]));
+    force.push_back({fall[3 * k], fall[3 * k + 1], fall[3 * k + 2]});
+  }
+  const auto* dom = impl_->lmp->domain;
+  for (int d = 0; d < 3; ++d) {
+    ps.box_lo[d] = dom->boxlo[d];
+    ps.box_hi[d] = dom->boxhi[d];
+  }
+  ps.timestep = impl_->lmp->update->ntimestep;
+  return ps;
+}
+
+void LiggghtsSession::set_forces(const std::vector<std::int64_t>& ids, const std::vector<Vec3>& force) {
+  std::int64_t maxtag = 0;
+  for (auto id : ids) maxtag = std::max(maxtag, id);
+  impl_->force_by_tag.assign(3 * static_cast<std::size_t>(maxtag + 1), 0.0);
+  for (std::size_t i = 0; i < ids.size(); ++i)
+    for (int d = 0; d < 3; ++d) impl_->force_by_tag[3 * ids[i] + d] = force[i][d];
+}
+
+void LiggghtsSession::run(long steps) { command(fmt::format("run {} post no", steps)); }
+
+void LiggghtsSession::command(const std::string& cmd) {
+  std::string c = cmd;
+  lammps_command(impl_->handle, c.data());
+}
+
+long LiggghtsSession::timestep() const { return static_cast<long>(impl_->lmp->update->ntimestep); }
+double LiggghtsSession::dt() const { return impl_->lmp->update->dt; }
+
+}  // namespace poredry
