@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The main job on the built-in default scene (DESIGN.md section 1): installs what is
 # missing, builds, packs the `poly` aggregate (2,000 spheres, radii 50-150 um) with
-# LIGGGHTS, builds its pore network and dries it (exact mode, 1 mm boundary layer into dry
-# air at 20 C). Results in runs/default/ (or $1).
+# LIGGGHTS, builds its pore network, dries it (exact mode, 1 mm boundary layer into dry air at
+# 20 C) and runs the one-way coupled DEM with the capillary forces. Results in runs/default/
+# (or $1).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
@@ -12,7 +13,10 @@ mkdir -p "$out"
 ./build/poredry pack --preset poly --particles 2000 --seed 1 --out "$out/pack" --quiet
 ./build/poredry network "$out/pack/packing.dump" --out "$out/network.h5" --vtk "$out/vtk"
 ./build/poredry dry --network "$out/network.h5" --out "$out/dry" --snapshot-every 1000
+./build/poredry couple --in liggghts_inputs/couple.in --config liggghts_inputs/couple_default.toml \
+  --out "$out/couple" --var pack "$out/pack" --quiet
 echo
 echo "[run] packing: $out/pack/summary.json and $out/pack/packing.dump"
 echo "[run] network: $out/network.h5; for ParaView: $out/vtk/{pores,throats,particles}.vtp"
 echo "[run] drying curve: $out/dry/drying.csv (summary $out/dry/summary.json, states $out/dry/snapshots.h5)"
+echo "[run] coupled DEM: $out/couple/coupling.csv, forces per event $out/couple/events.h5, ParaView $out/couple/vtk/particles_*.vtp"

@@ -18,6 +18,7 @@
 
 #include "poredry/coupling.hpp"
 #include "poredry/error.hpp"
+#include "exit_report.hpp"
 
 namespace poredry {
 
@@ -54,6 +55,7 @@ LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const
   if (!impl_->handle) throw Error("LIGGGHTS could not be started (lammps_open failed)");
   impl_->lmp = static_cast<LAMMPS_NS::LAMMPS*>(impl_->handle);
   std::string s = script;
+  liggghts_detail::watch_log(log_path);  // stays on: every later run may stop in LIGGGHTS too
   lammps_file(impl_->handle, s.data());
   int ifix = impl_->lmp->modify->find_fix(fix_id.c_str());
   auto fail = [&](const std::string& msg) {  // the destructor does not run for a throwing constructor
@@ -73,6 +75,7 @@ LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const
 }
 
 LiggghtsSession::~LiggghtsSession() {
+  liggghts_detail::unwatch_log();
   if (impl_ && impl_->handle) lammps_close(impl_->handle);
 }
 

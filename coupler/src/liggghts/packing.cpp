@@ -11,6 +11,7 @@
 
 #include "poredry/error.hpp"
 #include "poredry/liggghts.hpp"
+#include "exit_report.hpp"
 
 namespace poredry {
 
@@ -26,19 +27,6 @@ int next_prime(int n) {
 }
 
 namespace {
-
-// A LIGGGHTS ERROR ends the process with exit(); with the screen off the user would see
-// nothing. While LIGGGHTS runs, an exit handler points at the log and its ERROR line.
-std::string g_running_log;
-void report_liggghts_exit() {
-  if (g_running_log.empty()) return;
-  std::ifstream log(g_running_log);
-  std::string line, error;
-  while (std::getline(log, line))
-    if (line.rfind("ERROR", 0) == 0) error = line;
-  std::fprintf(stderr, "poredry: error: LIGGGHTS stopped: %s\n  (full log: %s)\n",
-               error.empty() ? "no ERROR line in its log" : error.c_str(), g_running_log.c_str());
-}
 
 // Rayleigh time of a sphere of radius r: the time step scale of Hertzian contacts.
 double rayleigh_time(double r, double density, double youngs, double poisson) {
@@ -152,9 +140,7 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
     lammps_command(lmp, cmd.data());
   }
   std::string script = run.script;
-  static const bool handler_installed = (std::atexit(report_liggghts_exit) == 0);
-  (void)handler_installed;
-  g_running_log = out.log_path;
+  liggghts_detail::watch_log(out.log_path);
   lammps_file(lmp, script.data());
 
   char ke_name[] = "ke_final";
@@ -163,7 +149,7 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
     free(ke);
   }
   if (auto* step = static_cast<long*>(lammps_extract_global(lmp, const_cast<char*>("ntimestep")))) out.steps = *step;
-  g_running_log.clear();
+  liggghts_detail::unwatch_log();
   out.ke_threshold = ke_threshold;
   return out;
 }

@@ -1,0 +1,80 @@
+"""`poredry couple`: the coupled-drying script on a small packing, serial against 2 ranks."""
+import csv
+import json
+import xml.etree.ElementTree as ET
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import ROOT, run
+
+SCRIPT = ROOT / "liggghts_inputs" / "couple.in"
+
+
+@pytest.fixture(scope="module")
+def packed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pack")
+    run(["pack", "--preset", "poly", "--particles", 300, "--seed", 2, "--out", out, "--quiet"])
+    return out
+
+
+def couple(tmp, pack, ranks=None):
+    cfg = tmp / "c.toml"
+    cfg.write_text("[coupling]\njumps_per_event = 100\ndem_steps_per_event = 200\noutput_every = 2\n")
+    out = tmp / f"run{ranks or 1}"
+    run(["couple", "--in", SCRIPT, "--config", cfg, "--out", out, "--var", "pack", pack, "--quiet"], ranks=ranks)
+    return out
+
+
+def test_coupled_drying_serial_equals_two_ranks(packed, tmp_path):
+    a, b = couple(tmp_path, packed), couple(tmp_path, packed, ranks=2)
+    sa, sb = (json.loads((p / "summary.json").read_text()) for p in (a, b))
+    assert sa["mpi_ranks"] == 1 and sb["mpi_ranks"] == 2
+    assert sa["stop_reason"].startswith(("dry", "1 liquid", "2 liquid", "3 liquid"))
+    assert sa["n_jumps"] == sb["n_jumps"] and sa["total_drying_time_s"] == sb["total_drying_time_s"]
+    ra, rb = (list(csv.DictReader(open(p / "coupling.csv"))) for p in (a, b))
+    assert len(ra) == len(rb) == sa["events"]
+    for x, y in zip(ra, rb):
+        assert x["time_s"] == y["time_s"] and x["saturation"] == y["saturation"]  # to the last digit
+        assert float(x["max_force_N"]) == pytest.approx(float(y["max_force_N"]), rel=1e-12)
+    with h5py.File(a / "events.h5") as fa, h5py.File(b / "events.h5") as fb:
+        assert sorted(fa) == sorted(fb)
+        for name in fa:
+            np.testing.assert_array_equal(fa[name]["pore.liquid_volume"][:], fb[name]["pore.liquid_volume"][:])
+            fa_f, fb_f = fa[name]["particle.capillary_force"][:], fb[name]["particle.capillary_force"][:]
+            scale = max(np.abs(fa_f).max(), 1e-30)
+            assert np.abs(fa_f - fb_f).max() <= 1e-12 * scale
+            # every liquid body in equilibrium: particles + walls sum to zero
+            total = fa_f.sum(axis=0) + fa[name]["wall.capillary_force"][:].sum(axis=0)
+            assert np.abs(total).max() <= 1e-10 * scale
+
+
+def test_event_outputs(packed, tmp_path):
+    out = couple(tmp_path, packed)
+    s = json.loads((out / "summary.json").read_text())
+    vtks = sorted((out / "vtk").glob("particles_*.vtp"))
+    assert len(vtks) >= s["events"] // 2
+    root = ET.parse(vtks[len(vtks) // 2]).getroot()
+    piece = root.find("PolyData/Piece")
+    arrays = {d.get("Name"): np.array(d.text.split(), float) for d in piece.iter("DataArray")}
+    assert int(piece.get("NumberOfPoints")) == 300
+    f = arrays["capillary_force"].reshape(-1, 3)
+    assert np.allclose(np.linalg.norm(f, axis=1), arrays["capillary_force_magnitude"], rtol=1e-12)
+    assert (out / "dem.dump").stat().st_size > 0  # the script's own LIGGGHTS dump
+
+
+def test_missing_fix_is_reported(packed, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[coupling]\nfix_id = "nope"\n')
+    p = run(["couple", "--in", SCRIPT, "--config", cfg, "--out", tmp_path / "o", "--var", "pack", packed], check=False)
+    assert p.returncode == 2 and "defines no fix 'nope'" in p.stderr
+
+
+def test_a_liggghts_error_ends_the_run_with_its_message(tmp_path):
+    bad = tmp_path / "bad.in"
+    bad.write_text(f"include {ROOT / 'tests' / 'fixtures' / 'free_particles.in'}\nbogus_command 1 2\n")
+    p = run(["couple", "--in", bad, "--out", tmp_path / "o"], check=False)
+    assert p.returncode != 0
+    assert "LIGGGHTS stopped: ERROR: Unknown command: bogus_command 1 2" in p.stderr
+    assert str(tmp_path / "o" / "log.liggghts") in p.stderr
