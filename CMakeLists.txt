@@ -59,7 +59,7 @@ target_link_libraries(poredry_core PUBLIC CGAL::CGAL Eigen3::Eigen HDF5::HDF5 sp
 add_library(poredry_liggghts
   coupler/src/liggghts/packing.cpp
   coupler/src/liggghts/coupling.cpp
-  coupler/src/liggghts/exit_report.cpp
+  coupler/src/liggghts/session_support.cpp
 )
 target_include_directories(poredry_liggghts PRIVATE ${LIGGGHTS_HEADER_PARENT})
 target_compile_definitions(poredry_liggghts PRIVATE LAMMPS_SMALLBIG)

@@ -82,3 +82,32 @@ double cap_volume(double r, double h);
 double segment_area(double r, double h);
 
 }  // namespace poredry::geometry
+
+#include <vector>
+
+namespace poredry::geometry {
+
+// The sample box and its six faces f = 2 * axis + side (side 0: lo, 1: hi):
+// x- x+ y- y+ z- z+. The network closes the sample with one wall per face.
+struct SampleBox {
+  Vec3 lo, hi;
+  static int axis(int f) { return f / 2; }
+  double plane(int f) const { return f % 2 ? hi[f / 2] : lo[f / 2]; }
+  static Vec3 normal(int f) {  // outward
+    Vec3 n{0, 0, 0};
+    n[f / 2] = f % 2 ? 1.0 : -1.0;
+    return n;
+  }
+  double distance(int f, const Vec3& x) const { return f % 2 ? hi[f / 2] - x[f / 2] : x[f / 2] - lo[f / 2]; }
+  Vec3 project(int f, Vec3 x) const {
+    x[f / 2] = plane(f);
+    return x;
+  }
+};
+
+// Corners of a cell with wall vertices, clipped by the box: every particle centre
+// projected on every subset of the cell's walls that meet (the ray towards a wall ends on
+// its plane; opposite faces never meet).
+std::vector<Vec3> clipped_corners(const std::vector<Vec3>& centres, const std::vector<int>& faces, const SampleBox& box);
+
+}  // namespace poredry::geometry

@@ -24,20 +24,7 @@ namespace g = geometry;
 
 constexpr int kTop = 5;
 
-struct Box {
-  Vec3 lo, hi;
-  Vec3 normal(int f) const {
-    Vec3 n{0, 0, 0};
-    n[f / 2] = f % 2 ? 1.0 : -1.0;
-    return n;
-  }
-  double plane(int f) const { return f % 2 ? hi[f / 2] : lo[f / 2]; }
-  double distance(int f, const Vec3& x) const { return f % 2 ? hi[f / 2] - x[f / 2] : x[f / 2] - lo[f / 2]; }
-  Vec3 project(int f, Vec3 x) const {
-    x[f / 2] = plane(f);
-    return x;
-  }
-};
+using Box = g::SampleBox;
 
 // One face of a pore: unit normal into the pore, full area, and the spheres it cuts with
 // their sector area and contact-line length.
@@ -107,27 +94,19 @@ Face wall_face(const std::vector<std::size_t>& real_idx, const std::vector<int>&
   f.wall = w;
   f.normal = g::scale(box.normal(w), -1.0);  // into the pore
   const int ax = w / 2, u = (ax + 1) % 3, v = (ax + 2) % 3;
+  // the corners on plane w; a corner that is the plain foot of a centre belongs to it
+  std::vector<Vec3> centres;
+  for (auto i : real_idx) centres.push_back(ps.centre[i]);
   std::vector<std::array<double, 2>> pts;
-  std::vector<std::size_t> owner;  // the particle whose foot a corner is, if a plain foot
-  const int nw = static_cast<int>(walls.size());
-  for (std::size_t k = 0; k < real_idx.size(); ++k)
-    for (int mask = 0; mask < (1 << nw); ++mask) {
-      Vec3 p = ps.centre[real_idx[k]];
-      int axes = 0;
-      bool ok = true, on_w = false;
-      for (int q = 0; q < nw; ++q)
-        if (mask & (1 << q)) {
-          if (axes & (1 << (walls[q] / 2))) ok = false;
-          axes |= 1 << (walls[q] / 2);
-          p = box.project(walls[q], p);
-          on_w = on_w || walls[q] == w;
-        }
-      if (!ok || !on_w) continue;
-      pts.push_back({p[u], p[v]});
-      owner.push_back(mask == (1 << static_cast<int>(std::find(walls.begin(), walls.end(), w) - walls.begin()))
-                          ? k
-                          : static_cast<std::size_t>(-1));
-    }
+  std::vector<std::size_t> owner;
+  for (const auto& c : g::clipped_corners(centres, walls, box)) {
+    if (c[ax] != box.plane(w)) continue;
+    pts.push_back({c[u], c[v]});
+    std::size_t who = static_cast<std::size_t>(-1);
+    for (std::size_t k = 0; k < centres.size(); ++k)
+      if (c == box.project(w, centres[k])) who = k;
+    owner.push_back(who);
+  }
   // convex hull (monotone chain) keeping owners
   std::vector<std::size_t> idx(pts.size());
   for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;

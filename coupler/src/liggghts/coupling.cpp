@@ -18,7 +18,7 @@
 
 #include "poredry/coupling.hpp"
 #include "poredry/error.hpp"
-#include "exit_report.hpp"
+#include "session_support.hpp"
 
 namespace poredry {
 
@@ -44,21 +44,14 @@ LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const
     : impl_(std::make_unique<Impl>()) {
   if (!std::filesystem::exists(script)) throw Error(fmt::format("{}: the LIGGGHTS input script does not exist", script));
   impl_->comm = comm;
-  std::vector<std::string> args = {"liggghts", "-log", log_path, "-echo", "none"};
-  if (!screen) {  // not "-screen none": LIGGGHTS 3.8 then writes to a null FILE*
-    args.push_back("-screen");
-    args.push_back("/dev/null");
-  }
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  lammps_open(static_cast<int>(argv.size()), argv.data(), comm, &impl_->handle);
-  if (!impl_->handle) throw Error("LIGGGHTS could not be started (lammps_open failed)");
+  impl_->handle = liggghts_detail::open(comm, log_path, screen);
   impl_->lmp = static_cast<LAMMPS_NS::LAMMPS*>(impl_->handle);
   std::string s = script;
   liggghts_detail::watch_log(log_path);  // stays on: every later run may stop in LIGGGHTS too
   lammps_file(impl_->handle, s.data());
   int ifix = impl_->lmp->modify->find_fix(fix_id.c_str());
   auto fail = [&](const std::string& msg) {  // the destructor does not run for a throwing constructor
+    liggghts_detail::unwatch_log();
     lammps_close(impl_->handle);
     impl_->handle = nullptr;
     throw Error(msg);

@@ -11,7 +11,7 @@
 
 #include "poredry/error.hpp"
 #include "poredry/liggghts.hpp"
-#include "exit_report.hpp"
+#include "session_support.hpp"
 
 namespace poredry {
 
@@ -97,17 +97,7 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   }
   MPI_Barrier(comm);
 
-  std::vector<std::string> args = {"liggghts", "-log", out.log_path, "-echo", "none"};
-  if (!run.screen) {
-    // not "-screen none": LIGGGHTS 3.8 then writes to a null FILE* (Region::reset_random)
-    args.push_back("-screen");
-    args.push_back("/dev/null");
-  }
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  void* lmp = nullptr;
-  lammps_open(static_cast<int>(argv.size()), argv.data(), comm, &lmp);
-  if (!lmp) throw Error("LIGGGHTS could not be started (lammps_open failed)");
+  void* lmp = liggghts_detail::open(comm, out.log_path, run.screen);
   struct Closer {
     void* p;
     ~Closer() { lammps_close(p); }

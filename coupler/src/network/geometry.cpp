@@ -255,3 +255,27 @@ double segment_area(double r, double h) {
 }
 
 }  // namespace poredry::geometry
+
+namespace poredry::geometry {
+
+std::vector<Vec3> clipped_corners(const std::vector<Vec3>& centres, const std::vector<int>& faces, const SampleBox& box) {
+  std::vector<Vec3> pts;
+  const int nf = static_cast<int>(faces.size());
+  for (const auto& c : centres)
+    for (int mask = 0; mask < (1 << nf); ++mask) {
+      Vec3 p = c;
+      int axes = 0;
+      bool ok = true;
+      for (int k = 0; k < nf; ++k)
+        if (mask & (1 << k)) {
+          int ax = SampleBox::axis(faces[k]);
+          if (axes & (1 << ax)) ok = false;
+          axes |= 1 << ax;
+          p = box.project(faces[k], p);
+        }
+      if (ok) pts.push_back(p);
+    }
+  return pts;
+}
+
+}  // namespace poredry::geometry

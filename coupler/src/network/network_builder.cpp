@@ -82,21 +82,7 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 constexpr int kTopFace = 5;
 constexpr std::int64_t kNoPore = -1;
 
-struct Box {
-  Vec3 lo, hi;
-  int axis(int f) const { return f / 2; }
-  double plane(int f) const { return f % 2 ? hi[f / 2] : lo[f / 2]; }
-  Vec3 normal(int f) const {  // outward
-    Vec3 n{0, 0, 0};
-    n[f / 2] = f % 2 ? 1.0 : -1.0;
-    return n;
-  }
-  double distance(int f, const Vec3& x) const { return f % 2 ? hi[f / 2] - x[f / 2] : x[f / 2] - lo[f / 2]; }
-  Vec3 project(int f, Vec3 x) const {
-    x[f / 2] = plane(f);
-    return x;
-  }
-};
+using Box = g::SampleBox;
 
 // A vertex of a cell: a particle or a wall.
 struct Vertex {
@@ -112,26 +98,10 @@ Vec3 seen_from(const Vertex& v, const Vec3& from, const Box& box) {
   return v.wall() ? g::add(from, box.normal(v.face)) : v.x;
 }
 
-// Corners of a wall cell clipped by the box: every particle centre projected on every
-// compatible subset of the cell's walls (the ray towards a wall ends on its plane).
 std::vector<Vec3> clipped_corners(const std::vector<Vertex>& real, const std::vector<int>& faces, const Box& box) {
-  std::vector<Vec3> pts;
-  const int nf = static_cast<int>(faces.size());
-  for (const auto& v : real)
-    for (int mask = 0; mask < (1 << nf); ++mask) {
-      Vec3 p = v.x;
-      int axes = 0;
-      bool ok = true;
-      for (int k = 0; k < nf; ++k)
-        if (mask & (1 << k)) {
-          int ax = box.axis(faces[k]);
-          if (axes & (1 << ax)) ok = false;  // opposite faces: no common point
-          axes |= 1 << ax;
-          p = box.project(faces[k], p);
-        }
-      if (ok) pts.push_back(p);
-    }
-  return pts;
+  std::vector<Vec3> centres;
+  for (const auto& v : real) centres.push_back(v.x);
+  return g::clipped_corners(centres, faces, box);
 }
 
 double hull_volume(const std::vector<Vec3>& pts) {
