@@ -78,3 +78,17 @@ def test_a_liggghts_error_ends_the_run_with_its_message(tmp_path):
     assert p.returncode != 0
     assert "LIGGGHTS stopped: ERROR: Unknown command: bogus_command 1 2" in p.stderr
     assert str(tmp_path / "o" / "log.liggghts") in p.stderr
+
+
+def test_an_atom_style_without_radius_is_refused(tmp_path):
+    p = run(["couple", "--in", ROOT / "tests" / "fixtures" / "atomic_style.in", "--out", tmp_path / "o"], check=False)
+    assert p.returncode == 2 and "the atom style has no radius" in p.stderr
+
+
+def test_a_bad_config_ends_both_ranks_with_one_message(packed, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[coupling]\njumps_per_evnt = 5\n")
+    p = run(["couple", "--in", SCRIPT, "--config", cfg, "--out", tmp_path / "o", "--var", "pack", packed], ranks=2,
+            check=False)
+    assert p.returncode != 0
+    assert p.stderr.count("unknown key (did you mean 'jumps_per_event'?)") == 1, p.stderr

@@ -14,10 +14,11 @@ namespace poredry {
 
 class LiggghtsSession {
  public:
-  // Opens LIGGGHTS on `comm`, runs `script` (which defines the external fix `fix_id` and
-  // does not run after it), and registers the force callback on that fix. Collective.
+  // Opens LIGGGHTS on `comm`, runs `before` (commands, e.g. index variables) and then
+  // `script` (which defines the external fix `fix_id` and does not run after it), and
+  // registers the force callback on that fix. Collective.
   LiggghtsSession(MPI_Comm comm, const std::string& script, const std::string& fix_id, const std::string& log_path,
-                  bool screen);
+                  bool screen, const std::vector<std::string>& before = {});
   ~LiggghtsSession();
   LiggghtsSession(const LiggghtsSession&) = delete;
   LiggghtsSession& operator=(const LiggghtsSession&) = delete;

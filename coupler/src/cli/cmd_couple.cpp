@@ -65,16 +65,11 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   });
   MPI_Barrier(comm);
 
-  // LIGGGHTS: the user's script with our variables first (index variables defined first win)
-  const std::string prelude = a.out + "/poredry_variables.in";
-  on_root(comm, [&] {
-    std::string text = fmt::format("variable out index \"{}\"\n", a.out);
-    for (std::size_t i = 0; i + 1 < a.vars.size(); i += 2) text += fmt::format("variable {} index \"{}\"\n", a.vars[i], a.vars[i + 1]);
-    text += fmt::format("include \"{}\"\n", std::filesystem::absolute(a.script).string());
-    io::write_text_atomic(prelude, text);
-  });
-  MPI_Barrier(comm);
-  LiggghtsSession dem(comm, prelude, co.fix_id, a.out + "/log.liggghts", a.liggghts_screen);
+  // LIGGGHTS: the user's script, our variables first (index variables defined first win)
+  std::vector<std::string> before{fmt::format("variable out index \"{}\"", a.out)};
+  for (std::size_t i = 0; i + 1 < a.vars.size(); i += 2)
+    before.push_back(fmt::format("variable {} index \"{}\"", a.vars[i], a.vars[i + 1]));
+  LiggghtsSession dem(comm, a.script, co.fix_id, a.out + "/log.liggghts", a.liggghts_screen, before);
 
   ParticleSet initial = dem.gather();
   std::unique_ptr<Network> net;
@@ -100,12 +95,18 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   g_stop = 0;
   auto old = std::signal(SIGINT, on_interrupt);
   long event = 0, jumps = 0;
+  // where the time goes, per phase (rank 0's clock; the collective phases are the same on all)
+  double t_drying = 0, t_forces = 0, t_exchange = 0, t_dem = 0, t_gather = 0, t_output = 0;
+  auto now_s = [] { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); };
   std::string reason;
   JumpRecord rec;
   for (;;) {
     int go = 1;
     on_root(comm, [&] {
+      double t = now_s();
       for (int k = 0; k < co.jumps_per_event && dry->step(rec); ++k) ++jumps;
+      t_drying += now_s() - t;
+      t = now_s();
       if (g_stop) reason = "interrupted";
       else if (dry->done()) reason = dry->stop_reason();
       else if (dry->saturation() <= co.end_saturation) reason = "end_saturation reached";
@@ -113,6 +114,8 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
       else if (co.max_events > 0 && event + 1 >= co.max_events) reason = "max_events reached";
       CapillaryForces f = capillary_forces(*net, initial, dry->pore_pressures());
       force = f.particle;
+      t_forces += now_s() - t;
+      t = now_s();
       double fmax = 0;
       Vec3 total{0, 0, 0};
       for (const auto& v : f.particle) {
@@ -130,16 +133,26 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
                              ids, f.particle, {f.wall.begin(), f.wall.end()}};
         saved.push_back(std::move(s));
       }
+      t_output += now_s() - t;
       if (!a.quiet)
         spdlog::info("event {} saturation {:.4f} drying time {:.4g} s, {} clusters, max force {:.3g} N, wall {:.1f} s",
                      event, dry->saturation(), dry->time(), dry->n_clusters(), fmax, elapsed());
     });
+    double t = now_s();
     MPI_Bcast(force.data(), static_cast<int>(3 * n), MPI_DOUBLE, 0, comm);
     dem.set_forces(ids, force);
+    t_exchange += now_s() - t;
+    t = now_s();
     dem.run(co.dem_steps_per_event);
+    t_dem += now_s() - t;
+    t = now_s();
     const bool save = root && !saved.empty() && saved.back().step == event;
-    ParticleSet now = dem.gather();  // collective
-    if (save) io::write_particles_vtk(fmt::format("{}/vtk/particles_{:06d}.vtp", a.out, event), now, &force);
+    // positions now (collective); a two-way coupling would rebuild the network from them
+    ParticleSet positions = dem.gather();
+    t_gather += now_s() - t;
+    t = now_s();
+    if (save) io::write_particles_vtk(fmt::format("{}/vtk/particles_{:06d}.vtp", a.out, event), positions, &force);
+    t_output += now_s() - t;
     int len = static_cast<int>(reason.size());
     MPI_Bcast(&len, 1, MPI_INT, 0, comm);
     if (len > 0) go = 0;
@@ -164,6 +177,10 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     int ranks = 1;
     MPI_Comm_size(comm, &ranks);
     j["mpi_ranks"] = ranks;
+    const double coupling = t_drying + t_forces + t_exchange + t_gather;
+    j["timing_s"] = {{"drying", t_drying},   {"forces", t_forces}, {"exchange", t_exchange}, {"gather", t_gather},
+                     {"dem", t_dem},         {"output", t_output},
+                     {"coupling_over_dem", t_dem > 0 ? coupling / t_dem : 0.0}};
     j["options"] = {{"fix_id", co.fix_id},
                     {"jumps_per_event", co.jumps_per_event},
                     {"dem_steps_per_event", co.dem_steps_per_event},
@@ -171,6 +188,10 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     io::write_json_atomic(a.out + "/summary.json", j);
     spdlog::info("{}: {} events, {} jumps, drying time {:.4g} s, saturation {:.4f}, wall {:.1f} s", reason, event, jumps,
                  dry->time(), dry->saturation(), elapsed());
+    spdlog::info("time: DEM {:.2f} s; coupling {:.2f} s = {:.1f} % of DEM (drying {:.2f}, forces {:.2f}, exchange "
+                 "{:.3f}, gather {:.3f}); output {:.2f} s",
+                 t_dem, coupling, t_dem > 0 ? 100 * coupling / t_dem : 0.0, t_drying, t_forces, t_exchange, t_gather,
+                 t_output);
     spdlog::info("wrote {0}/coupling.csv, {0}/events.h5 (state and forces), {0}/vtk/particles_*.vtp", a.out);
   });
   return reason == "interrupted" ? 130 : 0;

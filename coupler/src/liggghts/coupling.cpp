@@ -40,7 +40,7 @@ struct LiggghtsSession::Impl {
 };
 
 LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const std::string& fix_id,
-                                 const std::string& log_path, bool screen)
+                                 const std::string& log_path, bool screen, const std::vector<std::string>& before)
     : impl_(std::make_unique<Impl>()) {
   if (!std::filesystem::exists(script)) throw Error(fmt::format("{}: the LIGGGHTS input script does not exist", script));
   impl_->comm = comm;
@@ -48,6 +48,7 @@ LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const
   impl_->lmp = static_cast<LAMMPS_NS::LAMMPS*>(impl_->handle);
   std::string s = script;
   liggghts_detail::watch_log(log_path);  // stays on: every later run may stop in LIGGGHTS too
+  for (auto c : before) lammps_command(impl_->handle, c.data());
   lammps_file(impl_->handle, s.data());
   int ifix = impl_->lmp->modify->find_fix(fix_id.c_str());
   auto fail = [&](const std::string& msg) {  // the destructor does not run for a throwing constructor
@@ -64,6 +65,10 @@ LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const
   if (std::strcmp(fix->style, "external") != 0)
     fail(fmt::format("{}: fix '{}' has style '{}', expected 'external' (fix {} all external pf/callback 1 1)",
                             script, fix_id, fix->style, fix_id));
+  if (!impl_->lmp->atom->radius_flag)
+    fail(fmt::format("{}: the atom style has no radius: the pore network needs spheres (use atom_style granular "
+                     "or sphere)",
+                     script));
   static_cast<LAMMPS_NS::FixExternal*>(fix)->set_callback(&Impl::callback, impl_.get());
 }
 
