@@ -74,10 +74,12 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   ParticleSet initial = dem.gather();
   std::unique_ptr<Network> net;
   std::unique_ptr<Drying> dry;
+  std::unique_ptr<CapillaryForceModel> forces;
   std::FILE* csv = nullptr;
   on_root(comm, [&] {
     net = std::make_unique<Network>(build_network(initial, cfg.network));
     dry = std::make_unique<Drying>(*net, cfg.drying);
+    forces = std::make_unique<CapillaryForceModel>(*net, initial);
     csv = std::fopen((a.out + "/coupling.csv.tmp").c_str(), "w");
     if (!csv) throw Error(fmt::format("{}/coupling.csv.tmp: cannot write", a.out));
     std::fprintf(csv, "event,dem_step,time_s,saturation,n_jumps,n_clusters,max_force_N,net_force_N\n");
@@ -112,7 +114,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
       else if (dry->saturation() <= co.end_saturation) reason = "end_saturation reached";
       else if (co.end_time_s > 0 && dry->time() >= co.end_time_s) reason = "end_time_s reached";
       else if (co.max_events > 0 && event + 1 >= co.max_events) reason = "max_events reached";
-      CapillaryForces f = capillary_forces(*net, initial, dry->pore_pressures());
+      CapillaryForces f = forces->evaluate(dry->pore_pressures());
       force = f.particle;
       t_forces += now_s() - t;
       t = now_s();

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -68,11 +69,13 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   std::fprintf(csv, "step,time_s,saturation,evaporation_rate_kg_s,normalised_rate,n_clusters,emptied_pore,n_emptied\n");
 
   std::vector<io::DryingSnapshot> snaps;
+  std::unique_ptr<CapillaryForceModel> forces;
+  if (a.forces) forces = std::make_unique<CapillaryForceModel>(net, particles);
   auto snapshot = [&](std::int64_t step) {
     io::DryingSnapshot s{step, dry.time(), dry.saturation(), dry.liquid_volume(), dry.cluster_labels(),
                          dry.vapour_problem(), {}, {}, {}};
     if (a.forces) {
-      CapillaryForces f = capillary_forces(net, particles, dry.pore_pressures());
+      CapillaryForces f = forces->evaluate(dry.pore_pressures());
       s.particle_id = particles.id;
       s.particle_force = f.particle;
       s.wall_force.assign(f.wall.begin(), f.wall.end());

@@ -193,82 +193,113 @@ void pore_faces(const Network& net, std::size_t p, const std::unordered_map<std:
 
 }  // namespace
 
-CapillaryForces capillary_forces(const Network& net, const ParticleSet& ps, const std::vector<double>& pressure) {
-  if (pressure.size() != net.n_pores())
-    throw Error(fmt::format("{} pore pressures for {} pores", pressure.size(), net.n_pores()));
-  CapillaryForces out;
-  out.particle.assign(ps.size(), Vec3{0, 0, 0});
+// What a face does, fixed by the geometry: computed once, then every state is one pass.
+struct CapillaryForceModel::Record {
+  std::int64_t pore;
+  std::int64_t across;  // pore on the other side; kWall - w for box wall w; kOpenTop
+  Vec3 normal;          // into `pore`
+  double void_area;
+  std::uint32_t first, count;  // its spheres in sphere_/solid_/share_
+};
+
+namespace {
+constexpr std::int64_t kWallBase = -10, kOpenTop = -1;
+}
+
+CapillaryForceModel::CapillaryForceModel(const Network& net, const ParticleSet& ps)
+    : n_pores_(net.n_pores()), n_particles_(ps.size()) {
   std::unordered_map<std::int64_t, std::size_t> index;
   index.reserve(ps.size() * 2);
   for (std::size_t i = 0; i < ps.size(); ++i) index[ps.id[i]] = i;
   const Box box{net.box_lo, net.box_hi};
-
-  const std::uint64_t np = net.n_pores();
+  const std::size_t np = net.n_pores();
   std::vector<std::vector<std::int64_t>> nbrs(np);
   for (const auto& c : net.throat_conns) {
     nbrs[c[0]].push_back(c[1]);
     nbrs[c[1]].push_back(c[0]);
   }
-  auto add = [](Vec3& acc, const Vec3& v, double s) {
-    for (int d = 0; d < 3; ++d) acc[d] += v[d] * s;
-  };
-  auto shares = [&](const Face& f, double force_scale) {  // a jump carried by the face, by arc length
-    double total = 0;
-    for (double l : f.arc) total += l;
-    if (total <= 0) return false;
-    for (std::size_t k = 0; k < f.sphere.size(); ++k) add(out.particle[f.sphere[k]], f.normal, force_scale * f.arc[k] / total);
-    return true;
-  };
-
   std::vector<Face> faces;
   for (std::size_t p = 0; p < np; ++p) {
-    const double pa = pressure[p];
     pore_faces(net, p, index, ps, box, faces);
     for (const auto& f : faces) {
-      double solid = 0;
-      for (std::size_t k = 0; k < f.sphere.size(); ++k) {
-        add(out.particle[f.sphere[k]], f.normal, -pa * f.solid[k]);
-        solid += f.solid[k];
+      Record r{static_cast<std::int64_t>(p), kOpenTop, f.normal, 0.0, static_cast<std::uint32_t>(sphere_.size()), 0};
+      double solid = 0, arcs = 0;
+      for (std::size_t k = 0; k < f.sphere.size(); ++k) solid += f.solid[k], arcs += f.arc[k];
+      r.void_area = f.area - solid;
+      // the jump on a face is shared by contact-line arc length; an open top face that no
+      // sphere cuts shares it among the pore's spheres by radius
+      std::vector<std::size_t> who = f.sphere;
+      std::vector<double> share;
+      for (double l : f.arc) share.push_back(arcs > 0 ? l / arcs : 0.0);
+      std::vector<double> solids = f.solid;
+      if (f.wall == kTop && arcs <= 0) {
+        double rsum = 0;
+        who.clear();
+        for (auto id : net.pore_spheres[p])
+          if (id >= 0) who.push_back(index.at(id)), rsum += ps.radius[index.at(id)];
+        share.clear();
+        solids.assign(who.size(), 0.0);
+        for (auto i : who) share.push_back(ps.radius[i] / rsum);
       }
-      const double void_area = f.area - solid;
-      if (f.wall >= 0 && f.wall != kTop) {
-        add(out.wall[f.wall], f.normal, -pa * void_area);  // the fluid pushes on the wall
-        continue;
-      }
-      if (f.wall == kTop) {
-        // the open top: the air is at 0; the jump pulls the face's spheres (or, where no
-        // sphere cuts the plane, the pore's spheres by radius) towards the liquid
-        if (pa == 0) continue;
-        if (!shares(f, -pa * void_area)) {
-          std::vector<std::size_t> own;
-          double rsum = 0;
-          for (auto id : net.pore_spheres[p])
-            if (id >= 0) own.push_back(index.at(id)), rsum += ps.radius[index.at(id)];
-          for (auto i : own) add(out.particle[i], f.normal, -pa * void_area * ps.radius[i] / rsum);
-        }
-        continue;
-      }
-      // an interior face: the pore across it has every vertex of the face but the omitted one
-      double pb = pa;
-      const std::uint8_t wp = net.pore_walls.empty() ? 0 : net.pore_walls[p];
-      for (auto q : nbrs[p]) {
-        const auto& sq = net.pore_spheres[q];
-        const std::uint8_t wq = net.pore_walls.empty() ? 0 : net.pore_walls[q];
-        if (f.omit_id >= 0 && std::find(sq.begin(), sq.end(), f.omit_id) != sq.end()) continue;
-        if (f.omit_wall >= 0 && (wq & (1u << f.omit_wall))) continue;
-        bool all = true;
-        for (auto s : f.sphere) all = all && std::find(sq.begin(), sq.end(), ps.id[s]) != sq.end();
-        std::uint8_t face_walls = f.omit_wall >= 0 ? static_cast<std::uint8_t>(wp & ~(1u << f.omit_wall)) : wp;
-        if (all && (wq & face_walls) == face_walls) {
-          pb = pressure[q];
-          break;
+      if (f.wall >= 0 && f.wall != kTop) r.across = kWallBase - f.wall;
+      if (f.wall < 0) {  // the pore across has every vertex of the face but the omitted one
+        r.across = static_cast<std::int64_t>(p);  // none found: no jump (same pressure)
+        const std::uint8_t wp = net.pore_walls.empty() ? 0 : net.pore_walls[p];
+        for (auto q : nbrs[p]) {
+          const auto& sq = net.pore_spheres[q];
+          const std::uint8_t wq = net.pore_walls.empty() ? 0 : net.pore_walls[q];
+          if (f.omit_id >= 0 && std::find(sq.begin(), sq.end(), f.omit_id) != sq.end()) continue;
+          if (f.omit_wall >= 0 && (wq & (1u << f.omit_wall))) continue;
+          bool all = true;
+          for (auto s2 : f.sphere) all = all && std::find(sq.begin(), sq.end(), ps.id[s2]) != sq.end();
+          std::uint8_t face_walls = f.omit_wall >= 0 ? static_cast<std::uint8_t>(wp & ~(1u << f.omit_wall)) : wp;
+          if (all && (wq & face_walls) == face_walls) {
+            r.across = q;
+            break;
+          }
         }
       }
-      // each face is met from both sides: carry the jump once, from the lower-index side
-      if (pb != pa) shares(f, 0.5 * (pb - pa) * void_area);
+      for (std::size_t k = 0; k < who.size(); ++k) {
+        sphere_.push_back(static_cast<std::uint32_t>(who[k]));
+        solid_.push_back(solids[k]);
+        share_.push_back(share[k]);
+      }
+      r.count = static_cast<std::uint32_t>(who.size());
+      records_.push_back(r);
     }
   }
+}
+
+CapillaryForceModel::~CapillaryForceModel() = default;
+
+CapillaryForces CapillaryForceModel::evaluate(const std::vector<double>& pressure) const {
+  if (pressure.size() != n_pores_) throw Error(fmt::format("{} pore pressures for {} pores", pressure.size(), n_pores_));
+  CapillaryForces out;
+  out.particle.assign(n_particles_, Vec3{0, 0, 0});
+  for (const auto& r : records_) {
+    const double pa = pressure[r.pore];
+    if (pa == 0 && r.across < 0) continue;  // nothing pushes, nothing jumps
+    // the fluid of the pore on the solid sectors of the face
+    for (std::uint32_t k = r.first; k < r.first + r.count; ++k)
+      for (int d = 0; d < 3; ++d) out.particle[sphere_[k]][d] -= pa * solid_[k] * r.normal[d];
+    double jump = 0;
+    if (r.across <= kWallBase) {  // the fluid pushes on the wall
+      for (int d = 0; d < 3; ++d) out.wall[kWallBase - r.across][d] -= pa * r.void_area * r.normal[d];
+      continue;
+    }
+    if (r.across == kOpenTop)
+      jump = -pa * r.void_area;  // the air above is at 0
+    else if (pressure[r.across] != pa)
+      jump = 0.5 * (pressure[r.across] - pa) * r.void_area;  // met from both sides: half each
+    if (jump == 0) continue;
+    for (std::uint32_t k = r.first; k < r.first + r.count; ++k)
+      for (int d = 0; d < 3; ++d) out.particle[sphere_[k]][d] += jump * share_[k] * r.normal[d];
+  }
   return out;
+}
+
+CapillaryForces capillary_forces(const Network& net, const ParticleSet& ps, const std::vector<double>& pressure) {
+  return CapillaryForceModel(net, ps).evaluate(pressure);
 }
 
 }  // namespace poredry
