@@ -110,4 +110,9 @@ struct SampleBox {
 // its plane; opposite faces never meet).
 std::vector<Vec3> clipped_corners(const std::vector<Vec3>& centres, const std::vector<int>& faces, const SampleBox& box);
 
+// Convex hull of points in a plane (Andrew's monotone chain): indices of the hull vertices
+// in counter-clockwise order, collinear and repeated points dropped; and its area.
+std::vector<std::size_t> convex_hull_2d(const std::vector<std::array<double, 2>>& pts);
+double polygon_area(const std::vector<std::array<double, 2>>& pts, const std::vector<std::size_t>& hull);
+
 }  // namespace poredry::geometry

@@ -107,31 +107,8 @@ Face wall_face(const std::vector<std::size_t>& real_idx, const std::vector<int>&
       if (c == box.project(w, centres[k])) who = k;
     owner.push_back(who);
   }
-  // convex hull (monotone chain) keeping owners
-  std::vector<std::size_t> idx(pts.size());
-  for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;
-  std::sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t b) { return pts[a] < pts[b]; });
-  auto crs = [&](std::size_t o, std::size_t a, std::size_t b) {
-    return (pts[a][0] - pts[o][0]) * (pts[b][1] - pts[o][1]) - (pts[a][1] - pts[o][1]) * (pts[b][0] - pts[o][0]);
-  };
-  std::vector<std::size_t> h(2 * idx.size() + 1);
-  std::size_t m = 0;
-  for (std::size_t i = 0; i < idx.size(); ++i) {
-    while (m >= 2 && crs(h[m - 2], h[m - 1], idx[i]) <= 0) --m;
-    h[m++] = idx[i];
-  }
-  for (std::size_t i = idx.size() - 1, t = m + 1; i-- > 0;) {
-    while (m >= t && crs(h[m - 2], h[m - 1], idx[i]) <= 0) --m;
-    h[m++] = idx[i];
-  }
-  h.resize(m > 1 ? m - 1 : m);
-  double area = 0;
-  for (std::size_t i = 0; i < h.size(); ++i) {
-    const auto& p = pts[h[i]];
-    const auto& q = pts[h[(i + 1) % h.size()]];
-    area += p[0] * q[1] - q[0] * p[1];
-  }
-  f.area = 0.5 * std::abs(area);
+  const std::vector<std::size_t> h = g::convex_hull_2d(pts);
+  f.area = g::polygon_area(pts, h);
   for (std::size_t i = 0; i < h.size(); ++i) {
     std::size_t k = owner[h[i]];
     if (k == static_cast<std::size_t>(-1)) continue;

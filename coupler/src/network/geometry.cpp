@@ -258,6 +258,37 @@ double segment_area(double r, double h) {
 
 namespace poredry::geometry {
 
+std::vector<std::size_t> convex_hull_2d(const std::vector<std::array<double, 2>>& pts) {
+  std::vector<std::size_t> idx(pts.size());
+  for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;
+  std::sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t b) { return pts[a] < pts[b]; });
+  auto turn = [&](std::size_t o, std::size_t a, std::size_t b) {
+    return (pts[a][0] - pts[o][0]) * (pts[b][1] - pts[o][1]) - (pts[a][1] - pts[o][1]) * (pts[b][0] - pts[o][0]);
+  };
+  std::vector<std::size_t> h(2 * idx.size() + 1);
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < idx.size(); ++i) {
+    while (m >= 2 && turn(h[m - 2], h[m - 1], idx[i]) <= 0) --m;
+    h[m++] = idx[i];
+  }
+  for (std::size_t i = idx.size() - 1, t = m + 1; i-- > 0;) {
+    while (m >= t && turn(h[m - 2], h[m - 1], idx[i]) <= 0) --m;
+    h[m++] = idx[i];
+  }
+  h.resize(m > 1 ? m - 1 : m);
+  return h;
+}
+
+double polygon_area(const std::vector<std::array<double, 2>>& pts, const std::vector<std::size_t>& hull) {
+  double a = 0;
+  for (std::size_t i = 0; i < hull.size(); ++i) {
+    const auto& p = pts[hull[i]];
+    const auto& q = pts[hull[(i + 1) % hull.size()]];
+    a += p[0] * q[1] - q[0] * p[1];
+  }
+  return 0.5 * std::abs(a);
+}
+
 std::vector<Vec3> clipped_corners(const std::vector<Vec3>& centres, const std::vector<int>& faces, const SampleBox& box) {
   std::vector<Vec3> pts;
   const int nf = static_cast<int>(faces.size());

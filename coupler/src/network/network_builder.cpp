@@ -116,32 +116,14 @@ double hull_volume(const std::vector<Vec3>& pts) {
   return 0.0;
 }
 
-double polygon_area_2d(std::vector<std::array<double, 2>> pts, std::vector<std::array<double, 2>>* hull_out) {
-  // Andrew's monotone chain
-  std::sort(pts.begin(), pts.end());
-  pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
-  auto crs = [](const std::array<double, 2>& o, const std::array<double, 2>& a, const std::array<double, 2>& b) {
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
-  };
-  std::vector<std::array<double, 2>> h(2 * pts.size());
-  std::size_t k = 0;
-  for (std::size_t i = 0; i < pts.size(); ++i) {
-    while (k >= 2 && crs(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
-    h[k++] = pts[i];
+// Area of the convex hull of plane points, and the hull's vertices in order.
+double polygon_area_2d(const std::vector<std::array<double, 2>>& pts, std::vector<std::array<double, 2>>* hull_out) {
+  auto h = g::convex_hull_2d(pts);
+  if (hull_out) {
+    hull_out->clear();
+    for (auto i : h) hull_out->push_back(pts[i]);
   }
-  for (std::size_t i = pts.size() - 1, t = k + 1; i-- > 0;) {
-    while (k >= t && crs(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
-    h[k++] = pts[i];
-  }
-  h.resize(k > 1 ? k - 1 : k);
-  double a = 0;
-  for (std::size_t i = 0; i < h.size(); ++i) {
-    const auto& p = h[i];
-    const auto& q = h[(i + 1) % h.size()];
-    a += p[0] * q[1] - q[0] * p[1];
-  }
-  if (hull_out) *hull_out = h;
-  return 0.5 * std::abs(a);
+  return g::polygon_area(pts, h);
 }
 
 // Entry radius of a throat bounded by particle discs and wall lines, all in one plane. A
