@@ -1,0 +1,75 @@
+"""Post-processing of poredry runs: the files of DESIGN.md section 7 as numpy arrays.
+
+Arrays are keyed OpenPNM-style ("pore.volume", "throat.conns", ...), in SI units.
+"""
+import csv
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+__all__ = ["load_network", "load_run", "to_openpnm"]
+
+
+def load_network(path):
+    """Reads a network file of `poredry network` (or any tool writing the same contract).
+
+    Returns a dict of numpy arrays ("pore.volume" [m^3], "pore.centre" [m] (N x 3),
+    "throat.conns" (M x 2 pore indices), "throat.area" [m^2], "throat.length" [m],
+    "throat.entry_pressure" [Pa], ...) plus the file's scalars under "attrs" (hull_volume,
+    solid_volume, void_volume [m^3], box_lo, box_hi [m], options).
+    """
+    with h5py.File(path, "r") as f:
+        out = {name: f[name][()] for name in f if isinstance(f[name], h5py.Dataset)}
+        out["attrs"] = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+    return out
+
+
+def _read_csv(path):
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return {}
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def load_run(directory):
+    """Reads the output folder of `poredry dry` or `poredry couple`.
+
+    Returns a dict: "summary" (summary.json), "curve" (drying.csv or coupling.csv as
+    columns: time_s [s], saturation [-], evaporation_rate_kg_s [kg/s], normalised_rate
+    E/E0 [-], n_clusters, ...), and "snapshots" (list of dicts per saved step or event,
+    with "step", "time_s", "saturation" and the datasets of that group, e.g.
+    "pore.liquid_volume" [m^3], "particle.capillary_force" [N], if snapshots.h5 or
+    events.h5 exists).
+    """
+    d = Path(directory)
+    run = {"summary": json.loads((d / "summary.json").read_text()), "path": d}
+    for name in ("drying.csv", "coupling.csv"):
+        if (d / name).exists():
+            run["curve"] = _read_csv(d / name)
+            run["kind"] = "dry" if name == "drying.csv" else "couple"
+            break
+    snaps = []
+    for name in ("snapshots.h5", "events.h5"):
+        if (d / name).exists():
+            with h5py.File(d / name, "r") as f:
+                for key in sorted(f):
+                    g = f[key]
+                    s = {k: g[k][()] for k in g}
+                    s.update({k: g.attrs[k] for k in g.attrs})
+                    snaps.append(s)
+    run["snapshots"] = snaps
+    return run
+
+
+def to_openpnm(network):
+    """An OpenPNM Network with the same pore.* and throat.* arrays (OpenPNM must be installed)."""
+    import openpnm as op  # optional dependency
+
+    pn = op.network.Network(coords=network["pore.centre"], conns=network["throat.conns"])
+    for key, value in network.items():
+        if key.startswith(("pore.", "throat.")) and key not in ("pore.coords", "throat.conns"):
+            pn[key] = value
+    return pn
