@@ -94,7 +94,6 @@ struct Drying::Impl {
   std::vector<std::int64_t> label;  // cluster per pore, -1 empty
   std::vector<Cluster> clusters;
   std::vector<double> threshold;  // current invasion threshold per wet pore (inf: no gas access)
-  std::vector<double> pore_flux;  // kg/s evaporating from each wet pore at the last solve
   std::int64_t jumps_since_solve = 1 << 30;
   double top_area = 0;
   std::unique_ptr<drying::VapourSolver> solver;
@@ -214,7 +213,6 @@ struct Drying::Impl {
     }
     for (auto q : visited_) mark_[q] = -1;
   }
-  std::array<std::int64_t, 3> grid{0, 0, 0};
   // wet pores that touch gas (vapour neighbours or the bulk): the only ones that evaporate
   std::vector<std::int64_t> interface_list;
   std::vector<std::uint8_t> in_interface;
@@ -315,7 +313,6 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
       for (int k = 0; k < nz; ++k) dz.push_back(z0 * std::pow(r, k));
     }
     const std::int64_t nz = static_cast<std::int64_t>(dz.size());
-    m.grid = {nx, ny, nz};
     const std::int64_t nb_nodes = nx * ny * nz;
     n_bl_ = nb_nodes;
     vg.resize(np + nb_nodes);
@@ -380,7 +377,6 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   m.label.assign(np, -1);
   m.mark_.assign(np, -1);
   m.threshold.assign(np, kInf);
-  m.pore_flux.assign(np, 0.0);
   for (std::int64_t s = 0; s < np; ++s) {  // clusters: connected wet pores
     if (m.label[s] >= 0 || !(liquid_[s] > 0)) continue;
     std::int64_t c = static_cast<std::int64_t>(m.clusters.size());
@@ -514,7 +510,6 @@ bool Drying::step(JumpRecord& rec) {
       std::int64_t j = m.graph.adj[e];
       if (m.gas[j]) f += m.graph.g[e] * (m.u[j] - m.u_star);
     }
-    m.pore_flux[p] = f;
     m.rate[m.label[p]] += f;
   }
   m.interface_list.resize(keep);

@@ -79,7 +79,7 @@ LiggghtsSession::~LiggghtsSession() {
 
 namespace {
 template <class T>
-std::vector<T> gather_to_root(MPI_Comm comm, const std::vector<T>& local, MPI_Datatype type, int width) {
+std::vector<T> gather_to_root(MPI_Comm comm, const std::vector<T>& local, MPI_Datatype type) {
   int rank = 0, size = 1;
   MPI_Comm_rank(comm, &rank);
   MPI_Comm_size(comm, &size);
@@ -92,7 +92,6 @@ std::vector<T> gather_to_root(MPI_Comm comm, const std::vector<T>& local, MPI_Da
     all.resize(std::accumulate(counts.begin(), counts.end(), 0));
   }
   MPI_Gatherv(local.data(), n, type, all.data(), counts.data(), displs.data(), type, 0, comm);
-  (void)width;
   return all;
 }
 }  // namespace
@@ -114,9 +113,9 @@ ParticleSet LiggghtsSession::gather_forces(std::vector<Vec3>& force) const {
     xr[5 * i + 4] = atom->type[i];
     for (int d = 0; d < 3; ++d) f[3 * i + d] = atom->f[i][d];
   }
-  auto tags = gather_to_root(impl_->comm, tag, MPI_LONG_LONG, 1);
-  auto all = gather_to_root(impl_->comm, xr, MPI_DOUBLE, 5);
-  auto fall = gather_to_root(impl_->comm, f, MPI_DOUBLE, 3);
+  auto tags = gather_to_root(impl_->comm, tag, MPI_LONG_LONG);
+  auto all = gather_to_root(impl_->comm, xr, MPI_DOUBLE);
+  auto fall = gather_to_root(impl_->comm, f, MPI_DOUBLE);
   ParticleSet ps;
   int rank = 0;
   MPI_Comm_rank(impl_->comm, &rank);
