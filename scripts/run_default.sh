@@ -15,10 +15,10 @@ mkdir -p "$out"
 ./build/poredry dry --network "$out/network.h5" --out "$out/dry" --snapshot-every 1000
 ./build/poredry couple --in liggghts_inputs/couple.in --config liggghts_inputs/couple_default.toml \
   --out "$out/couple" --var pack "$out/pack" --quiet
-.venv/bin/python -m poredry.plot "$out/dry" --out "$out/figures"
+.venv/bin/python -m poredry.plot "$out/dry" "$out/couple" --out "$out/figures"
 echo
 echo "[run] packing: $out/pack/summary.json and $out/pack/packing.dump"
 echo "[run] network: $out/network.h5; for ParaView: $out/vtk/{pores,throats,particles}.vtp"
 echo "[run] drying curve: $out/dry/drying.csv (summary $out/dry/summary.json, states $out/dry/snapshots.h5)"
-echo "[run] figures: $out/figures/drying_curves.png, $out/figures/clusters.png"
+echo "[run] figures: $out/figures/drying_curves.png, clusters.png, force_field_couple.png"
 echo "[run] coupled DEM: $out/couple/coupling.csv, forces per event $out/couple/events.h5, ParaView $out/couple/vtk/particles_*.vtp"

@@ -9,7 +9,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-__all__ = ["load_network", "load_run", "to_openpnm"]
+__all__ = ["load_network", "load_run", "to_openpnm", "constant_rate_end"]
 
 
 def load_network(path):
@@ -73,3 +73,17 @@ def to_openpnm(network):
         if key.startswith(("pore.", "throat.")) and key not in ("pore.coords", "throat.conns"):
             pn[key] = value
     return pn
+
+
+def constant_rate_end(curve, fraction=0.9):
+    """Saturation S [-] at the end of the constant-rate period of a drying curve.
+
+    The period ends at the first Haines jump after which the drying rate E has fallen below
+    `fraction` of its value at the first jump, E(S -> 1) (the usual "critical moisture
+    content" criterion). `curve` is run["curve"] of `load_run`. Returns 0.0 when the rate
+    never falls that far (constant rate to the end).
+    """
+    rate = np.asarray(curve["evaporation_rate_kg_s"])
+    sat = np.asarray(curve["saturation"])
+    below = np.flatnonzero(rate < fraction * rate[0])
+    return float(sat[below[0]]) if below.size else 0.0

@@ -1,18 +1,24 @@
-"""Drying curves and cluster counts of one or several runs (the paper's Fig. 4).
+"""Drying curves, cluster counts (the paper's Fig. 4) and capillary force fields (Fig. 5).
 
-    python -m poredry.plot DIR [DIR ...] --out FIG_DIR
+    python -m poredry.plot DIR [DIR ...] --out FIG_DIR [--saturations 0.9 0.5 0.2]
 
-writes drying_curves.png/.pdf and clusters.png/.pdf into FIG_DIR.
+writes drying_curves.png/.pdf and clusters.png/.pdf into FIG_DIR, and for every run that
+saved capillary forces (`poredry couple`, or `poredry dry --forces`) force_field_NAME.png/.pdf.
 """
 import argparse
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.collections import PatchCollection  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
 
 from . import load_run  # noqa: E402
+
+_AXES = {"x": 0, "y": 1, "z": 2}
 
 
 def _label(run):
@@ -63,19 +69,101 @@ def clusters(runs, ax=None):
     return fig
 
 
+def force_snapshots(run):
+    """The saved states of a run that carry capillary forces and particle positions."""
+    return [s for s in run["snapshots"] if "particle.capillary_force" in s and "particle.position" in s]
+
+
+def nearest_snapshots(run, saturations):
+    """For each target saturation S [-], the force-carrying snapshot whose saturation is closest."""
+    snaps = force_snapshots(run)
+    if not snaps:
+        raise ValueError(f"{run['path']}: no saved capillary forces (run `poredry couple`, or `poredry dry --forces`)")
+    sat = np.array([s["saturation"] for s in snaps])
+    return [snaps[int(np.argmin(np.abs(sat - target)))] for target in saturations]
+
+
+def slab_mask(position, radius, normal="y", thickness=None):
+    """Particles whose centre lies within thickness/2 [m] of the sample's mid-plane normal to
+    `normal`; thickness defaults to 4 mean radii. thickness = inf selects the whole sample."""
+    k = _AXES[normal]
+    if thickness is None:
+        thickness = 4.0 * float(np.mean(radius))
+    c = position[:, k]
+    mid = 0.5 * (c.min() + c.max())
+    return np.abs(c - mid) <= 0.5 * thickness
+
+
+def force_field(run, saturations=(0.9, 0.5, 0.2), normal="y", thickness=None, axes=None):
+    """The capillary force field (the paper's Fig. 5): the particles of a slab drawn as discs in
+    the plane normal to `normal` (the vertical z always upwards), coloured by the magnitude
+    |F| [N] of their capillary force, with arrows of the in-plane force components; one panel
+    per target saturation (the nearest saved state). Colour scale and arrow scale are shared by
+    the panels (the longest arrow is two mean radii). Returns the figure.
+    """
+    snaps = nearest_snapshots(run, saturations)
+    horiz = 0 if normal != "x" else 1
+    if axes is None:
+        fig, axes = plt.subplots(1, len(snaps), figsize=(3.6 * len(snaps) + 1.0, 3.6), squeeze=False,
+                                 layout="constrained")
+        axes = axes[0]
+    fig = axes[0].figure
+    mags = [np.linalg.norm(s["particle.capillary_force"], axis=1) for s in snaps]
+    vmax = max(float(m.max()) for m in mags) or 1.0
+    norm = matplotlib.colors.Normalize(vmin=0.0, vmax=vmax)
+    rbar = float(np.mean(snaps[0]["particle.radius"]))
+    mm = 1e3
+    # the frame is the sample as first saved: a particle that left it (one-way coupling keeps
+    # pulling on a particle whose meniscus it outran) is not allowed to shrink the sample
+    first = force_snapshots(run)[0]
+    lo = (first["particle.position"] - first["particle.radius"][:, None]).min(axis=0) * mm
+    hi = (first["particle.position"] + first["particle.radius"][:, None]).max(axis=0) * mm
+    for ax, s, mag in zip(axes, snaps, mags):
+        pos, rad, f = s["particle.position"], s["particle.radius"], s["particle.capillary_force"]
+        sel = slab_mask(pos, rad, normal, thickness)
+        discs = PatchCollection([Circle((pos[i, horiz] * mm, pos[i, 2] * mm), rad[i] * mm) for i in np.flatnonzero(sel)],
+                                cmap="viridis", norm=norm, edgecolor="0.3", linewidth=0.3)
+        discs.set_array(mag[sel])
+        ax.add_collection(discs)
+        ax.quiver(pos[sel, horiz] * mm, pos[sel, 2] * mm, f[sel, horiz], f[sel, 2], angles="xy", scale_units="xy",
+                  scale=vmax / (2 * rbar * mm), color="red", width=0.004)
+        ax.set_aspect("equal")
+        ax.set_xlim(lo[horiz], hi[horiz])
+        ax.set_ylim(lo[2], hi[2])
+        ax.set_xlabel(f"{'xyz'[horiz]} [mm]")
+        ax.set_ylabel("z [mm]")
+        ax.set_title(f"S = {s['saturation']:.2f}, t = {s['time_s']:.3g} s")
+    fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap="viridis"), ax=list(axes),
+                 label="capillary force |F| [N]")
+    return fig
+
+
+def _save(fig, out, name):
+    for ext in ("png", "pdf"):
+        fig.savefig(out / f"{name}.{ext}", dpi=150)
+    plt.close(fig)
+    print(f"wrote {out / name}.png and .pdf")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("runs", nargs="+", help="output folders of poredry dry")
+    ap.add_argument("runs", nargs="+", help="output folders of poredry dry or poredry couple")
     ap.add_argument("--out", default="figures")
+    ap.add_argument("--saturations", type=float, nargs="+", default=[0.9, 0.5, 0.2],
+                    help="saturations of the force-field panels (nearest saved state)")
+    ap.add_argument("--slab", type=float, default=None, metavar="M",
+                    help="slab thickness [m] of the force field (default 4 mean radii; 'inf' for all)")
     args = ap.parse_args(argv)
     runs = [load_run(d) for d in args.runs]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for name, fig in (("drying_curves", drying_curves(runs)), ("clusters", clusters(runs))):
-        for ext in ("png", "pdf"):
-            fig.savefig(out / f"{name}.{ext}", dpi=150)
-        plt.close(fig)
-        print(f"wrote {out / name}.png and .pdf")
+    dried = [r for r in runs if r.get("kind") == "dry"]  # coupled runs have no per-jump rate curve
+    if dried:
+        _save(drying_curves(dried), out, "drying_curves")
+        _save(clusters(dried), out, "clusters")
+    for run in runs:
+        if force_snapshots(run):
+            _save(force_field(run, args.saturations, thickness=args.slab), out, f"force_field_{run['path'].name}")
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import ROOT, run
+from conftest import ROOT, read_dump, run
 
 SCRIPT = ROOT / "liggghts_inputs" / "couple.in"
 
@@ -92,3 +92,44 @@ def test_a_bad_config_ends_both_ranks_with_one_message(packed, tmp_path):
             check=False)
     assert p.returncode != 0
     assert p.stderr.count("unknown key (did you mean 'jumps_per_event'?)") == 1, p.stderr
+
+
+def test_loader_and_force_field_plot_of_a_coupled_run(packed, tmp_path):
+    import matplotlib.collections
+
+    import poredry
+    import poredry.plot
+
+    out = couple(tmp_path, packed)
+    r = poredry.load_run(out)
+    assert r["kind"] == "couple" and len(r["curve"]["event"]) == r["summary"]["events"]
+    snaps = poredry.plot.force_snapshots(r)
+    assert len(snaps) == len(r["snapshots"]) >= 2
+    dump, _ = read_dump(packed / "packing.dump")
+    first = snaps[0]
+    assert first["particle.position"].shape == (300, 3) and first["particle.capillary_force"].shape == (300, 3)
+    # event 0 is the packing itself: positions and radii as dumped (17 digits)
+    order = np.argsort(dump["id"])
+    np.testing.assert_array_equal(first["particle.id"], np.array(dump["id"])[order])
+    np.testing.assert_allclose(first["particle.radius"], np.array(dump["radius"])[order], rtol=1e-15)
+
+    targets = (0.8, 0.4)
+    fig = poredry.plot.force_field(r, targets)
+    panels = [ax for ax in fig.axes if ax.get_xlabel() == "x [mm]"]
+    assert len(panels) == 2
+    sat = np.array([s["saturation"] for s in snaps])
+    for ax, target in zip(panels, targets):
+        s = snaps[int(np.argmin(np.abs(sat - target)))]
+        assert ax.get_ylabel() == "z [mm]" and ax.get_title().startswith(f"S = {s['saturation']:.2f}")
+        sel = poredry.plot.slab_mask(s["particle.position"], s["particle.radius"])
+        assert 0 < sel.sum() < 300
+        discs = [c for c in ax.collections if isinstance(c, matplotlib.collections.PatchCollection)][0]
+        np.testing.assert_allclose(discs.get_array(), np.linalg.norm(s["particle.capillary_force"][sel], axis=1),
+                                   rtol=1e-15)
+        arrows = [c for c in ax.collections if isinstance(c, matplotlib.quiver.Quiver)][0]
+        np.testing.assert_allclose(arrows.U, s["particle.capillary_force"][sel, 0], rtol=1e-15)
+        np.testing.assert_allclose(arrows.V, s["particle.capillary_force"][sel, 2], rtol=1e-15)
+    assert fig.axes[-1].get_ylabel() == "capillary force |F| [N]"
+    poredry.plot.main([str(out), "--out", str(tmp_path / "fig")])
+    assert (tmp_path / "fig" / f"force_field_{out.name}.png").stat().st_size > 5000
+    assert not (tmp_path / "fig" / "drying_curves.png").exists()  # a coupled run has no per-jump curve

@@ -65,10 +65,14 @@ struct DryingSnapshot {
   std::vector<std::int64_t> particle_id;
   std::vector<Vec3> particle_force;  // N x 3, newtons
   std::vector<Vec3> wall_force;      // 6 x 3, newtons (x- x+ y- y+ z- z+)
+  // where the particles were when the forces were computed (for force-field plots)
+  std::vector<Vec3> particle_position;  // N x 3, m
+  std::vector<double> particle_radius;  // N, m
 };
 // DIR/snapshots.h5: one group per saved step ("step_000042") holding pore.liquid_volume,
 // pore.cluster, vapour.conns, vapour.conductance, vapour.pv, vapour.dirichlet (and, with
-// forces, particle.id, particle.capillary_force, wall.capillary_force); attributes step,
+// forces, particle.id, particle.capillary_force, wall.capillary_force, particle.position,
+// particle.radius); attributes step,
 // time_s, saturation.
 void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps);
 

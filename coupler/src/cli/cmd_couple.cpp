@@ -88,6 +88,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   });
 
   std::vector<io::DryingSnapshot> saved;
+  ParticleSet current = initial;  // the positions the next event's forces act on
   std::vector<std::int64_t> ids = initial.id;
   std::int64_t n = static_cast<std::int64_t>(ids.size());
   MPI_Bcast(&n, 1, MPI_INT64_T, 0, comm);
@@ -132,7 +133,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
       std::fflush(csv);
       if (event % co.output_every == 0 || !reason.empty()) {
         io::DryingSnapshot s{event, dry->time(), dry->saturation(), dry->liquid_volume(), dry->cluster_labels(), {},
-                             ids, f.particle, {f.wall.begin(), f.wall.end()}};
+                             ids, f.particle, {f.wall.begin(), f.wall.end()}, current.centre, current.radius};
         saved.push_back(std::move(s));
       }
       t_output += now_s() - t;
@@ -150,10 +151,10 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     t = now_s();
     const bool save = root && !saved.empty() && saved.back().step == event;
     // positions now (collective); a two-way coupling would rebuild the network from them
-    ParticleSet positions = dem.gather();
+    current = dem.gather();
     t_gather += now_s() - t;
     t = now_s();
-    if (save) io::write_particles_vtk(fmt::format("{}/vtk/particles_{:06d}.vtp", a.out, event), positions, &force);
+    if (save) io::write_particles_vtk(fmt::format("{}/vtk/particles_{:06d}.vtp", a.out, event), current, &force);
     t_output += now_s() - t;
     int len = static_cast<int>(reason.size());
     MPI_Bcast(&len, 1, MPI_INT, 0, comm);

@@ -73,12 +73,14 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   if (a.forces) forces = std::make_unique<CapillaryForceModel>(net, particles);
   auto snapshot = [&](std::int64_t step) {
     io::DryingSnapshot s{step, dry.time(), dry.saturation(), dry.liquid_volume(), dry.cluster_labels(),
-                         dry.vapour_problem(), {}, {}, {}};
+                         dry.vapour_problem(), {}, {}, {}, {}, {}};
     if (a.forces) {
       CapillaryForces f = forces->evaluate(dry.pore_pressures());
       s.particle_id = particles.id;
       s.particle_force = f.particle;
       s.wall_force.assign(f.wall.begin(), f.wall.end());
+      s.particle_position = particles.centre;
+      s.particle_radius = particles.radius;
     }
     snaps.push_back(std::move(s));
   };

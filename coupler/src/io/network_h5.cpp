@@ -279,6 +279,10 @@ void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapsho
         write_dataset(g, path, "particle.id", H5T_NATIVE_INT64, s.particle_id.data(), {n});
         write_dataset(g, path, "particle.capillary_force", H5T_NATIVE_DOUBLE, flat(s.particle_force), {n, 3});
         write_dataset(g, path, "wall.capillary_force", H5T_NATIVE_DOUBLE, flat(s.wall_force), {nw, 3});
+        if (s.particle_position.size() == n) {
+          write_dataset(g, path, "particle.position", H5T_NATIVE_DOUBLE, flat(s.particle_position), {n, 3});
+          write_dataset(g, path, "particle.radius", H5T_NATIVE_DOUBLE, s.particle_radius.data(), {n});
+        }
       }
       write_attr(g, "step", s.step);
       write_attr(g, "time_s", s.time_s);

@@ -1,0 +1,320 @@
+"""Ensemble studies: pack and dry a set of scenes, spread over MPI ranks, one table at the end.
+
+    mpirun -np N python -m poredry.study [STUDY.toml] [--out DIR] [--bin PATH]
+
+Without STUDY.toml the default study runs: the paper's four aggregates mono, bi30, bi70 and
+poly at the same particle count and box (2,000 particles, r_v = 107.7 um, solid fraction
+0.62), each packed by LIGGGHTS, turned into a pore network and dried with the default
+config. A study file looks like
+
+    [study]
+    out = "runs/study"        # results: OUT/NAME/{pack,network.h5,dry}, OUT/study.csv, OUT/figures
+    particles = 2000          # defaults for every scene
+    seed = 1
+    config = "dry.toml"       # drying config for every scene (relative to the study file)
+
+    [[scene]]
+    name = "mono"
+    preset = "mono"           # or dump = "packing.dump" to dry an existing packing
+
+Scheduling is dynamic: a rank that is free takes the next scene. Rank 0 hands out the scenes
+and, between its requests, works on scenes itself, so N ranks run N scenes at a time. Each
+scene runs the `poredry` executable (serially) as a child process. A scene that fails is
+recorded with its error and does not stop the others; rank 0 writes OUT/study.csv (one row
+per scene) and the comparison plots in OUT/figures.
+"""
+import argparse
+import concurrent.futures
+import csv
+import difflib
+import json
+import os
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from . import constant_rate_end, load_network, load_run
+
+ROOT = Path(__file__).resolve().parents[2]
+STUDY_KEYS = {"out", "particles", "seed", "radius_m", "solid_fraction", "config", "name"}
+SCENE_KEYS = {"name", "preset", "dump", "particles", "seed", "radius_m", "solid_fraction", "config"}
+PRESETS = ("mono", "bi30", "bi70", "poly")
+COLUMNS = ["scene", "status", "preset", "particles", "seed", "porosity", "n_pores", "n_throats", "surface_pores",
+           "total_drying_time_s", "saturation_end_of_constant_rate", "initial_rate_normalised", "n_jumps",
+           "peak_clusters", "final_saturation", "mass_balance_error", "pack_wall_s", "network_wall_s",
+           "dry_wall_s", "rank", "error"]
+
+
+class StudyError(Exception):
+    """A study file that cannot be run; the message names the file and key."""
+
+
+def default_study():
+    """The paper's four aggregates at 2,000 particles each, seed 1."""
+    return {"study": {"out": "runs/study", "particles": 2000, "seed": 1},
+            "scene": [{"name": p, "preset": p} for p in PRESETS]}
+
+
+def _check_keys(table, allowed, where):
+    for key in table:
+        if key not in allowed:
+            hint = difflib.get_close_matches(key, sorted(allowed), n=1)
+            raise StudyError(f"{where}: unknown key '{key}'" + (f"; did you mean '{hint[0]}'?" if hint else
+                             f"; allowed keys: {', '.join(sorted(allowed))}"))
+
+
+def read_study(path=None):
+    """Reads and validates a study file (TOML); returns (study options, list of scenes).
+
+    Every scene gets the [study] values it does not set itself; paths (config, dump) are
+    resolved relative to the study file. Raises StudyError naming the file and key.
+    """
+    if path is None:
+        doc, base, where = default_study(), Path.cwd(), "default study"
+    else:
+        path = Path(path)
+        try:
+            doc = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise StudyError(f"{path}: no such study file") from None
+        except tomllib.TOMLDecodeError as e:
+            raise StudyError(f"{path}: not valid TOML: {e}") from None
+        base, where = path.parent, str(path)
+    _check_keys(doc, {"study", "scene"}, where)
+    study = dict(doc.get("study", {}))
+    _check_keys(study, STUDY_KEYS, f"{where} [study]")
+    scenes = doc.get("scene", [])
+    if not scenes:
+        raise StudyError(f"{where}: no [[scene]] tables; add at least one with a name and a preset or dump")
+    names = set()
+    out = []
+    for k, sc in enumerate(scenes):
+        w = f"{where} [[scene]] #{k + 1}"
+        _check_keys(sc, SCENE_KEYS, w)
+        s = {key: study[key] for key in ("particles", "seed", "radius_m", "solid_fraction", "config") if key in study}
+        s.update(sc)
+        if "name" not in s:
+            raise StudyError(f"{w}: missing key 'name'")
+        if s["name"] in names:
+            raise StudyError(f"{w}: scene name '{s['name']}' used twice")
+        names.add(s["name"])
+        if ("preset" in s) == ("dump" in s):
+            raise StudyError(f"{w} ('{s['name']}'): give exactly one of 'preset' (pack a new aggregate) or 'dump'")
+        if "preset" in s and s["preset"] not in PRESETS:
+            hint = difflib.get_close_matches(str(s["preset"]), PRESETS, n=1)
+            raise StudyError(f"{w}: unknown preset '{s['preset']}'" + (f"; did you mean '{hint[0]}'?" if hint else
+                             f"; presets: {', '.join(PRESETS)}"))
+        for key in ("particles", "seed"):
+            if key in s and (not isinstance(s[key], int) or isinstance(s[key], bool) or s[key] < (1 if key == "particles" else 0)):
+                raise StudyError(f"{w}: '{key}' must be a {'positive' if key == 'particles' else 'non-negative'} integer, got {s[key]!r}")
+        for key in ("config", "dump"):
+            if key in s:
+                p = (base / s[key]).resolve()
+                if not p.exists():
+                    raise StudyError(f"{w}: {key} file '{s[key]}' not found (looked for {p})")
+                s[key] = str(p)
+        out.append(s)
+    study.setdefault("out", "runs/study")
+    return study, out
+
+
+def _child_env():
+    # the child is a serial MPI program of its own: without the launcher's variables it would
+    # try to join this rank's MPI job
+    drop = ("OMPI_", "PMIX_", "PRTE_", "OPAL_", "HYDRA_", "PMI_")
+    return {k: v for k, v in os.environ.items() if not k.startswith(drop)}
+
+
+def _run(cmd, log):
+    t = time.perf_counter()
+    with open(log, "a") as f:
+        f.write("$ " + " ".join(map(str, cmd)) + "\n")
+        f.flush()
+        proc = subprocess.run(list(map(str, cmd)), stdout=f, stderr=subprocess.STDOUT, env=_child_env())
+    if proc.returncode != 0:
+        lines = [l for l in Path(log).read_text().splitlines() if l.strip()]
+        raise RuntimeError(f"{Path(cmd[0]).name} {cmd[1]} exited with {proc.returncode}: {lines[-1] if lines else ''}")
+    return time.perf_counter() - t
+
+
+def run_scene(scene, out, exe):
+    """Packs (unless the scene gives a dump), builds the network and dries one scene into
+    OUT/NAME; returns its row of the study table (status "ok" or "failed" with the error)."""
+    d = Path(out) / scene["name"]
+    d.mkdir(parents=True, exist_ok=True)
+    log = d / "study.log"
+    log.write_text("")
+    row = {"scene": scene["name"], "preset": scene.get("preset", ""), "particles": scene.get("particles", ""),
+           "seed": scene.get("seed", ""), "status": "failed", "error": ""}
+    try:
+        if "preset" in scene:
+            cmd = [exe, "pack", "--preset", scene["preset"], "--out", d / "pack", "--quiet"]
+            for key, opt in (("particles", "--particles"), ("seed", "--seed"), ("radius_m", "--radius"),
+                             ("solid_fraction", "--solid-fraction")):
+                if key in scene:
+                    cmd += [opt, scene[key]]
+            row["pack_wall_s"] = _run(cmd, log)
+            dump = d / "pack" / "packing.dump"
+        else:
+            dump = scene["dump"]
+        row["network_wall_s"] = _run([exe, "network", dump, "--out", d / "network.h5"], log)
+        cmd = [exe, "dry", "--network", d / "network.h5", "--out", d / "dry", "--quiet"]
+        if "config" in scene:
+            cmd += ["--config", scene["config"]]
+        row["dry_wall_s"] = _run(cmd, log)
+        row.update(scene_figures(d))
+        row["status"] = "ok"
+    except Exception as e:  # a failed scene is a row of the table, not the end of the study
+        row["error"] = str(e)
+    return row
+
+
+def scene_figures(d):
+    """The table columns of a finished scene folder (network.h5 and dry/)."""
+    net = load_network(d / "network.h5")
+    run = load_run(d / "dry")
+    s, a = run["summary"], net["attrs"]
+    c = run["curve"]
+    return {"porosity": a["void_volume"] / a["hull_volume"], "n_pores": s["n_pores"],
+            "n_throats": int(net["throat.conns"].shape[0]), "surface_pores": int(np.sum(net["pore.surface"])),
+            "total_drying_time_s": s["total_drying_time_s"],
+            "saturation_end_of_constant_rate": constant_rate_end(c),
+            "initial_rate_normalised": float(c["normalised_rate"][0]), "n_jumps": s["n_jumps"],
+            "peak_clusters": s["peak_clusters"], "final_saturation": s["final_saturation"],
+            "mass_balance_error": s["mass_balance_error"]}
+
+
+def write_table(rows, path):
+    """Writes the study table (one row per scene, COLUMNS) atomically."""
+    path = Path(path)
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in COLUMNS})
+    os.replace(tmp, path)
+
+
+def comparison_plots(out, rows):
+    """Fig. 4 overlay (drying curves, clusters) of the scenes that finished."""
+    from . import plot
+
+    runs = [load_run(Path(out) / r["scene"] / "dry") for r in rows if r["status"] == "ok"]
+    if not runs:
+        return
+    for run, r in zip(runs, [r for r in rows if r["status"] == "ok"]):
+        run["path"] = Path(r["scene"])  # legend by scene name
+    fig_dir = Path(out) / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    plot._save(plot.drying_curves(runs), fig_dir, "drying_curves")
+    plot._save(plot.clusters(runs), fig_dir, "clusters")
+
+
+WORK, RESULT = 1, 2
+
+
+def schedule(comm, scenes, out, exe, log=print):
+    """Dynamic scheduling: rank 0 answers requests for work and, while it waits, runs scenes
+    itself in a helper thread (only the main thread calls MPI). Returns the rows on rank 0
+    (in scene order), None elsewhere."""
+    from mpi4py import MPI
+
+    rank, size = comm.Get_rank(), comm.Get_size()
+    if rank != 0:
+        result = None
+        while True:
+            comm.send(result, dest=0, tag=RESULT)
+            k = comm.recv(source=0, tag=WORK)
+            if k is None:
+                return None
+            result = (k, run_scene(scenes[k], out, exe) | {"rank": rank})
+    pending = list(range(len(scenes)))
+    rows = [None] * len(scenes)
+    workers = size - 1
+    t0 = time.perf_counter()
+
+    def done(k, row):
+        rows[k] = row
+        n = sum(r is not None for r in rows)
+        msg = row["error"] if row["status"] != "ok" else f"drying time {row['total_drying_time_s']:.4g} s"
+        log(f"[study] {n}/{len(scenes)} scene '{row['scene']}' {row['status']} on rank {row['rank']} "
+            f"({msg}), elapsed {time.perf_counter() - t0:.0f} s")
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
+        own = None
+        status = MPI.Status()
+        while workers > 0 or own is not None or pending:
+            while comm.Iprobe(source=MPI.ANY_SOURCE, tag=RESULT, status=status):
+                src = status.Get_source()
+                result = comm.recv(source=src, tag=RESULT)
+                if result is not None:
+                    done(*result)
+                if pending:
+                    comm.send(pending.pop(0), dest=src, tag=WORK)
+                else:
+                    comm.send(None, dest=src, tag=WORK)
+                    workers -= 1
+            if own is not None and own[1].done():
+                done(own[0], own[1].result() | {"rank": 0})
+                own = None
+            if own is None and pending:
+                k = pending.pop(0)
+                own = (k, pool.submit(run_scene, scenes[k], out, exe))
+            time.sleep(0.05)
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("study", nargs="?", help="study file (TOML); default: the paper's four aggregates")
+    ap.add_argument("--out", help="output folder (overrides [study] out)")
+    ap.add_argument("--bin", default=os.environ.get("POREDRY_BIN", str(ROOT / "build" / "poredry")),
+                    help="the poredry executable")
+    args = ap.parse_args(argv)
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+    rank = comm.Get_rank()
+    error = None
+    study = scenes = None
+    if rank == 0:
+        try:
+            study, scenes = read_study(args.study)
+            if not Path(args.bin).exists():
+                raise StudyError(f"{args.bin}: no poredry executable (build it: bash scripts/setup.sh, or pass --bin)")
+        except StudyError as e:
+            error = str(e)
+    error = comm.bcast(error, root=0)
+    if error:
+        if rank == 0:
+            print(f"[study] error: {error}", file=sys.stderr)
+        return 2
+    study, scenes = comm.bcast((study, scenes), root=0)
+    out = Path(args.out or study["out"])
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        print(f"[study] {len(scenes)} scene(s) on {comm.Get_size()} rank(s) into {out}", flush=True)
+    t0 = time.perf_counter()
+    rows = schedule(comm, scenes, out, args.bin, log=lambda m: print(m, flush=True))
+    if rank != 0:
+        return 0
+    write_table(rows, out / "study.csv")
+    comparison_plots(out, rows)
+    failed = [r for r in rows if r["status"] != "ok"]
+    wall = time.perf_counter() - t0
+    (out / "study.json").write_text(json.dumps({"scenes": len(rows), "failed": len(failed), "ranks": comm.Get_size(),
+                                                "wall_time_s": wall}, indent=2) + "\n")
+    print(f"[study] {len(rows) - len(failed)} of {len(rows)} scene(s) done, {len(failed)} failed, "
+          f"{wall:.0f} s on {comm.Get_size()} rank(s); table {out / 'study.csv'}, figures {out / 'figures'}")
+    for r in failed:
+        print(f"[study] '{r['scene']}' failed: {r['error']}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
