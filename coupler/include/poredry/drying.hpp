@@ -60,7 +60,7 @@ struct JumpRecord {
 // nodes N..N+B-1.
 struct VapourProblem {
   std::vector<std::array<std::int64_t, 2>> conns;
-  std::vector<double> conductance;   // kg/s per unit of u (u = ln(P - p_v), or -p_v/P)
+  std::vector<double> conductance;   // kg/s per unit of u (u = ln(P - p_v), or -p_v/P; any offset)
   std::vector<double> pv;            // Pa, per node
   std::vector<std::uint8_t> dirichlet;  // 1: fixed (wet pore at p_v*), 0: solved
 };

@@ -243,13 +243,14 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   const double pstar = opt_.saturation_pressure(), pinf = opt_.bulk_vapour_pressure();
   // conductance factor: flux = c * A / L * (u_j - u_i), kg/s
   m.c = opt_.diffusivity_m2_s * P * opt_.molar_mass_kg_kmol / (opt_.gas_constant_J_kmol_K * T);
-  if (opt_.stefan) {
-    m.u_star = std::log(P - pstar);
-    m.u_bulk = std::log(P - pinf);
-  } else {  // linear Fick in p_v: u = -p_v / P gives the same conductances
-    m.u_star = -pstar / P;
-    m.u_bulk = -pinf / P;
-  }
+  // u is measured from the bulk air's value, so that its resolution is that of the driving
+  // difference u* - u_inf, not of ln P: in humid air (RH 0.999) the difference is 1e-5 of
+  // ln P and an absolute u would keep only half the digits of every flux
+  m.u_bulk = 0.0;
+  if (opt_.stefan)  // u = ln((P - p_v) / (P - p_inf))
+    m.u_star = std::log1p((pinf - pstar) / (P - pinf));
+  else  // linear Fick in p_v: u = -(p_v - p_inf) / P gives the same conductances
+    m.u_star = -(pstar - pinf) / P;
 
   // open throats carry liquid and vapour; closed ones (zero area or radius) neither
   std::vector<std::vector<std::pair<std::int64_t, std::size_t>>> nb(np);
@@ -474,9 +475,9 @@ VapourProblem Drying::vapour_problem() const {
         vp.conns.push_back({i, m.graph.adj[e]});
         vp.conductance.push_back(m.graph.g[e]);
       }
-  const double P = opt_.pressure_Pa;
+  const double P = opt_.pressure_Pa, pinf = opt_.bulk_vapour_pressure();
   for (std::int64_t i = 0; i < m.graph.n; ++i) {
-    vp.pv.push_back(opt_.stefan ? P - std::exp(m.u[i]) : -m.u[i] * P);
+    vp.pv.push_back(opt_.stefan ? P - (P - pinf) * std::exp(m.u[i]) : pinf - m.u[i] * P);
     vp.dirichlet.push_back(m.gas[i] ? 0 : 1);
   }
   return vp;
