@@ -2,6 +2,7 @@
 
 #include <fstream>
 #include <functional>
+#include <optional>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -19,17 +20,18 @@ struct Key {
 };
 
 double as_number(const toml::node& n, const std::string& where) {
-  if (auto v = n.value<double>()) return *v;
+  // toml++'s value<> converts between types (a bool reads as 1); the config takes none of that
+  if (n.is_floating_point() || n.is_integer()) return *n.value<double>();
   throw Error(fmt::format("{}: expected a number", where));
 }
 long whole(const toml::node& n, const std::string& where, long minimum) {
-  auto v = n.value<std::int64_t>();
+  auto v = n.is_integer() ? n.value<std::int64_t>() : std::nullopt;
   if (!v) throw Error(fmt::format("{}: expected a whole number", where));
   if (*v < minimum) throw Error(fmt::format("{} = {}: must be at least {}", where, *v, minimum));
   return static_cast<long>(*v);
 }
 std::string as_string(const toml::node& n, const std::string& where) {
-  if (auto v = n.value<std::string>()) return *v;
+  if (n.is_string()) return *n.value<std::string>();
   throw Error(fmt::format("{}: expected a string in quotes", where));
 }
 
@@ -51,7 +53,7 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.diffusivity_m2_s = as_number(n, w); }},
       {"vapour", "stefan", "true", "Stefan correction: solve for ln(P - p_v); false: linear Fick diffusion in p_v",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
-         auto v = n.value<bool>();
+         auto v = n.is_boolean() ? n.value<bool>() : std::nullopt;
          if (!v) throw Error(fmt::format("{}: expected true or false", w));
          c.drying.stefan = *v;
        }},
@@ -148,6 +150,11 @@ RunConfig parse_config(const std::string& text, const std::string& source) {
   for (auto&& [tname, tnode] : root) {
     std::string t(tname.str());
     int line = tnode.source().begin.line;
+    if (!tnode.is_table()) {
+      auto home = std::find_if(schema().begin(), schema().end(), [&](const Key& k) { return k.name == t; });
+      throw Error(fmt::format("{}:{}: '{}' is outside any table: every key belongs to one{}", source, line, t,
+                              home != schema().end() ? fmt::format(" (put it under [{}])", home->table) : ""));
+    }
     if (std::find(tables.begin(), tables.end(), t) == tables.end())
       throw Error(fmt::format("{}:{}: unknown table [{}]{}", source, line, t, suggestion(t, tables)));
     const toml::table* tab = tnode.as_table();
@@ -163,7 +170,11 @@ RunConfig parse_config(const std::string& text, const std::string& source) {
       it->set(knode, cfg, where);
     }
   }
-  cfg.drying.validate();
+  try {
+    cfg.drying.validate();
+  } catch (const Error& e) {
+    throw Error(fmt::format("{}: {}", source, e.what()));
+  }
   return cfg;
 }
 

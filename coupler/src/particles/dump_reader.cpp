@@ -71,6 +71,8 @@ class LineReader {
       // LIGGGHTS may write integral columns as floats ("12.0"): accept exact integers.
       double d = number(tok, what);
       if (d != std::floor(d)) fail(line_, fmt::format("{} '{}' is not an integer", what, tok));
+      if (std::abs(d) > 9007199254740992.0)  // 2^53: beyond it a float no longer names one integer
+        fail(line_, fmt::format("{} '{}' is out of range", what, tok));
       return static_cast<std::int64_t>(d);
     }
     return v;
@@ -149,8 +151,10 @@ ParticleSet read_dump(const std::string& path, int frame) {
   if (item.rfind("ITEM: ATOMS", 0) != 0) rd.fail(rd.line(), fmt::format("expected 'ITEM: ATOMS ...', found '{}'", item));
   auto header = split(item.substr(std::string_view("ITEM: ATOMS").size()));
   std::unordered_map<std::string, int> col;
-  for (int i = 0; i < static_cast<int>(header.size()); ++i) col[std::string(header[i])] = i;
   const long header_line = rd.line();
+  for (int i = 0; i < static_cast<int>(header.size()); ++i)
+    if (!col.emplace(std::string(header[i]), i).second)
+      rd.fail(header_line, fmt::format("column '{}' appears twice in the ATOMS header", header[i]));
   auto need = [&](std::initializer_list<const char*> names) -> int {
     for (const char* nm : names)
       if (auto it = col.find(nm); it != col.end()) return it->second;
@@ -176,13 +180,26 @@ ParticleSet read_dump(const std::string& path, int frame) {
     if (c_x[d] < 0) rd.fail(header_line, fmt::format("missing column '{}' in the ATOMS header", plain[d]));
   }
 
+  const std::size_t ncol = header.size();
+  {
+    // the header's count is a claim: an atom line takes at least 2 bytes per column, so a
+    // large count the rest of the file cannot hold is refused before anything is allocated
+    // for it (a small truncated snapshot is reported at the line where it ends)
+    const std::streampos here = in.tellg();
+    in.seekg(0, std::ios::end);
+    const double left = static_cast<double>(in.tellg() - here);
+    in.seekg(here);
+    if (n > 100000 && static_cast<double>(n) * 2.0 * static_cast<double>(ncol) > left + 1.0)
+      throw Error(fmt::format("{}:{}: the header claims {} atoms, but only {} bytes follow (truncated file, or a "
+                              "wrong NUMBER OF ATOMS)",
+                              path, header_line - 5, n, static_cast<long long>(left)));
+  }
   ps.id.resize(n);
   ps.type.assign(n, 1);
   ps.centre.resize(n);
   ps.radius.resize(n);
   std::unordered_set<std::int64_t> seen;
   seen.reserve(static_cast<std::size_t>(n) * 2);
-  const std::size_t ncol = header.size();
   for (std::int64_t i = 0; i < n; ++i) {
     auto line = rd.next("an atom line");
     if (trim(line).rfind("ITEM:", 0) == 0)
@@ -192,7 +209,11 @@ ParticleSet read_dump(const std::string& path, int frame) {
       rd.fail(rd.line(), fmt::format("{} fields, the ATOMS header has {} columns", tok.size(), ncol));
     ps.id[i] = rd.integer(tok[c_id], "id");
     if (!seen.insert(ps.id[i]).second) rd.fail(rd.line(), fmt::format("duplicate atom id {}", ps.id[i]));
-    if (c_type >= 0) ps.type[i] = static_cast<int>(rd.integer(tok[c_type], "type"));
+    if (c_type >= 0) {
+      const std::int64_t t = rd.integer(tok[c_type], "type");
+      if (t < 1 || t > 1000000) rd.fail(rd.line(), fmt::format("atom {} has type {} (types are 1, 2, ...)", ps.id[i], t));
+      ps.type[i] = static_cast<int>(t);
+    }
     for (int d = 0; d < 3; ++d) {
       double v = rd.number(tok[c_x[d]], "coordinate");
       ps.centre[i][d] = scaled ? ps.box_lo[d] + v * (ps.box_hi[d] - ps.box_lo[d]) : v;
