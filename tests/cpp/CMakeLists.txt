@@ -7,6 +7,7 @@ add_executable(poredry_tests
   test_drying.cpp
   test_forces.cpp
   test_extremes.cpp
+  test_physics.cpp
 )
 target_link_libraries(poredry_tests PRIVATE poredry_core GTest::gtest_main)
 target_compile_definitions(poredry_tests PRIVATE POREDRY_TEST_FIXTURES="${CMAKE_SOURCE_DIR}/tests/fixtures")

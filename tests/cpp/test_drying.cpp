@@ -16,32 +16,6 @@ using namespace poredry;
 
 namespace {
 
-// A straight chain of n equal pores below the top face: pore 0 is the surface pore.
-Network stefan_tube(int n, double V, double A, double L, double ds) {
-  Network net;
-  const double side = std::sqrt(A);
-  net.box_lo = {0, 0, 0};
-  net.box_hi = {side, side, n * L};
-  for (int k = 0; k < n; ++k) {
-    net.pore_volume.push_back(V);
-    net.pore_centre.push_back({side / 2, side / 2, n * L - ds - k * L});
-    net.pore_spheres.push_back({-1, -1, -1, -1});
-    net.pore_surface.push_back(k == 0);
-    net.pore_surface_area.push_back(k == 0 ? A : 0.0);
-    net.pore_surface_distance.push_back(k == 0 ? ds : 0.0);
-    net.pore_surface_entry_pressure.push_back(k == 0 ? 1000.0 : std::numeric_limits<double>::infinity());
-    if (k > 0) {
-      net.throat_conns.push_back({k - 1, k});
-      net.throat_area.push_back(A);
-      net.throat_radius.push_back(1e-4);
-      net.throat_length.push_back(L);
-      net.throat_entry_pressure.push_back(1000.0);
-    }
-  }
-  for (double v : net.pore_volume) net.void_volume += v;
-  return net;
-}
-
 std::vector<JumpRecord> dry_all(Drying& d) {
   std::vector<JumpRecord> out;
   JumpRecord r;
@@ -62,7 +36,7 @@ TEST_P(StefanTube, EmptyingTimeGrowsLinearlyWithDepth) {
   auto [bl, stefan] = GetParam();
   const int n = 30;
   const double V = 2e-12, A = 4e-8, L = 1.5e-4, ds = 5e-5;
-  Network net = stefan_tube(n, V, A, L, ds);
+  Network net = fixtures::stefan_tube(n, V, A, L, ds);
   DryingOptions o;
   o.boundary_layer = bl;
   o.stefan = stefan;
@@ -206,13 +180,13 @@ TEST(Drying, ExtremesStayFiniteAndConserveMass) {
 }
 
 TEST(Drying, OnePoreAndAClusterWithoutGasAccess) {
-  Network one = stefan_tube(1, 1e-12, 1e-8, 1e-4, 3e-5);
+  Network one = fixtures::stefan_tube(1, 1e-12, 1e-8, 1e-4, 3e-5);
   Drying d(one, {});
   auto rec = dry_all(d);
   ASSERT_EQ(rec.size(), 1u);
   EXPECT_EQ(d.stop_reason(), "dry: every pore is empty");
   // cut the chain: pores below a closed throat never see gas
-  Network cut = stefan_tube(5, 1e-12, 1e-8, 1e-4, 3e-5);
+  Network cut = fixtures::stefan_tube(5, 1e-12, 1e-8, 1e-4, 3e-5);
   cut.throat_entry_pressure[2] = std::numeric_limits<double>::infinity();
   cut.throat_area[2] = 0.0;
   Drying e(cut, {});

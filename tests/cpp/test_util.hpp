@@ -3,6 +3,9 @@
 #include <cmath>
 #include <random>
 
+#include <limits>
+
+#include "poredry/network.hpp"
 #include "poredry/particles.hpp"
 
 namespace poredry::fixtures {
@@ -55,6 +58,32 @@ inline ParticleSet fcc_block(int cells, double R) {
   ps.box_lo = {0, 0, 0};
   ps.box_hi = {cells * a + 2 * R, cells * a + 2 * R, cells * a + 2 * R};
   return ps;
+}
+
+// A straight chain of n equal pores below the top face: pore 0 is the surface pore.
+inline Network stefan_tube(int n, double V, double A, double L, double ds) {
+  Network net;
+  const double side = std::sqrt(A);
+  net.box_lo = {0, 0, 0};
+  net.box_hi = {side, side, n * L};
+  for (int k = 0; k < n; ++k) {
+    net.pore_volume.push_back(V);
+    net.pore_centre.push_back({side / 2, side / 2, n * L - ds - k * L});
+    net.pore_spheres.push_back({-1, -1, -1, -1});
+    net.pore_surface.push_back(k == 0);
+    net.pore_surface_area.push_back(k == 0 ? A : 0.0);
+    net.pore_surface_distance.push_back(k == 0 ? ds : 0.0);
+    net.pore_surface_entry_pressure.push_back(k == 0 ? 1000.0 : std::numeric_limits<double>::infinity());
+    if (k > 0) {
+      net.throat_conns.push_back({k - 1, k});
+      net.throat_area.push_back(A);
+      net.throat_radius.push_back(1e-4);
+      net.throat_length.push_back(L);
+      net.throat_entry_pressure.push_back(1000.0);
+    }
+  }
+  for (double v : net.pore_volume) net.void_volume += v;
+  return net;
 }
 
 }  // namespace poredry::fixtures

@@ -33,6 +33,11 @@ struct DryingOptions {
   double boundary_layer_cell_size_m = 0.0;  // 0: the mean pore spacing
   SolverMode mode = SolverMode::exact;
   int jumps_per_solve = 1;
+  // physics beyond the paper's assumptions, off by default ([physics] in the config)
+  bool kelvin = false;         // meniscus vapour pressure p_v* exp(p_l M / (rho R T)), p_l < 0
+  bool gravity = false;        // hydrostatic liquid pressure in the invasion thresholds
+  double gravity_m_s2 = 9.81;  // along -z
+  bool auto_physics = false;   // model = "auto": kelvin and gravity as analyse_scene says
 
   double saturation_pressure() const;  // p_v*, Pa
   double bulk_vapour_pressure() const { return relative_humidity * saturation_pressure(); }
@@ -44,6 +49,31 @@ struct DryingOptions {
 double water_saturation_pressure(double temperature_K);
 // Boiling temperature of water at pressure P, K (the inverse of the above).
 double water_boiling_temperature(double pressure_Pa);
+
+// The dimensionless numbers of a scene and which physics terms they say matter
+// (`poredry scene`; model = "auto" turns on what matters).
+struct SceneAnalysis {
+  double sample_height_m = 0, porosity = 0;
+  std::int64_t open_throats = 0;
+  double entry_pressure_p10_Pa = 0, entry_pressure_p50_Pa = 0, entry_pressure_p90_Pa = 0,
+         entry_pressure_p95_Pa = 0;
+  // gravity: Bo = rho g H / (P_e,90 - P_e,10), hydrostatic head over the sample against the
+  // spread of the invasion thresholds
+  double bond_number = 0;
+  // Kelvin: l_K = 2 gamma M / (rho R T), the meniscus radius at which p_v falls by 1/e;
+  // effect = (1 - exp(-P_e,95 M / (rho R T))) / (1 - RH), the relative loss of driving force
+  // over the menisci of the smallest 5 % of throats
+  double kelvin_length_m = 0, throat_radius_min_m = 0, throat_radius_p05_m = 0, kelvin_effect = 0;
+  // Stefan: ln((P - p_inf)/(P - p_v*)) / ((p_v* - p_inf)/P), the flux gain of the Stefan flow
+  double stefan_factor = 1;
+  // s_BL against the dry sample's own resistance H / eps^1.5 (Bruggeman)
+  double boundary_layer_to_sample_resistance = 0;
+  static constexpr double bond_threshold = 0.1, kelvin_threshold = 0.01, stefan_threshold = 0.01;
+  bool gravity_matters() const { return bond_number > bond_threshold; }
+  bool kelvin_matters() const { return kelvin_effect > kelvin_threshold; }
+  bool stefan_matters() const { return stefan_factor - 1 > stefan_threshold; }
+};
+SceneAnalysis analyse_scene(const Network& net, const DryingOptions& opt);
 
 // One Haines jump (or, batched, one vapour solve) of the drying.
 struct JumpRecord {
@@ -90,11 +120,16 @@ class Drying {
   VapourProblem vapour_problem() const;
   // Capillary pressure of the cluster of pore p (its entry pore's threshold), Pa; 0 if empty.
   double capillary_pressure(std::int64_t p) const;
-  // Gauge pressure of every pore, Pa: gas 0, liquid -P_c of its cluster, a partial pore
-  // -S P_c (S its saturation); a cluster without gas access has no meniscus: 0.
+  // Gauge pressure of every pore, Pa: gas 0, liquid -P_c of its cluster (with gravity plus
+  // the hydrostatic head below the top face), a partial pore S times that (S its
+  // saturation); a cluster without gas access has no meniscus: 0.
   std::vector<double> pore_pressures() const;
+  // The same without the partial-pore weighting: the liquid's own pressure, Pa.
+  std::vector<double> liquid_pressures() const;
   // Evaporation rate of a free water surface over the top face (E0), kg/s.
   double free_surface_rate() const;
+  // The options as run (model = "auto" resolved into kelvin and gravity).
+  const DryingOptions& options() const { return opt_; }
 
  private:
   struct Impl;
@@ -111,6 +146,7 @@ class Drying {
   }
   std::int64_t n_bl_ = 0;
   std::string stop_reason_;
+  double wet_u(double p_liquid) const;  // u of a meniscus with liquid pressure p_liquid (Kelvin)
 };
 
 }  // namespace poredry

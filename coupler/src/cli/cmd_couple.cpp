@@ -187,7 +187,10 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     j["options"] = {{"fix_id", co.fix_id},
                     {"jumps_per_event", co.jumps_per_event},
                     {"dem_steps_per_event", co.dem_steps_per_event},
-                    {"coupling", "one-way"}};
+                    {"coupling", "one-way"},
+                    {"kelvin", dry->options().kelvin},
+                    {"gravity", dry->options().gravity},
+                    {"physics_model", cfg.drying.auto_physics ? "auto" : "paper"}};
     io::write_json_atomic(a.out + "/summary.json", j);
     spdlog::info("{}: {} events, {} jumps, drying time {:.4g} s, saturation {:.4f}, wall {:.1f} s", reason, event, jumps,
                  dry->time(), dry->saturation(), elapsed());

@@ -145,7 +145,11 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
                   {"boundary_layer_thickness_m", cfg.drying.boundary_layer_thickness_m},
                   {"solver_mode", mode_name(cfg.drying.mode)},
                   {"jumps_per_solve", cfg.drying.jumps_per_solve},
-                  {"entry_radius", to_string(cfg.network.entry_radius)}};
+                  {"entry_radius", to_string(cfg.network.entry_radius)},
+                  {"physics_model", cfg.drying.auto_physics ? "auto" : "paper"},
+                  {"kelvin", dry.options().kelvin},
+                  {"gravity", dry.options().gravity},
+                  {"gravity_m_s2", dry.options().gravity ? dry.options().gravity_m_s2 : 0.0}};
   io::write_json_atomic(a.out + "/summary.json", j);
   spdlog::info("{}: {} jumps, drying time {:.4g} s, saturation {:.4f}, peak {} clusters, mass balance error {:.2e}, "
                "wall {:.2f} s ({:.0f} jumps/s)",
@@ -156,7 +160,77 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   return interrupted ? 130 : 0;
 }
 
+struct SceneArgs {
+  std::string dump, network, config;
+};
+
+int run_scene(const SceneArgs& a, MPI_Comm comm) {
+  if (!is_root(comm)) return 0;
+  if (a.dump.empty() == a.network.empty()) throw Error("give either a DUMP file or --network net.h5 (one of them)");
+  RunConfig cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
+  Network net = a.network.empty() ? build_network(read_dump(a.dump), cfg.network) : io::read_network_h5(a.network);
+  const DryingOptions& o = cfg.drying;
+  SceneAnalysis s = analyse_scene(net, o);
+  auto onoff = [](bool b) { return b ? "on" : "off"; };
+  auto yesno = [](bool b) { return b ? "yes" : "no"; };
+  const bool kelvin_on = o.auto_physics ? s.kelvin_matters() : o.kelvin;
+  const bool gravity_on = o.auto_physics ? s.gravity_matters() : o.gravity;
+  fmt::print("scene {}: {} pores, {} open throats, sample height {:.4g} m, porosity {:.4f}\n",
+             a.network.empty() ? a.dump : a.network, net.n_pores(), s.open_throats, s.sample_height_m, s.porosity);
+  fmt::print("entry pressures of the open throats: P10 {:.4g} Pa, median {:.4g} Pa, P90 {:.4g} Pa, P95 {:.4g} Pa\n",
+             s.entry_pressure_p10_Pa, s.entry_pressure_p50_Pa, s.entry_pressure_p90_Pa, s.entry_pressure_p95_Pa);
+  fmt::print("\n{:<58} {:>11} {:>10} {:>8} {:>14}\n", "dimensionless number", "value", "threshold", "matters",
+             "this config");
+  fmt::print("{:<58} {:>11.3g} {:>10.3g} {:>8} {:>14}\n", "Bond: rho g H / (P_e,90 - P_e,10)", s.bond_number,
+             SceneAnalysis::bond_threshold, yesno(s.gravity_matters()), fmt::format("gravity {}", onoff(gravity_on)));
+  fmt::print("{:<58} {:>11.3g} {:>10.3g} {:>8} {:>14}\n", "Kelvin: (1 - exp(-P_e,95 M/(rho R T))) / (1 - RH)",
+             s.kelvin_effect, SceneAnalysis::kelvin_threshold, yesno(s.kelvin_matters()),
+             fmt::format("kelvin {}", onoff(kelvin_on)));
+  fmt::print("{:<58} {:>11.5g} {:>10.3g} {:>8} {:>14}\n", "Stefan: ln((P - p_inf)/(P - p_v*)) / ((p_v* - p_inf)/P)",
+             s.stefan_factor, 1 + SceneAnalysis::stefan_threshold, yesno(s.stefan_matters()),
+             fmt::format("stefan {}", onoff(o.stefan)));
+  fmt::print("{:<58} {:>11.3g} {:>10} {:>8} {:>14}\n", "boundary layer / sample: s_BL eps^1.5 / H",
+             s.boundary_layer_to_sample_resistance, "-", "-",
+             o.boundary_layer == BoundaryLayerModel::grid ? "grid" : "column");
+  fmt::print("\nKelvin radius l_K = 2 gamma M / (rho R T) = {:.3g} m; smallest open throat {:.3g} m, 5 % of the "
+             "throats below {:.3g} m\n",
+             s.kelvin_length_m, s.throat_radius_min_m, s.throat_radius_p05_m);
+  fmt::print("what it implies:\n");
+  fmt::print("  gravity: {}\n", s.gravity_matters()
+                                   ? "the hydrostatic head over the sample is comparable with the spread of the entry "
+                                     "pressures: the front is stabilised (drains top-down); turn gravity on"
+                                   : "the head over the sample is small against the threshold spread: invasion is "
+                                     "capillary; gravity can stay off");
+  fmt::print("  Kelvin: {}\n", s.kelvin_matters()
+                                  ? "the menisci of the smallest throats lower the vapour pressure noticeably "
+                                    "(sub-micrometre pores or very humid air); turn kelvin on"
+                                  : "curvature changes the vapour pressure by far less than the driving force; "
+                                    "kelvin can stay off");
+  fmt::print("  Stefan: {}\n", s.stefan_matters() ? "the Stefan flow adds more than 1 % to the flux; keep stefan = true"
+                                                  : "the Stefan correction is below 1 %; stefan = false changes little");
+  const double r = s.boundary_layer_to_sample_resistance;
+  fmt::print("  boundary layer: {}\n",
+             r > 10 ? "the boundary layer dominates: the rate stays near E0 long after the surface dries; the "
+                      "column model is close to the grid"
+             : r < 0.1 ? "the dry sample dominates once the front recedes: falling-rate period governed by internal "
+                         "diffusion"
+                       : "boundary layer and sample resistances are comparable: both shape the drying curve, use the "
+                         "grid model");
+  if (o.auto_physics) fmt::print("model = \"auto\": a run of this config has kelvin {} and gravity {}\n", onoff(kelvin_on),
+                                 onoff(gravity_on));
+  return 0;
+}
+
 }  // namespace
+
+Command add_scene(CLI::App& app) {
+  auto args = std::make_shared<SceneArgs>();
+  auto* sub = app.add_subcommand("scene", "Dimensionless numbers of a scene and which physics they say matter");
+  sub->add_option("dump", args->dump, "LIGGGHTS dump to build the network from");
+  sub->add_option("--network", args->network, "network file (HDF5) instead of a dump");
+  sub->add_option("--config", args->config, "TOML config");
+  return [args](MPI_Comm comm) { return run_scene(*args, comm); };
+}
 
 Command add_dry(CLI::App& app) {
   auto args = std::make_shared<DryArgs>();

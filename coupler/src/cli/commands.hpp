@@ -16,6 +16,7 @@ Command add_network(CLI::App& app);
 Command add_dry(CLI::App& app);
 Command add_config(CLI::App& app);
 Command add_couple(CLI::App& app);
+Command add_scene(CLI::App& app);
 
 // Prints on rank 0 only.
 bool is_root(MPI_Comm comm);

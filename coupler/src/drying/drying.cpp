@@ -62,6 +62,8 @@ void DryingOptions::validate() const {
                             "(p_v* = {:.0f} Pa >= P); choose a temperature below boiling or a higher pressure",
                             temperature_K, water_boiling_temperature(pressure_Pa), pressure_Pa, pv));
   }
+  if (gravity && !(gravity_m_s2 >= 0 && std::isfinite(gravity_m_s2)))
+    throw Error(fmt::format("[physics] gravity_m_s2 = {}: must be a finite number >= 0 (it acts along -z)", gravity_m_s2));
   if (jumps_per_solve < 1) throw Error(fmt::format("[solver] jumps_per_solve = {}: must be >= 1", jumps_per_solve));
   if (jumps_per_solve > 1 && mode != SolverMode::batched)
     throw Error(fmt::format("[solver] jumps_per_solve = {} needs mode = \"batched\" (exact and reference solve at "
@@ -91,6 +93,7 @@ struct Drying::Impl {
   std::vector<std::uint8_t> gas;   // per node
   std::vector<double> u;           // per node
   double u_star = 0, u_bulk = 0, c = 0;
+  double rho_g = 0, z_top = 0;  // gravity: rho_l g (0 when off) and the top face's height
   std::vector<std::int64_t> label;  // cluster per pore, -1 empty
   std::vector<Cluster> clusters;
   std::vector<double> threshold;  // current invasion threshold per wet pore (inf: no gas access)
@@ -238,6 +241,11 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   Impl& m = *impl_;
   const std::int64_t np = static_cast<std::int64_t>(net.n_pores());
   if (np == 0) throw Error("the network has no pores: nothing to dry");
+  if (opt_.auto_physics) {
+    SceneAnalysis a = analyse_scene(net, opt_);
+    opt_.kelvin = a.kelvin_matters();
+    opt_.gravity = a.gravity_matters();
+  }
   m.np = np;
   const double P = opt_.pressure_Pa, T = opt_.temperature_K;
   const double pstar = opt_.saturation_pressure(), pinf = opt_.bulk_vapour_pressure();
@@ -265,10 +273,18 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   m.tadj.resize(m.tstart[np]);
   m.tpe.resize(m.tstart[np]);
   m.surface_pe.assign(np, kInf);
+  // gravity: a meniscus at height z holds while -p_l(z) < P_e with p_l(z) = p_l,top - rho g
+  // (z - z_top) in a hydrostatic cluster, so the throat that fails first is the one of least
+  // P_e + rho g (z_top - z): the thresholds carry the head below the top face (throat height:
+  // the mean of its pores' centres); the surface menisci sit at z_top, head 0
+  m.rho_g = opt_.gravity ? opt_.liquid_density_kg_m3 * opt_.gravity_m_s2 : 0.0;
+  m.z_top = net.box_hi[2];
   for (std::int64_t p = 0; p < np; ++p) {
     for (std::size_t k = 0; k < nb[p].size(); ++k) {
-      m.tadj[m.tstart[p] + k] = nb[p][k].first;
-      m.tpe[m.tstart[p] + k] = net.throat_entry_pressure[nb[p][k].second];
+      const std::int64_t q = nb[p][k].first;
+      m.tadj[m.tstart[p] + k] = q;
+      const double z = 0.5 * (net.pore_centre[p][2] + net.pore_centre[q][2]);
+      m.tpe[m.tstart[p] + k] = net.throat_entry_pressure[nb[p][k].second] + m.rho_g * (m.z_top - z);
     }
     if (net.pore_surface[p] && net.pore_surface_area[p] > 0) m.surface_pe[p] = net.pore_surface_entry_pressure[p];
   }
@@ -446,7 +462,10 @@ double Drying::capillary_pressure(std::int64_t p) const {
   return e >= 0 ? impl_->threshold[e] : 0.0;
 }
 
-std::vector<double> Drying::pore_pressures() const {
+std::vector<double> Drying::liquid_pressures() const {
+  // a cluster's liquid is at -P_c where its entry meniscus is; with gravity it is
+  // hydrostatic: p_l(z) = -T* + rho g (z_top - z), T* the entry threshold (which includes
+  // the head at the entry throat)
   const Impl& m = *impl_;
   std::vector<double> pc(m.clusters.size(), 0.0);
   for (std::int64_t c : m.alive) {
@@ -455,11 +474,28 @@ std::vector<double> Drying::pore_pressures() const {
   }
   std::vector<double> p(m.np, 0.0);
   for (std::int64_t i = 0; i < m.np; ++i) {
-    if (m.label[i] < 0) continue;
-    double s = net_.pore_volume[i] > 0 ? liquid_[i] / net_.pore_volume[i] : 1.0;
-    p[i] = -(s < 1.0 ? s : 1.0) * pc[m.label[i]];
+    if (m.label[i] < 0 || pc[m.label[i]] == 0.0) continue;  // no meniscus: no suction
+    p[i] = -pc[m.label[i]] + m.rho_g * (m.z_top - net_.pore_centre[i][2]);
   }
   return p;
+}
+
+std::vector<double> Drying::pore_pressures() const {
+  std::vector<double> p = liquid_pressures();
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    double s = net_.pore_volume[i] > 0 ? liquid_[i] / net_.pore_volume[i] : 1.0;
+    p[i] *= s < 1.0 ? s : 1.0;
+  }
+  return p;
+}
+
+double Drying::wet_u(double p_liquid) const {
+  // Kelvin: p_v = p_v* exp(p_l M / (rho R T)) over a meniscus with liquid pressure p_l
+  const double P = opt_.pressure_Pa, pinf = opt_.bulk_vapour_pressure();
+  const double pv = opt_.saturation_pressure() *
+                    std::exp(p_liquid * opt_.molar_mass_kg_kmol /
+                             (opt_.liquid_density_kg_m3 * opt_.gas_constant_J_kmol_K * opt_.temperature_K));
+  return opt_.stefan ? std::log1p((pinf - pv) / (P - pinf)) : -(pv - pinf) / P;
 }
 
 double Drying::free_surface_rate() const {
@@ -489,6 +525,12 @@ bool Drying::step(JumpRecord& rec) {
   const double rho = opt_.liquid_density_kg_m3;
   const int batch = opt_.mode == SolverMode::batched ? opt_.jumps_per_solve : 1;
   if (m.jumps_since_solve >= batch) {
+    if (opt_.kelvin) {  // every wet pore at the vapour pressure of its own meniscus pressure
+      const auto p_liquid = liquid_pressures();
+      for (std::int64_t p = 0; p < m.np; ++p)
+        if (!m.gas[p]) m.u[p] = wet_u(p_liquid[p]);
+      m.solver->invalidate_rhs();
+    }
     m.solver->solve(m.gas, m.u_bulk, m.u);
     m.jumps_since_solve = 0;
   }
@@ -506,10 +548,11 @@ bool Drying::step(JumpRecord& rec) {
       continue;
     }
     m.interface_list[keep++] = p;
-    double f = m.graph.bulk[p] * (m.u_bulk - m.u_star);
+    const double up = m.u[p];  // u* (with Kelvin, that of p's meniscus)
+    double f = m.graph.bulk[p] * (m.u_bulk - up);
     for (std::int64_t e = m.graph.start[p]; e < m.graph.start[p + 1]; ++e) {
       std::int64_t j = m.graph.adj[e];
-      if (m.gas[j]) f += m.graph.g[e] * (m.u[j] - m.u_star);
+      if (m.gas[j]) f += m.graph.g[e] * (m.u[j] - up);
     }
     m.rate[m.label[p]] += f;
   }
@@ -577,6 +620,51 @@ bool Drying::step(JumpRecord& rec) {
   rec.emptied_pore = emptied.front();
   rec.n_emptied = static_cast<std::int64_t>(emptied.size());
   return true;
+}
+
+}  // namespace poredry
+
+namespace poredry {
+
+namespace {
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double x = q * static_cast<double>(v.size() - 1);
+  const std::size_t i = static_cast<std::size_t>(x);
+  const double f = x - static_cast<double>(i);
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+}  // namespace
+
+SceneAnalysis analyse_scene(const Network& net, const DryingOptions& opt) {
+  SceneAnalysis a;
+  a.sample_height_m = net.box_hi[2] - net.box_lo[2];
+  a.porosity = net.hull_volume > 0 ? net.void_volume / net.hull_volume : 0.0;
+  std::vector<double> pe, radius;
+  for (std::size_t t = 0; t < net.n_throats(); ++t)
+    if (net.throat_area[t] > 0 && std::isfinite(net.throat_entry_pressure[t]) && net.throat_radius[t] > 0) {
+      pe.push_back(net.throat_entry_pressure[t]);
+      radius.push_back(net.throat_radius[t]);
+    }
+  a.open_throats = static_cast<std::int64_t>(pe.size());
+  a.entry_pressure_p10_Pa = percentile(pe, 0.10);
+  a.entry_pressure_p50_Pa = percentile(pe, 0.50);
+  a.entry_pressure_p90_Pa = percentile(pe, 0.90);
+  a.entry_pressure_p95_Pa = percentile(pe, 0.95);
+  const double spread = a.entry_pressure_p90_Pa - a.entry_pressure_p10_Pa;
+  const double head = opt.liquid_density_kg_m3 * opt.gravity_m_s2 * a.sample_height_m;
+  a.bond_number = spread > 0 ? head / spread : (head > 0 ? std::numeric_limits<double>::infinity() : 0.0);
+  const double rt = opt.liquid_density_kg_m3 * opt.gas_constant_J_kmol_K * opt.temperature_K;  // J/m^3 per (kg/kmol)
+  a.kelvin_length_m = 2 * opt.surface_tension_N_m * opt.molar_mass_kg_kmol / rt;
+  a.throat_radius_min_m = radius.empty() ? 0.0 : *std::min_element(radius.begin(), radius.end());
+  a.throat_radius_p05_m = percentile(radius, 0.05);
+  a.kelvin_effect = -std::expm1(-a.entry_pressure_p95_Pa * opt.molar_mass_kg_kmol / rt) / (1 - opt.relative_humidity);
+  const double P = opt.pressure_Pa, pv = opt.saturation_pressure(), pinf = opt.bulk_vapour_pressure();
+  a.stefan_factor = std::log1p((pv - pinf) / (P - pv)) / ((pv - pinf) / P);
+  const double eps = std::max(a.porosity, 1e-12);
+  a.boundary_layer_to_sample_resistance = opt.boundary_layer_thickness_m / (a.sample_height_m / std::pow(eps, 1.5));
+  return a;
 }
 
 }  // namespace poredry

@@ -211,6 +211,7 @@ class RowAdd : public VapourSolver {
   }
   std::int64_t solves_ = 0;
   bool refine_always_ = false;
+  void invalidate_rhs() { rhs_ready_ = false; }
 
  private:
   static double wet_value(const std::vector<std::uint8_t>& gas, const std::vector<double>& u) {
@@ -288,6 +289,7 @@ class Owning : public VapourSolver {
  public:
   Owning(const VapourGraph& g, const std::vector<std::uint8_t>& gas) : graph_(scaled(g)), solver_(graph_, gas) {}
   void set_gas(std::int64_t k) override { solver_.set_gas(k); }
+  void invalidate_rhs() override { solver_.invalidate_rhs(); }
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
     solver_.solve(gas, u_bulk, u);
   }

@@ -21,6 +21,8 @@ class VapourSolver {
   virtual ~VapourSolver() = default;
   // Node k turns from Dirichlet to gas (solved).
   virtual void set_gas(std::int64_t k) = 0;
+  // The Dirichlet values in u changed (Kelvin): the next solve rebuilds its right-hand side.
+  virtual void invalidate_rhs() {}
   // Solves for u on gas nodes; u holds the Dirichlet values on entry for wet nodes.
   virtual void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) = 0;
 };

@@ -30,6 +30,10 @@ long whole(const toml::node& n, const std::string& where, long minimum) {
   if (*v < minimum) throw Error(fmt::format("{} = {}: must be at least {}", where, *v, minimum));
   return static_cast<long>(*v);
 }
+bool as_bool(const toml::node& n, const std::string& where) {
+  if (n.is_boolean()) return *n.value<bool>();
+  throw Error(fmt::format("{}: expected true or false", where));
+}
 std::string as_string(const toml::node& n, const std::string& where) {
   if (n.is_string()) return *n.value<std::string>();
   throw Error(fmt::format("{}: expected a string in quotes", where));
@@ -90,6 +94,20 @@ const std::vector<Key>& schema() {
          if (!v) throw Error(fmt::format("{}: expected a whole number", w));
          c.drying.jumps_per_solve = static_cast<int>(*v);
        }},
+      {"physics", "model", "\"paper\"", "\"paper\": the paper's assumptions, kelvin and gravity as set below; \"auto\": "
+       "each on exactly when `poredry scene` says it matters (leave kelvin and gravity out)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) {
+         auto s = as_string(n, w);
+         if (s == "paper") c.drying.auto_physics = false;
+         else if (s == "auto") c.drying.auto_physics = true;
+         else throw Error(fmt::format("{} = \"{}\": use \"paper\" or \"auto\"", w, s));
+       }},
+      {"physics", "kelvin", "false", "Kelvin effect: a meniscus with liquid pressure p_l < 0 evaporates at p_v* exp(p_l M / (rho R T))",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.kelvin = as_bool(n, w); }},
+      {"physics", "gravity", "false", "gravity: hydrostatic liquid pressure rho g (z_top - z) in the invasion thresholds and pore pressures",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.gravity = as_bool(n, w); }},
+      {"physics", "gravity_m_s2", "9.81", "gravitational acceleration along -z [m/s^2] (used when gravity is on)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.gravity_m_s2 = as_number(n, w); }},
       {"coupling", "fix_id", "\"capillary\"", "ID of the script's `fix ID all external pf/callback 1 1`",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.fix_id = as_string(n, w); }},
       {"coupling", "jumps_per_event", "10", "Haines jumps between two force updates (coupling events)",
@@ -170,6 +188,13 @@ RunConfig parse_config(const std::string& text, const std::string& source) {
       it->set(knode, cfg, where);
     }
   }
+  if (cfg.drying.auto_physics)
+    if (const auto* ph = root["physics"].as_table())
+      for (const char* k : {"kelvin", "gravity"})
+        if (ph->contains(k))
+          throw Error(fmt::format("{}:{}: [physics] {} is decided by model = \"auto\": remove it, or use model = "
+                                  "\"paper\" to set it yourself",
+                                  source, (*ph)[k].node()->source().begin.line, k));
   try {
     cfg.drying.validate();
   } catch (const Error& e) {

@@ -1,0 +1,176 @@
+"""Speed against accuracy: one poly and one mono packing dried in `exact` mode and in every
+approximate option, each compared with `exact` on the same packing.
+
+    .venv/bin/python benchmarks/tradeoff.py [--particles 2000] [--presets poly mono] [--no-couple]
+
+For each option: wall time, speed-up over exact, and the error against exact: total drying
+time (relative), the saturation curve (max |dS| at equal normalised time t/t_dry), the
+normalised drying-rate curve (max |d(E/E0)| at equal saturation). `msp` against `inscribed` is
+another model, not an approximation: its distance is reported the same way. Coupled runs
+(a 500-particle poly packing, one-way coupling) vary jumps_per_event and dem_steps_per_event
+and report the force field's relative RMS difference over the particles at S = 0.9, 0.5,
+0.2 against one jump per event. Writes benchmarks/results/tradeoff.csv and tradeoff.png
+(speed-up vs error, log axes).
+"""
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from results_table import print_row, write_table
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "python"))
+import poredry  # noqa: E402
+
+OPTIONS = [  # (name, config text)
+    ("exact", ""),
+    ("batched jumps_per_solve=2", '[solver]\nmode = "batched"\njumps_per_solve = 2\n'),
+    ("batched jumps_per_solve=5", '[solver]\nmode = "batched"\njumps_per_solve = 5\n'),
+    ("batched jumps_per_solve=10", '[solver]\nmode = "batched"\njumps_per_solve = 10\n'),
+    ("batched jumps_per_solve=50", '[solver]\nmode = "batched"\njumps_per_solve = 50\n'),
+    ("column boundary layer", '[boundary_layer]\nmodel = "column"\n'),
+    ("grid cell 0.5x", "cell:0.5"),
+    ("grid cell 2x", "cell:2"),
+    ("grid cell 4x", "cell:4"),
+    ("entry radius msp (other model)", "msp"),
+]
+
+
+def run(cmd):
+    t0 = time.perf_counter()
+    p = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
+    if p.returncode != 0:
+        raise SystemExit(f"{' '.join(map(str, cmd))} failed:\n{p.stdout}\n{p.stderr}")
+    return time.perf_counter() - t0
+
+
+def curve_errors(run_a, ref):
+    """(relative drying-time error, max |dS| at equal t/t_dry, max |d(E/E0)| at equal S)."""
+    ca, cr = run_a["curve"], ref["curve"]
+    ta, tr = run_a["summary"]["total_drying_time_s"], ref["summary"]["total_drying_time_s"]
+    tau = np.linspace(0, 1, 401)
+    sa = np.interp(tau, np.r_[0, ca["time_s"] / ta], np.r_[1, ca["saturation"]])
+    sr = np.interp(tau, np.r_[0, cr["time_s"] / tr], np.r_[1, cr["saturation"]])
+    s_grid = np.linspace(0.02, 0.98, 97)
+    ea = np.interp(s_grid, ca["saturation"][::-1], ca["normalised_rate"][::-1])
+    er = np.interp(s_grid, cr["saturation"][::-1], cr["normalised_rate"][::-1])
+    return abs(ta / tr - 1), float(np.abs(sa - sr).max()), float(np.abs(ea - er).max())
+
+
+def drying_rows(args, work, preset):
+    pack = work / f"{preset}{args.particles}"
+    if not (pack / "packing.dump").exists():
+        run([args.bin, "pack", "--preset", preset, "--particles", args.particles, "--seed", 1, "--out", pack, "--quiet"])
+    nets = {}
+    for er in ("inscribed", "msp"):
+        nets[er] = pack / f"network_{er}.h5"
+        if not nets[er].exists():
+            run([args.bin, "network", pack / "packing.dump", "--out", nets[er], "--entry-radius", er])
+    h = 2 * poredry.load_network(nets["inscribed"])["throat.length"].mean()  # the default grid cell
+    rows, ref, ref_wall = [], None, None
+    for name, cfg in OPTIONS:
+        net = nets["msp"] if cfg == "msp" else nets["inscribed"]
+        if cfg.startswith("cell:"):
+            cfg = f"[boundary_layer]\ncell_size_m = {float(cfg[5:]) * h:.6e}\n"
+        elif cfg == "msp":
+            cfg = ""
+        f = work / "cfg.toml"
+        f.write_text(cfg)
+        out = work / f"dry-{preset}-{len(rows)}"
+        run([args.bin, "dry", "--network", net, "--config", f, "--out", out, "--quiet"])
+        r = poredry.load_run(out)
+        wall = r["summary"]["wall_time_s"]  # the drying itself, without reading the network
+        if ref is None:
+            ref, ref_wall = r, wall
+        dt, ds, de = curve_errors(r, ref)
+        rows.append({"packing": f"{preset}{args.particles}", "option": name, "pores": r["summary"]["n_pores"],
+                     "wall_s": round(wall, 3), "speedup": round(ref_wall / wall, 2), "drying_time_s": r["summary"]["total_drying_time_s"],
+                     "err_drying_time": f"{dt:.3g}", "err_saturation_curve": f"{ds:.3g}", "err_rate_curve": f"{de:.3g}",
+                     "err_force_rms": ""})
+        print_row(rows[-1])
+    return rows
+
+
+def couple_rows(args, work):
+    pack = work / "couple-poly500"
+    if not (pack / "packing.restart").exists():
+        run([args.bin, "pack", "--preset", "poly", "--particles", 500, "--seed", 1, "--out", pack, "--quiet"])
+    variants = [(1, 10), (5, 10), (20, 10), (100, 10), (20, 50), (20, 200)]
+    rows, ref, ref_wall = [], None, None
+    for jpe, steps in variants:
+        f = work / "couple.toml"
+        f.write_text(f"[coupling]\njumps_per_event = {jpe}\ndem_steps_per_event = {steps}\noutput_every = 1\n")
+        out = work / f"couple-{jpe}-{steps}"
+        run([args.bin, "couple", "--in", ROOT / "liggghts_inputs" / "couple.in", "--config", f, "--out", out, "--var",
+             "pack", pack, "--quiet"])
+        r = poredry.load_run(out)
+        wall = r["summary"]["wall_time_s"]
+        if ref is None:
+            ref, ref_wall = r, wall
+        errs = []
+        for target in (0.9, 0.5, 0.2):
+            a = min(r["snapshots"], key=lambda s: abs(s["saturation"] - target))
+            b = min(ref["snapshots"], key=lambda s: abs(s["saturation"] - target))
+            fa, fb = a["particle.capillary_force"], b["particle.capillary_force"]
+            errs.append(np.sqrt(np.mean(np.sum((fa - fb) ** 2, axis=1)) / np.mean(np.sum(fb ** 2, axis=1))))
+        rows.append({"packing": "poly500 coupled", "option": f"jumps_per_event={jpe} dem_steps_per_event={steps}",
+                     "pores": r["summary"]["n_pores"], "wall_s": round(wall, 3), "speedup": round(ref_wall / wall, 2),
+                     "drying_time_s": r["summary"]["total_drying_time_s"],
+                     "err_drying_time": f"{abs(r['summary']['total_drying_time_s'] / ref['summary']['total_drying_time_s'] - 1):.3g}",
+                     "err_saturation_curve": "", "err_rate_curve": "",
+                     "err_force_rms": "/".join(f"{e:.3g}" for e in errs)})
+        print_row(rows[-1])
+    return rows
+
+
+def plot(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for r in rows:
+        if r["option"] == "exact" or not r["err_saturation_curve"]:
+            continue
+        err = max(float(r["err_saturation_curve"]), 1e-6)
+        ax.scatter(r["speedup"], err, marker="o" if r["packing"].startswith("poly") else "s")
+        ax.annotate(f"{r['option']} ({r['packing']})", (r["speedup"], err), fontsize=6, xytext=(3, 3),
+                    textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("speed-up over exact [-]")
+    ax.set_ylabel("max |dS| at equal t/t_dry [-]")
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    print(f"wrote {path}")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--particles", type=int, default=2000)
+    ap.add_argument("--presets", nargs="+", default=["poly", "mono"])
+    ap.add_argument("--no-couple", action="store_true")
+    ap.add_argument("--work", default="/tmp/poredry-tradeoff")
+    ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "tradeoff.csv"))
+    args = ap.parse_args()
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for preset in args.presets:
+        rows += drying_rows(args, work, preset)
+    if not args.no_couple:
+        rows += couple_rows(args, work)
+    write_table(rows, args.out)
+    plot(rows, Path(args.out).with_suffix(".png"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,224 @@
+// Optional physics beyond the paper (Kelvin effect, gravity) against known results, the
+// scene analyser's numbers against their formulas, and model = "auto".
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+
+#include <gtest/gtest.h>
+
+#include "poredry/config.hpp"
+#include "poredry/drying.hpp"
+#include "poredry/error.hpp"
+#include "poredry/network.hpp"
+#include "poredry/particles.hpp"
+#include "test_util.hpp"
+
+using namespace poredry;
+
+namespace {
+double dry_time(const Network& net, const DryingOptions& o, std::vector<std::int64_t>* order = nullptr) {
+  Drying d(net, o);
+  JumpRecord r;
+  while (d.step(r))
+    if (order) order->push_back(r.emptied_pore);
+  return d.time();
+}
+
+// Spearman rank correlation of the emptying order with depth below the top
+double order_depth_correlation(const Network& net, const std::vector<std::int64_t>& order) {
+  const std::size_t n = order.size();
+  std::vector<double> depth(n);
+  for (std::size_t k = 0; k < n; ++k) depth[k] = net.box_hi[2] - net.pore_centre[order[k]][2];
+  std::vector<std::size_t> idx(n);
+  std::iota(idx.begin(), idx.end(), 0);
+  std::sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t b) { return depth[a] < depth[b]; });
+  std::vector<double> rank(n);
+  for (std::size_t k = 0; k < n; ++k) rank[idx[k]] = static_cast<double>(k);
+  double mean = (n - 1) / 2.0, sxy = 0, sxx = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    sxy += (k - mean) * (rank[k] - mean);
+    sxx += (k - mean) * (k - mean);
+  }
+  return sxy / sxx;
+}
+}  // namespace
+
+TEST(Kelvin, StefanTubeDriesSlowerByTheKelvinFactor) {
+  // one cluster of capillary pressure P_c = 1e7 Pa (menisci of ~15 nm): every wet pore sits
+  // at p_v = p_v* exp(-P_c M / (rho R T)), so each pore's duration grows by
+  // ln((P - p_inf)/(P - p_v*)) / ln((P - p_inf)/(P - p_v)) exactly
+  Network net = fixtures::stefan_tube(6, 1e-12, 1e-8, 1e-4, 3e-5);
+  net.pore_surface_entry_pressure[0] = 1e7;
+  for (auto& pe : net.throat_entry_pressure) pe = 1e7;
+  for (bool stefan : {true, false}) {
+    DryingOptions plain, kelvin;
+    plain.stefan = kelvin.stefan = stefan;
+    kelvin.kelvin = true;
+    plain.relative_humidity = kelvin.relative_humidity = 0.3;
+    const double P = plain.pressure_Pa, ps = plain.saturation_pressure(), pinf = plain.bulk_vapour_pressure();
+    const double pk = ps * std::exp(-1e7 * plain.molar_mass_kg_kmol /
+                                    (plain.liquid_density_kg_m3 * plain.gas_constant_J_kmol_K * plain.temperature_K));
+    const double expected = stefan ? std::log((P - pinf) / (P - ps)) / std::log((P - pinf) / (P - pk))
+                                   : (ps - pinf) / (pk - pinf);
+    EXPECT_NEAR(dry_time(net, kelvin) / dry_time(net, plain), expected, 1e-9 * expected) << "stefan " << stefan;
+    EXPECT_GT(expected, 1.1);  // a visible effect, not round-off
+  }
+}
+
+TEST(Kelvin, NegligibleForMillimetrePores) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions k;
+  k.kelvin = true;
+  const double a = dry_time(net, {}), b = dry_time(net, k);
+  // P_c ~ 1e4 Pa: p_v falls by ~7e-5 relative; the drying time rises by about as much
+  std::printf("Kelvin on the 500 fixture: drying time +%.3g\n", b / a - 1);
+  EXPECT_GT(b / a - 1, 1e-6);
+  EXPECT_LT(b / a - 1, 2e-4);
+}
+
+TEST(Gravity, HeadDecidesTheInvasionOrderAtExactlyRhoGDeltaZ) {
+  // surface pore S over two pores A (upper) and B (lower) joined by a throat that never
+  // opens, so A and B are one cluster once S is empty. B's throat has the lower entry
+  // pressure by delta; gravity adds rho g (z_top - z) to each: A goes first exactly when
+  // delta < rho g (z_A,throat - z_B,throat).
+  auto make = [](double delta) {
+    Network net;
+    net.box_lo = {0, 0, 0};
+    net.box_hi = {1e-3, 1e-3, 1e-3};
+    const double zc[3] = {0.95e-3, 0.7e-3, 0.3e-3};  // S, A, B
+    for (int k = 0; k < 3; ++k) {
+      net.pore_volume.push_back(1e-12);
+      net.pore_centre.push_back({0.5e-3, 0.5e-3, zc[k]});
+      net.pore_spheres.push_back({-1, -1, -1, -1});
+      net.pore_surface.push_back(k == 0);
+      net.pore_surface_area.push_back(k == 0 ? 1e-8 : 0.0);
+      net.pore_surface_distance.push_back(k == 0 ? 5e-5 : 0.0);
+      net.pore_surface_entry_pressure.push_back(k == 0 ? 100.0 : std::numeric_limits<double>::infinity());
+    }
+    auto throat = [&](std::int64_t a, std::int64_t b, double pe) {
+      net.throat_conns.push_back({a, b});
+      net.throat_area.push_back(1e-8);
+      net.throat_radius.push_back(1e-5);
+      net.throat_length.push_back(std::abs(zc[a] - zc[b]));
+      net.throat_entry_pressure.push_back(pe);
+    };
+    throat(0, 1, 1000.0);
+    throat(0, 2, 1000.0 - delta);
+    throat(1, 2, 1e9);
+    net.void_volume = 3e-12;
+    return net;
+  };
+  DryingOptions g;
+  g.gravity = true;
+  const double head = g.liquid_density_kg_m3 * g.gravity_m_s2 * (0.5 * (0.95e-3 + 0.7e-3) - 0.5 * (0.95e-3 + 0.3e-3));
+  for (auto [factor, first] : {std::pair{0.9, 1}, std::pair{1.1, 2}}) {
+    Network net = make(factor * head);
+    std::vector<std::int64_t> with, without;
+    dry_time(net, g, &with);
+    dry_time(net, {}, &without);
+    ASSERT_EQ(with.size(), 3u);
+    EXPECT_EQ(with[1], first) << "delta = " << factor << " x head";
+    EXPECT_EQ(without[1], 2);  // capillarity alone: the lower threshold first
+  }
+}
+
+TEST(Gravity, LiquidIsHydrostaticAndAStrongHeadFlattensTheFront) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions g;
+  g.gravity = true;
+  SceneAnalysis a = analyse_scene(net, g);
+  g.gravity_m_s2 *= 20.0 / a.bond_number;  // Bo = 20: a strongly stabilised front
+  Drying d(net, g);
+  JumpRecord r;
+  while (d.step(r) && r.saturation > 0.5) {
+  }
+  const auto p = d.liquid_pressures();
+  const auto label = d.cluster_labels();
+  const double rho_g = g.liquid_density_kg_m3 * g.gravity_m_s2;
+  int checked = 0;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t j = i + 1; j < p.size() && checked < 2000; ++j)
+      if (label[i] >= 0 && label[i] == label[j]) {
+        ++checked;
+        const double expected = rho_g * (net.pore_centre[i][2] - net.pore_centre[j][2]);
+        ASSERT_NEAR(p[j] - p[i], expected, 1e-9 * std::abs(p[i]) + 1e-12);
+      }
+  EXPECT_GT(checked, 100);
+  std::vector<std::int64_t> strong, none;
+  dry_time(net, g, &strong);
+  dry_time(net, {}, &none);
+  const double c_strong = order_depth_correlation(net, strong), c_none = order_depth_correlation(net, none);
+  std::printf("order-depth correlation: Bo = 20 %.4f, no gravity %.4f\n", c_strong, c_none);
+  EXPECT_GT(c_strong, 0.95) << "no gravity: " << c_none;
+  EXPECT_GT(c_strong, c_none + 0.05);
+}
+
+TEST(Scene, NumbersFollowTheirFormulas) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions o;
+  SceneAnalysis a = analyse_scene(net, o);
+  // l_K = 2 gamma M / (rho R T) for water at 20 C
+  EXPECT_NEAR(a.kelvin_length_m, 2 * 0.0727 * 18.015 / (998.2 * 8314.46 * 293.15), 1e-20);
+  EXPECT_NEAR(a.kelvin_length_m, 1.077e-9, 1e-12);
+  const double P = o.pressure_Pa, pv = o.saturation_pressure();
+  EXPECT_NEAR(a.stefan_factor, std::log(P / (P - pv)) / (pv / P), 1e-12);
+  EXPECT_NEAR(a.bond_number,
+              o.liquid_density_kg_m3 * 9.81 * (net.box_hi[2] - net.box_lo[2]) /
+                  (a.entry_pressure_p90_Pa - a.entry_pressure_p10_Pa),
+              1e-12);
+  EXPECT_LT(a.entry_pressure_p10_Pa, a.entry_pressure_p50_Pa);
+  EXPECT_LT(a.entry_pressure_p90_Pa, a.entry_pressure_p95_Pa);
+  EXPECT_FALSE(a.gravity_matters());  // 1.6 mm sample of 100 um particles
+  EXPECT_FALSE(a.kelvin_matters());
+  EXPECT_TRUE(a.stefan_matters());  // p_v*/P = 2.3 %: the Stefan flow adds 1.2 %
+}
+
+TEST(Scene, AutoTurnsOnWhatMatters) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  DryingOptions o;
+  o.auto_physics = true;
+  {  // as packed: 100 um particles, neither term
+    Network net = build_network(ps, {});
+    Drying d(net, o);
+    EXPECT_FALSE(d.options().kelvin);
+    EXPECT_FALSE(d.options().gravity);
+  }
+  auto scaled = [&](double f) {
+    ParticleSet s = ps;
+    for (auto& c : s.centre)
+      for (double& x : c) x *= f;
+    for (auto& r : s.radius) r *= f;
+    for (int k = 0; k < 3; ++k) s.box_lo[k] *= f, s.box_hi[k] *= f;
+    return build_network(s, {});
+  };
+  {  // 100 nm particles: menisci of tens of nanometres lower p_v by several per cent
+    Network net = scaled(1e-3);
+    DryingOptions small = o;
+    small.boundary_layer_thickness_m = 1e-6;
+    Drying d(net, small);
+    EXPECT_TRUE(d.options().kelvin);
+    EXPECT_FALSE(d.options().gravity);
+  }
+  {  // 10 cm particles: a head of metres of water against thresholds of a few Pa
+    Network net = scaled(1e3);
+    Drying d(net, o);
+    EXPECT_FALSE(d.options().kelvin);
+    EXPECT_TRUE(d.options().gravity);
+  }
+}
+
+TEST(Scene, AutoRefusesExplicitTerms) {
+  try {
+    parse_config("[physics]\nmodel = \"auto\"\nkelvin = true\n", "cfg.toml");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cfg.toml:3: [physics] kelvin is decided by model = \"auto\""), std::string::npos)
+        << e.what();
+  }
+  RunConfig c = parse_config("[physics]\nmodel = \"auto\"\n", "cfg.toml");
+  EXPECT_TRUE(c.drying.auto_physics);
+}
