@@ -222,3 +222,39 @@ TEST(Scene, AutoRefusesExplicitTerms) {
   RunConfig c = parse_config("[physics]\nmodel = \"auto\"\n", "cfg.toml");
   EXPECT_TRUE(c.drying.auto_physics);
 }
+
+TEST(Checkpoint, RestoredRunContinuesIdentically) {
+  // a run stopped after k jumps and restored into a fresh Drying (clusters, thresholds and
+  // factor rebuilt) empties the same pores at the same times as the uninterrupted run
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions batched;
+  batched.mode = SolverMode::batched;
+  batched.jumps_per_solve = 5;
+  DryingOptions kelvin;
+  kelvin.kelvin = true;
+  for (const DryingOptions& o : {DryingOptions{}, batched, kelvin}) {
+    Drying full(net, o);
+    std::vector<JumpRecord> ref;
+    JumpRecord r;
+    while (full.step(r)) ref.push_back(r);
+    for (std::size_t k : {std::size_t(1), std::size_t(333), ref.size() / 2 + 2}) {
+      Drying first(net, o);
+      for (std::size_t j = 0; j < k; ++j) first.step(r);
+      DryingState st = first.state();
+      Drying second(net, o);
+      second.restore(st);
+      std::size_t j = k;
+      while (second.step(r)) {
+        ASSERT_LT(j, ref.size());
+        ASSERT_EQ(r.emptied_pore, ref[j].emptied_pore) << "jump " << j << " after a restore at " << k;
+        ASSERT_NEAR(r.time_s / ref[j].time_s, 1.0, 1e-12) << "jump " << j;
+        ASSERT_EQ(r.n_clusters, ref[j].n_clusters);
+        ++j;
+      }
+      EXPECT_EQ(j, ref.size());
+      EXPECT_NEAR(second.evaporated_mass() / full.evaporated_mass(), 1.0, 1e-12);
+      EXPECT_EQ(second.stop_reason(), full.stop_reason());
+    }
+  }
+}

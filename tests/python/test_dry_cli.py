@@ -118,6 +118,54 @@ def test_interrupt_keeps_the_results_so_far(tmp_path):
     r = rows(tmp_path / "o" / "drying.csv")
     assert 0 < len(r) == s["n_jumps"] < s["n_pores"]
     assert not list((tmp_path / "o").glob("*.tmp"))
+    # Ctrl-C leaves a checkpoint: --resume needs the same config, then runs to the end
+    p = run(["dry", FIXTURE, "--out", tmp_path / "o", "--resume", "--quiet"], check=False)
+    assert p.returncode == 2 and 'the run used solver_mode = "reference", this config has "exact"' in p.stderr
+    run(["dry", FIXTURE, "--config", cfg, "--out", tmp_path / "o", "--resume", "--quiet"])
+    full = tmp_path / "full"
+    run(["dry", FIXTURE, "--out", full, "--quiet"])  # exact: the same sequence as reference
+    a, b = rows(tmp_path / "o" / "drying.csv"), rows(full / "drying.csv")
+    assert [x["emptied_pore"] for x in a] == [x["emptied_pore"] for x in b]
+    assert all(abs(float(x["time_s"]) / float(y["time_s"]) - 1) < 1e-9 for x, y in zip(a, b))
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["resumed"] is True
+
+
+@pytest.mark.parametrize("solver", ['mode = "exact"', 'mode = "batched"\njumps_per_solve = 5'])
+def test_resume_from_a_checkpoint_equals_the_uninterrupted_run(tmp_path, solver):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f"[solver]\n{solver}\n")
+    dump = ROOT / "tests" / "fixtures" / "poly500.dump"
+    common = ["--config", cfg, "--snapshot-every", 500, "--quiet"]
+    run(["dry", dump, "--out", tmp_path / "full", *common])
+    run(["dry", dump, "--out", tmp_path / "part", "--max-jumps", 1000, "--checkpoint-every", 300, *common])
+    assert (tmp_path / "part" / "checkpoint.h5").exists()
+    run(["dry", dump, "--out", tmp_path / "part", "--resume", *common])
+    a, b = rows(tmp_path / "part" / "drying.csv"), rows(tmp_path / "full" / "drying.csv")
+    assert len(a) == len(b) > 1000
+    assert [x["emptied_pore"] for x in a] == [x["emptied_pore"] for x in b]
+    assert a[:1000] == b[:1000]  # the rows before the checkpoint are kept as written
+    # afterwards a fresh factor of the same gas region: equal to round-off, accumulated
+    # over ~1600 jumps
+    for x, y in zip(a[1000:], b[1000:]):
+        assert float(x["time_s"]) == pytest.approx(float(y["time_s"]), rel=1e-11)
+        assert float(x["saturation"]) == pytest.approx(float(y["saturation"]), rel=1e-11, abs=1e-15)
+    sa, sb = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("part", "full"))
+    assert sa["n_jumps"] == sb["n_jumps"] and sa["peak_clusters"] == sb["peak_clusters"]
+    assert abs(sa["mass_balance_error"]) < 1e-12
+    with h5py.File(tmp_path / "part" / "snapshots.h5") as fa, h5py.File(tmp_path / "full" / "snapshots.h5") as fb:
+        assert sorted(fa) == sorted(fb)
+        for g in fa:
+            np.testing.assert_allclose(fa[g]["pore.liquid_volume"][:], fb[g]["pore.liquid_volume"][:], rtol=1e-9,
+                                       atol=1e-25)
+
+
+def test_resume_refuses_another_network_or_no_checkpoint(tmp_path):
+    run(["dry", FIXTURE, "--out", tmp_path / "o", "--max-jumps", 10, "--checkpoint-every", 5, "--quiet"])
+    other = ROOT / "tests" / "fixtures" / "poly500.dump"
+    p = run(["dry", other, "--out", tmp_path / "o", "--resume"], check=False)
+    assert p.returncode == 2 and "resume with the same DUMP or --network" in p.stderr
+    p = run(["dry", FIXTURE, "--out", tmp_path / "none", "--resume"], check=False)
+    assert p.returncode == 2 and "no checkpoint to resume from" in p.stderr
 
 
 def test_forces_at_snapshots(tmp_path):

@@ -95,6 +95,16 @@ struct VapourProblem {
   std::vector<std::uint8_t> dirichlet;  // 1: fixed (wet pore at p_v*), 0: solved
 };
 
+// Everything a drying run needs to continue (a checkpoint): the clusters, thresholds and
+// the solver's factor are rebuilt from it.
+struct DryingState {
+  double time_s = 0, evaporated_kg = 0, evaporated_compensation_kg = 0, liquid_total_m3 = 0;
+  std::int64_t jumps_since_solve = 0;
+  std::vector<double> liquid_volume;  // per pore, m^3
+  std::vector<double> u;              // per vapour node (batched mode reuses the field)
+  std::vector<std::uint8_t> gas;      // per vapour node
+};
+
 class Drying {
  public:
   Drying(const Network& net, const DryingOptions& opt);
@@ -128,6 +138,9 @@ class Drying {
   std::vector<double> liquid_pressures() const;
   // Evaporation rate of a free water surface over the top face (E0), kg/s.
   double free_surface_rate() const;
+  DryingState state() const;
+  // Continues from a state of a run on the same network with the same options.
+  void restore(const DryingState& state);
   // The options as run (model = "auto" resolved into kelvin and gravity).
   const DryingOptions& options() const { return opt_; }
 
@@ -146,7 +159,8 @@ class Drying {
   }
   std::int64_t n_bl_ = 0;
   std::string stop_reason_;
-  double wet_u(double p_liquid) const;  // u of a meniscus with liquid pressure p_liquid (Kelvin)
+  double wet_u(double p_liquid) const;
+  void rebuild_clusters();  // u of a meniscus with liquid pressure p_liquid (Kelvin)
 };
 
 }  // namespace poredry

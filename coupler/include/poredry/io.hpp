@@ -76,4 +76,18 @@ struct DryingSnapshot {
 // time_s, saturation.
 void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps);
 
+// A drying run's checkpoint (DIR/checkpoint.h5): the state, the jump count and what the
+// run was (its options as JSON and a fingerprint of the network) so that a resume with
+// another network or config is refused.
+struct DryingCheckpoint {
+  std::int64_t step = 0, peak_clusters = 0, n_pores = 0;
+  double pore_volume_sum = 0;
+  std::string options_json;
+  DryingState state;
+};
+void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c);
+DryingCheckpoint read_checkpoint_h5(const std::string& path);
+// Appends the snapshots to those already in `path` (groups of the same step are kept).
+void append_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps);
+
 }  // namespace poredry::io

@@ -33,11 +33,53 @@ struct DryArgs {
   std::int64_t max_jumps = 0;
   bool quiet = false;
   bool forces = false;
+  std::int64_t checkpoint_every = 0;
+  bool resume = false;
 };
 
 const char* mode_name(SolverMode m) {
   return m == SolverMode::exact ? "exact" : m == SolverMode::reference ? "reference" : "batched";
 }
+
+// The run's options as one JSON object: summary.json records it, and a resume compares it.
+nlohmann::json options_json(const RunConfig& cfg, const Drying& dry) {
+  const DryingOptions& o = dry.options();
+  return {{"temperature_K", o.temperature_K},
+          {"pressure_Pa", o.pressure_Pa},
+          {"relative_humidity", o.relative_humidity},
+          {"vapour_pressure_Pa", o.saturation_pressure()},
+          {"surface_tension_N_m", o.surface_tension_N_m},
+          {"density_kg_m3", o.liquid_density_kg_m3},
+          {"diffusivity_m2_s", o.diffusivity_m2_s},
+          {"stefan", o.stefan},
+          {"boundary_layer", o.boundary_layer == BoundaryLayerModel::grid ? "grid" : "column"},
+          {"boundary_layer_thickness_m", o.boundary_layer_thickness_m},
+          {"boundary_layer_cell_size_m", o.boundary_layer_cell_size_m},
+          {"solver_mode", mode_name(o.mode)},
+          {"jumps_per_solve", o.jumps_per_solve},
+          {"entry_radius", to_string(cfg.network.entry_radius)},
+          {"physics_model", o.auto_physics ? "auto" : "paper"},
+          {"kelvin", o.kelvin},
+          {"gravity", o.gravity},
+          {"gravity_m_s2", o.gravity ? o.gravity_m_s2 : 0.0}};
+}
+
+// The drying curve up to `step` from an earlier session (its .tmp if that one was killed)
+void keep_curve_until(const std::string& csv_path, std::int64_t step, std::FILE* out) {
+  std::string src = std::filesystem::exists(csv_path + ".tmp") ? csv_path + ".tmp" : csv_path;
+  std::ifstream in(src);
+  if (!in) throw Error(fmt::format("{}: the drying curve of the run to resume is missing", csv_path));
+  std::string line;
+  std::getline(in, line);  // header: written anew
+  std::string tail;
+  while (std::getline(in, line)) {
+    const auto comma = line.find(',');
+    if (comma == std::string::npos) break;  // a row cut short by a kill
+    if (std::stoll(line.substr(0, comma)) > step) break;
+    std::fprintf(out, "%s\n", line.c_str());
+  }
+}
+
 
 int run_dry(const DryArgs& a, MPI_Comm comm) {
   if (!is_root(comm)) return 0;
@@ -64,9 +106,41 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
 
   const std::string csv_path = a.out + "/drying.csv";
   const std::string csv_tmp = csv_path + ".tmp";
-  std::FILE* csv = std::fopen(csv_tmp.c_str(), "w");
+  const std::string ckpt_path = a.out + "/checkpoint.h5";
+  double volume_sum = 0;
+  for (double v : net.pore_volume) volume_sum += v;
+  JumpRecord rec;
+  std::int64_t peak_clusters = dry.n_clusters();
+  std::string csv_before;  // rows kept from the session resumed
+  if (!a.resume) fs::remove(ckpt_path, ec);  // a checkpoint of an earlier run in this folder is not ours
+  if (a.resume) {
+    io::DryingCheckpoint c = io::read_checkpoint_h5(ckpt_path);
+    if (c.n_pores != dry.n_pores() || std::abs(c.pore_volume_sum - volume_sum) > 1e-12 * volume_sum)
+      throw Error(fmt::format("{}: written for a network of {} pores (volume {:.6g} m^3), this one has {} ({:.6g} m^3): "
+                              "resume with the same DUMP or --network",
+                              ckpt_path, c.n_pores, c.pore_volume_sum, dry.n_pores(), volume_sum));
+    const auto now = options_json(cfg, dry), then = nlohmann::json::parse(c.options_json);
+    for (auto it = then.begin(); it != then.end(); ++it)
+      if (!now.contains(it.key()) || now[it.key()] != it.value())
+        throw Error(fmt::format("{}: the run used {} = {}, this config has {}: resume with the same --config", ckpt_path,
+                                it.key(), it.value().dump(), now.contains(it.key()) ? now[it.key()].dump() : "nothing"));
+    dry.restore(c.state);
+    rec.step = c.step;
+    peak_clusters = c.peak_clusters;
+    spdlog::info("resuming at jump {} (drying time {:.4g} s, saturation {:.4f}) from {}", c.step, dry.time(),
+                 dry.saturation(), ckpt_path);
+  }
+  std::FILE* csv = std::fopen((csv_tmp + ".new").c_str(), "w");
   if (!csv) throw Error(fmt::format("{}: cannot write", csv_tmp));
   std::fprintf(csv, "step,time_s,saturation,evaporation_rate_kg_s,normalised_rate,n_clusters,emptied_pore,n_emptied\n");
+  if (a.resume) keep_curve_until(csv_path, rec.step, csv);
+  std::fflush(csv);
+  fs::rename(csv_tmp + ".new", csv_tmp);
+  auto checkpoint = [&] {
+    std::fflush(csv);
+    io::write_checkpoint_h5(ckpt_path, {rec.step, peak_clusters, dry.n_pores(), volume_sum, options_json(cfg, dry).dump(),
+                                        dry.state()});
+  };
 
   std::vector<io::DryingSnapshot> snaps;
   std::unique_ptr<CapillaryForceModel> forces;
@@ -84,13 +158,20 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     }
     snaps.push_back(std::move(s));
   };
-  if (a.snapshot_every > 0) snapshot(0);
+  if (a.snapshot_every > 0 && !a.resume) snapshot(0);
+  bool snapshots_written = false;  // a fresh run replaces an old file, a resumed one adds to it
+  auto save_snapshots = [&] {
+    if (a.snapshot_every <= 0 || snaps.empty()) return;
+    if (a.resume || snapshots_written)
+      io::append_snapshots_h5(a.out + "/snapshots.h5", snaps);
+    else
+      io::write_snapshots_h5(a.out + "/snapshots.h5", snaps);
+    snapshots_written = true;
+  };
 
   g_interrupted = 0;
   auto old_handler = std::signal(SIGINT, on_interrupt);
-  JumpRecord rec;
   double last_report = 0;
-  std::int64_t peak_clusters = dry.n_clusters();
   while (!g_interrupted && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
     peak_clusters = std::max(peak_clusters, rec.n_clusters);
     std::fprintf(csv, "%lld,%.17g,%.17g,%.17g,%.17g,%lld,%lld,%lld\n", static_cast<long long>(rec.step), rec.time_s,
@@ -98,6 +179,10 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
                  static_cast<long long>(rec.n_clusters), static_cast<long long>(rec.emptied_pore),
                  static_cast<long long>(rec.n_emptied));
     if (a.snapshot_every > 0 && rec.step % a.snapshot_every == 0) snapshot(rec.step);
+    if (a.checkpoint_every > 0 && rec.step % a.checkpoint_every == 0) {
+      save_snapshots();  // the states so far are on disk with the checkpoint
+      checkpoint();
+    }
     double now = elapsed();
     if (!a.quiet && now - last_report > 2.0) {
       last_report = now;
@@ -108,13 +193,14 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     }
   }
   std::signal(SIGINT, old_handler);
+  const bool interrupted = g_interrupted != 0;
+  if (interrupted || a.checkpoint_every > 0) checkpoint();  // --resume continues from here
   std::fclose(csv);
   fs::rename(csv_tmp, csv_path);
   if (a.snapshot_every > 0) {
-    if (snaps.back().step != rec.step) snapshot(rec.step);
-    io::write_snapshots_h5(a.out + "/snapshots.h5", snaps);
+    if (snaps.empty() || snaps.back().step != rec.step) snapshot(rec.step);
+    save_snapshots();
   }
-  const bool interrupted = g_interrupted != 0;
   const double remaining = dry.liquid_mass();
   const double balance = (dry.initial_liquid_mass() - remaining - dry.evaporated_mass()) / dry.initial_liquid_mass();
   nlohmann::json j;
@@ -133,23 +219,8 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   getrusage(RUSAGE_SELF, &usage);
   j["peak_memory_mib"] = usage.ru_maxrss / 1024.0;
   j["stop_reason"] = interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached";
-  j["options"] = {{"temperature_K", cfg.drying.temperature_K},
-                  {"pressure_Pa", cfg.drying.pressure_Pa},
-                  {"relative_humidity", cfg.drying.relative_humidity},
-                  {"vapour_pressure_Pa", cfg.drying.saturation_pressure()},
-                  {"surface_tension_N_m", cfg.drying.surface_tension_N_m},
-                  {"density_kg_m3", cfg.drying.liquid_density_kg_m3},
-                  {"diffusivity_m2_s", cfg.drying.diffusivity_m2_s},
-                  {"stefan", cfg.drying.stefan},
-                  {"boundary_layer", cfg.drying.boundary_layer == BoundaryLayerModel::grid ? "grid" : "column"},
-                  {"boundary_layer_thickness_m", cfg.drying.boundary_layer_thickness_m},
-                  {"solver_mode", mode_name(cfg.drying.mode)},
-                  {"jumps_per_solve", cfg.drying.jumps_per_solve},
-                  {"entry_radius", to_string(cfg.network.entry_radius)},
-                  {"physics_model", cfg.drying.auto_physics ? "auto" : "paper"},
-                  {"kelvin", dry.options().kelvin},
-                  {"gravity", dry.options().gravity},
-                  {"gravity_m_s2", dry.options().gravity ? dry.options().gravity_m_s2 : 0.0}};
+  j["options"] = options_json(cfg, dry);
+  if (a.resume) j["resumed"] = true;
   io::write_json_atomic(a.out + "/summary.json", j);
   spdlog::info("{}: {} jumps, drying time {:.4g} s, saturation {:.4f}, peak {} clusters, mass balance error {:.2e}, "
                "wall {:.2f} s ({:.0f} jumps/s)",
@@ -242,6 +313,9 @@ Command add_dry(CLI::App& app) {
   sub->add_option("--snapshot-every", args->snapshot_every, "save the state every K jumps to snapshots.h5 (0: never)");
   sub->add_option("--max-jumps", args->max_jumps, "stop after this many jumps (0: until dry)");
   sub->add_flag("--forces", args->forces, "also save the capillary forces at every snapshot (needs DUMP)");
+  sub->add_option("--checkpoint-every", args->checkpoint_every,
+                  "write OUT/checkpoint.h5 every K jumps (and always on Ctrl-C) for --resume");
+  sub->add_flag("--resume", args->resume, "continue the run in OUT from OUT/checkpoint.h5 (same input and config)");
   sub->add_flag("--quiet", args->quiet, "no progress lines");
   return [args](MPI_Comm comm) { return run_dry(*args, comm); };
 }

@@ -391,11 +391,29 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   for (std::int64_t i = np; i < n; ++i) m.gas[i] = 1;
   m.u.assign(n, m.u_star);
   for (std::int64_t i = np; i < n; ++i) m.u[i] = m.u_bulk;
+  rebuild_clusters();
+  for (double v : liquid_) liquid_total_ += v;
+  if (opt_.mode == SolverMode::reference)
+    m.solver = drying::make_reference_solver(m.graph, m.gas);
+  else
+    m.solver = drying::make_rowadd_solver(m.graph, m.gas);
+}
+
+Drying::~Drying() = default;
+
+// Clusters, invasion thresholds and the interface from the liquid volumes and the gas
+// flags alone: the constructor's initial state, and a restored checkpoint's.
+void Drying::rebuild_clusters() {
+  Impl& m = *impl_;
+  const std::int64_t np = m.np;
+  m.clusters.clear();
+  m.alive.clear();
+  m.interface_list.clear();
   m.label.assign(np, -1);
   m.mark_.assign(np, -1);
   m.threshold.assign(np, kInf);
   for (std::int64_t s = 0; s < np; ++s) {  // clusters: connected wet pores
-    if (m.label[s] >= 0 || !(liquid_[s] > 0)) continue;
+    if (m.label[s] >= 0 || m.gas[s]) continue;  // wet: not yet emptied (a pore of no volume too)
     std::int64_t c = static_cast<std::int64_t>(m.clusters.size());
     m.clusters.emplace_back();
     m.clusters[c].alive = true;
@@ -405,30 +423,62 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
       std::int64_t x = stack.back();
       stack.pop_back();
       ++m.clusters[c].size;
+      // only the pore a cluster drains is ever partly empty
+      if (liquid_[x] < net_.pore_volume[x]) m.clusters[c].partial = x;
       for (std::int64_t e = m.tstart[x]; e < m.tstart[x + 1]; ++e)
-        if (m.label[m.tadj[e]] < 0) {
+        if (m.label[m.tadj[e]] < 0 && !m.gas[m.tadj[e]]) {
           m.label[m.tadj[e]] = c;
           stack.push_back(m.tadj[e]);
         }
     }
   }
-  for (std::int64_t p = 0; p < np; ++p)
+  for (std::int64_t p = 0; p < np; ++p) {
+    if (m.label[p] < 0) continue;
     if (std::isfinite(m.surface_pe[p])) m.lower_threshold(p, m.surface_pe[p]);
+    for (std::int64_t e = m.tstart[p]; e < m.tstart[p + 1]; ++e)
+      if (m.gas[m.tadj[e]]) m.lower_threshold(p, m.tpe[e]);
+  }
   for (std::size_t c = 0; c < m.clusters.size(); ++c) m.alive.push_back(static_cast<std::int64_t>(c));
   m.in_interface.assign(np, 0);
   for (std::int64_t p = 0; p < np; ++p) {
+    if (m.label[p] < 0) continue;
     bool touches = m.graph.bulk[p] > 0;
     for (std::int64_t e = m.graph.start[p]; e < m.graph.start[p + 1]; ++e) touches = touches || m.gas[m.graph.adj[e]];
     if (touches) m.add_interface(p);
   }
-  for (double v : liquid_) liquid_total_ += v;
+}
+
+DryingState Drying::state() const {
+  const Impl& m = *impl_;
+  return {time_, evaporated_, evaporated_comp_, liquid_total_, m.jumps_since_solve, liquid_, m.u, m.gas};
+}
+
+void Drying::restore(const DryingState& st) {
+  Impl& m = *impl_;
+  if (st.liquid_volume.size() != static_cast<std::size_t>(m.np) || st.u.size() != m.u.size() ||
+      st.gas.size() != m.gas.size())
+    throw Error(fmt::format("checkpoint: {} pores and {} vapour nodes, but this network and config have {} and {}",
+                            st.liquid_volume.size(), st.u.size(), m.np, m.u.size()));
+  for (std::int64_t p = 0; p < m.np; ++p)
+    if (!(st.liquid_volume[p] >= 0 && st.liquid_volume[p] <= net_.pore_volume[p]))
+      throw Error(fmt::format("checkpoint: pore {} holds {} m^3 of liquid, its volume is {} m^3 (another network?)", p,
+                              st.liquid_volume[p], net_.pore_volume[p]));
+  liquid_ = st.liquid_volume;
+  m.u = st.u;
+  m.gas = st.gas;
+  time_ = st.time_s;
+  evaporated_ = st.evaporated_kg;
+  evaporated_comp_ = st.evaporated_compensation_kg;
+  liquid_total_ = st.liquid_total_m3;
+  m.jumps_since_solve = st.jumps_since_solve;
+  stop_reason_.clear();
+  rebuild_clusters();
+  // a fresh factorisation of the gas region as it is now: the same field to round-off
   if (opt_.mode == SolverMode::reference)
     m.solver = drying::make_reference_solver(m.graph, m.gas);
   else
     m.solver = drying::make_rowadd_solver(m.graph, m.gas);
 }
-
-Drying::~Drying() = default;
 
 double Drying::saturation() const {
   return net_.void_volume > 0 ? std::max(0.0, liquid_total_) / net_.void_volume : 0.0;

@@ -1,4 +1,5 @@
 // HDF5 network file (DESIGN.md section 7) through the HDF5 C library.
+#include <filesystem>
 #include <hdf5.h>
 
 #include <cmath>
@@ -259,36 +260,120 @@ Network read_network_h5(const std::string& path) {
 
 namespace poredry::io {
 
-void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps) {
+namespace {
+void write_snapshot_group(hid_t file, const std::string& path, const DryingSnapshot& s, hid_t booltype) {
+  std::string name = fmt::format("step_{:06d}", s.step);
+  if (H5Lexists(file, name.c_str(), H5P_DEFAULT) > 0) return;  // saved before a resume
+  H5Handle g(H5Gcreate2(file, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+  const hsize_t np = s.liquid_volume.size(), ne = s.vapour.conns.size(), nn = s.vapour.pv.size();
+  write_dataset(g, path, "pore.liquid_volume", H5T_NATIVE_DOUBLE, s.liquid_volume.data(), {np});
+  write_dataset(g, path, "pore.cluster", H5T_NATIVE_INT64, s.cluster.data(), {np});
+  write_dataset(g, path, "vapour.conns", H5T_NATIVE_INT64, flat(s.vapour.conns), {ne, 2});
+  write_dataset(g, path, "vapour.conductance", H5T_NATIVE_DOUBLE, s.vapour.conductance.data(), {ne});
+  write_dataset(g, path, "vapour.pv", H5T_NATIVE_DOUBLE, s.vapour.pv.data(), {nn});
+  write_dataset(g, path, "vapour.dirichlet", booltype, s.vapour.dirichlet.data(), {nn});
+  if (!s.particle_id.empty()) {
+    const hsize_t n = s.particle_id.size(), nw = s.wall_force.size();
+    write_dataset(g, path, "particle.id", H5T_NATIVE_INT64, s.particle_id.data(), {n});
+    write_dataset(g, path, "particle.capillary_force", H5T_NATIVE_DOUBLE, flat(s.particle_force), {n, 3});
+    write_dataset(g, path, "wall.capillary_force", H5T_NATIVE_DOUBLE, flat(s.wall_force), {nw, 3});
+    if (s.particle_position.size() == n) {
+      write_dataset(g, path, "particle.position", H5T_NATIVE_DOUBLE, flat(s.particle_position), {n, 3});
+      write_dataset(g, path, "particle.radius", H5T_NATIVE_DOUBLE, s.particle_radius.data(), {n});
+    }
+  }
+  write_attr(g, "step", s.step);
+  write_attr(g, "time_s", s.time_s);
+  write_attr(g, "saturation", s.saturation);
+}
+
+void write_snapshots(const std::string& path, const std::vector<DryingSnapshot>& snaps, bool append) {
   write_atomic(path, [&](const std::string& tmp) {
-    H5Handle file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+    const bool keep = append && std::filesystem::exists(path);
+    if (keep) std::filesystem::copy_file(path, tmp, std::filesystem::copy_options::overwrite_existing);
+    H5Handle file(keep ? H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT)
+                       : H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
+                  H5Fclose);
     if (file < 0) throw Error(fmt::format("{}: cannot create the HDF5 file", tmp));
     H5Handle booltype(make_bool_type(), H5Tclose);
-    for (const auto& s : snaps) {
-      std::string name = fmt::format("step_{:06d}", s.step);
-      H5Handle g(H5Gcreate2(file, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
-      const hsize_t np = s.liquid_volume.size(), ne = s.vapour.conns.size(), nn = s.vapour.pv.size();
-      write_dataset(g, path, "pore.liquid_volume", H5T_NATIVE_DOUBLE, s.liquid_volume.data(), {np});
-      write_dataset(g, path, "pore.cluster", H5T_NATIVE_INT64, s.cluster.data(), {np});
-      write_dataset(g, path, "vapour.conns", H5T_NATIVE_INT64, flat(s.vapour.conns), {ne, 2});
-      write_dataset(g, path, "vapour.conductance", H5T_NATIVE_DOUBLE, s.vapour.conductance.data(), {ne});
-      write_dataset(g, path, "vapour.pv", H5T_NATIVE_DOUBLE, s.vapour.pv.data(), {nn});
-      write_dataset(g, path, "vapour.dirichlet", booltype, s.vapour.dirichlet.data(), {nn});
-      if (!s.particle_id.empty()) {
-        const hsize_t n = s.particle_id.size(), nw = s.wall_force.size();
-        write_dataset(g, path, "particle.id", H5T_NATIVE_INT64, s.particle_id.data(), {n});
-        write_dataset(g, path, "particle.capillary_force", H5T_NATIVE_DOUBLE, flat(s.particle_force), {n, 3});
-        write_dataset(g, path, "wall.capillary_force", H5T_NATIVE_DOUBLE, flat(s.wall_force), {nw, 3});
-        if (s.particle_position.size() == n) {
-          write_dataset(g, path, "particle.position", H5T_NATIVE_DOUBLE, flat(s.particle_position), {n, 3});
-          write_dataset(g, path, "particle.radius", H5T_NATIVE_DOUBLE, s.particle_radius.data(), {n});
-        }
-      }
-      write_attr(g, "step", s.step);
-      write_attr(g, "time_s", s.time_s);
-      write_attr(g, "saturation", s.saturation);
-    }
+    for (const auto& s : snaps) write_snapshot_group(file, path, s, booltype);
   });
+}
+}  // namespace
+
+void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps) {
+  write_snapshots(path, snaps, false);
+}
+
+void append_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps) {
+  write_snapshots(path, snaps, true);
+}
+
+void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
+  write_atomic(path, [&](const std::string& tmp) {
+    H5Handle file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+    if (file < 0) throw Error(fmt::format("{}: cannot create the checkpoint", tmp));
+    const auto& st = c.state;
+    write_dataset(file, path, "pore.liquid_volume", H5T_NATIVE_DOUBLE, st.liquid_volume.data(), {st.liquid_volume.size()});
+    write_dataset(file, path, "vapour.u", H5T_NATIVE_DOUBLE, st.u.data(), {st.u.size()});
+    write_dataset(file, path, "vapour.gas", H5T_NATIVE_UINT8, st.gas.data(), {st.gas.size()});
+    write_attr(file, "step", c.step);
+    write_attr(file, "peak_clusters", c.peak_clusters);
+    write_attr(file, "n_pores", c.n_pores);
+    write_attr(file, "pore_volume_sum", c.pore_volume_sum);
+    write_attr(file, "options", c.options_json);
+    write_attr(file, "time_s", st.time_s);
+    write_attr(file, "evaporated_kg", st.evaporated_kg);
+    write_attr(file, "evaporated_compensation_kg", st.evaporated_compensation_kg);
+    write_attr(file, "liquid_total_m3", st.liquid_total_m3);
+    write_attr(file, "jumps_since_solve", st.jumps_since_solve);
+    if (H5Fflush(file, H5F_SCOPE_GLOBAL) < 0) throw Error(fmt::format("{}: flush failed (disk full?)", tmp));
+  });
+}
+
+DryingCheckpoint read_checkpoint_h5(const std::string& path) {
+  H5E_auto2_t old_func;
+  void* old_data;
+  H5Eget_auto2(H5E_DEFAULT, &old_func, &old_data);
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  struct Restore {
+    H5E_auto2_t f;
+    void* d;
+    ~Restore() { H5Eset_auto2(H5E_DEFAULT, f, d); }
+  } restore{old_func, old_data};
+  H5Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+  if (file < 0) throw Error(fmt::format("{}: no checkpoint to resume from (run with --checkpoint-every K first)", path));
+  Reader rd{file, path};
+  auto need = [&](const char* name) {
+    if (H5Aexists(file, name) <= 0) throw Error(fmt::format("{}: attribute '{}' missing: not a poredry checkpoint", path, name));
+    return rd.attr_double(name, 0.0);
+  };
+  DryingCheckpoint c;
+  c.step = static_cast<std::int64_t>(need("step"));
+  c.peak_clusters = static_cast<std::int64_t>(need("peak_clusters"));
+  c.n_pores = static_cast<std::int64_t>(need("n_pores"));
+  c.pore_volume_sum = need("pore_volume_sum");
+  c.state.time_s = need("time_s");
+  c.state.evaporated_kg = need("evaporated_kg");
+  c.state.evaporated_compensation_kg = need("evaporated_compensation_kg");
+  c.state.liquid_total_m3 = need("liquid_total_m3");
+  c.state.jumps_since_solve = static_cast<std::int64_t>(need("jumps_since_solve"));
+  {
+    H5Handle a(H5Aopen(file, "options", H5P_DEFAULT), H5Aclose);
+    if (a < 0) throw Error(fmt::format("{}: attribute 'options' missing: not a poredry checkpoint", path));
+    H5Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
+    H5Tset_size(type, H5T_VARIABLE);
+    H5Tset_cset(type, H5T_CSET_UTF8);
+    char* text = nullptr;
+    if (H5Aread(a, type, &text) < 0 || !text) throw Error(fmt::format("{}: cannot read attribute 'options'", path));
+    c.options_json = text;
+    H5free_memory(text);
+  }
+  std::size_t rows = 0;
+  c.state.liquid_volume = rd.read<double>("pore.liquid_volume", H5T_NATIVE_DOUBLE, 1, &rows);
+  c.state.u = rd.read<double>("vapour.u", H5T_NATIVE_DOUBLE, 1, &rows);
+  c.state.gas = rd.read<std::uint8_t>("vapour.gas", H5T_NATIVE_UINT8, 1, &rows);
+  return c;
 }
 
 }  // namespace poredry::io
