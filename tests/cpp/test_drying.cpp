@@ -1,6 +1,7 @@
 // Drying against exact results (Stefan tube, free water surface) and invariants (mass,
 // monotone saturation, exact = reference, determinism), plus config errors.
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include <gtest/gtest.h>
@@ -244,4 +245,39 @@ TEST(Drying, BatchedSolvesApproximateTheExactRun) {
     EXPECT_LT(std::abs(err), 0.25);
     EXPECT_GT(std::abs(err), 0.0);  // it is an approximation: not the exact sequence
   }
+}
+
+TEST(Drying, LocalSolvesApproximateTheExactRun) {
+  // mode = "local": a full solve every jump is the reference itself; fewer full solves
+  // hold the field beyond local_hops, and a larger neighbourhood must be closer to exact
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  Drying exact(net, {});
+  auto re = dry_all(exact);
+  DryingOptions every;
+  every.mode = SolverMode::local;
+  every.full_solve_every = 1;
+  Drying a(net, every);
+  auto ra = dry_all(a);
+  ASSERT_EQ(ra.size(), re.size());
+  for (std::size_t k = 0; k < re.size(); ++k) {
+    ASSERT_EQ(ra[k].emptied_pore, re[k].emptied_pore);
+    ASSERT_NEAR(ra[k].time_s / re[k].time_s, 1.0, 1e-9);
+  }
+  double err[2];
+  int i = 0;
+  for (int hops : {1, 8}) {
+    DryingOptions o;
+    o.mode = SolverMode::local;
+    o.local_hops = hops;
+    o.full_solve_every = 50;
+    Drying d(net, o);
+    dry_all(d);
+    err[i++] = std::abs(d.time() / exact.time() - 1);
+    EXPECT_NEAR((d.initial_liquid_mass() - d.liquid_mass() - d.evaporated_mass()) / d.initial_liquid_mass(), 0.0, 1e-12);
+    EXPECT_EQ(d.stop_reason(), exact.stop_reason());
+  }
+  std::printf("local mode, full solve every 50 jumps: drying-time error %.3g (1 hop), %.3g (8 hops)\n", err[0], err[1]);
+  EXPECT_LT(err[1], err[0]);
+  EXPECT_LT(err[1], 0.1);
 }

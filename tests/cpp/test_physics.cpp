@@ -233,7 +233,10 @@ TEST(Checkpoint, RestoredRunContinuesIdentically) {
   batched.jumps_per_solve = 5;
   DryingOptions kelvin;
   kelvin.kelvin = true;
-  for (const DryingOptions& o : {DryingOptions{}, batched, kelvin}) {
+  DryingOptions local;
+  local.mode = SolverMode::local;
+  local.full_solve_every = 40;
+  for (const DryingOptions& o : {DryingOptions{}, batched, kelvin, local}) {
     Drying full(net, o);
     std::vector<JumpRecord> ref;
     JumpRecord r;

@@ -13,7 +13,7 @@
 namespace poredry {
 
 enum class BoundaryLayerModel { grid, column };
-enum class SolverMode { exact, reference, batched };
+enum class SolverMode { exact, reference, batched, local };
 
 // Physics and numerics of a drying run; filled from the [environment], [liquid], [vapour],
 // [boundary_layer] and [solver] tables of the config (io/config.cpp documents each key).
@@ -33,6 +33,10 @@ struct DryingOptions {
   double boundary_layer_cell_size_m = 0.0;  // 0: the mean pore spacing
   SolverMode mode = SolverMode::exact;
   int jumps_per_solve = 1;
+  // local: after a jump only the gas nodes within local_hops of the emptied pore are
+  // re-solved (the rest held), and the whole field every full_solve_every jumps
+  int local_hops = 4;
+  int full_solve_every = 200;
   // physics beyond the paper's assumptions, off by default ([physics] in the config)
   bool kelvin = false;         // meniscus vapour pressure p_v* exp(p_l M / (rho R T)), p_l < 0
   bool gravity = false;        // hydrostatic liquid pressure in the invasion thresholds
@@ -103,6 +107,7 @@ struct DryingState {
   std::vector<double> liquid_volume;  // per pore, m^3
   std::vector<double> u;              // per vapour node (batched mode reuses the field)
   std::vector<std::uint8_t> gas;      // per vapour node
+  std::vector<std::int64_t> changed;  // local mode: pores emptied since the last solve
 };
 
 class Drying {
@@ -160,7 +165,8 @@ class Drying {
   std::int64_t n_bl_ = 0;
   std::string stop_reason_;
   double wet_u(double p_liquid) const;
-  void rebuild_clusters();  // u of a meniscus with liquid pressure p_liquid (Kelvin)
+  void rebuild_clusters();
+  void make_solver();  // u of a meniscus with liquid pressure p_liquid (Kelvin)
 };
 
 }  // namespace poredry

@@ -38,7 +38,7 @@ struct DryArgs {
 };
 
 const char* mode_name(SolverMode m) {
-  return m == SolverMode::exact ? "exact" : m == SolverMode::reference ? "reference" : "batched";
+  return m == SolverMode::exact ? "exact" : m == SolverMode::reference ? "reference" : m == SolverMode::batched ? "batched" : "local";
 }
 
 // The run's options as one JSON object: summary.json records it, and a resume compares it.
@@ -57,6 +57,8 @@ nlohmann::json options_json(const RunConfig& cfg, const Drying& dry) {
           {"boundary_layer_cell_size_m", o.boundary_layer_cell_size_m},
           {"solver_mode", mode_name(o.mode)},
           {"jumps_per_solve", o.jumps_per_solve},
+          {"local_hops", o.mode == SolverMode::local ? o.local_hops : 0},
+          {"full_solve_every", o.mode == SolverMode::local ? o.full_solve_every : 0},
           {"entry_radius", to_string(cfg.network.entry_radius)},
           {"physics_model", o.auto_physics ? "auto" : "paper"},
           {"kelvin", o.kelvin},

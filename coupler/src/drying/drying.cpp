@@ -7,6 +7,8 @@
 #include <numeric>
 #include <queue>
 
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
 #include <fmt/format.h>
 
 #include "poredry/error.hpp"
@@ -65,6 +67,9 @@ void DryingOptions::validate() const {
   if (gravity && !(gravity_m_s2 >= 0 && std::isfinite(gravity_m_s2)))
     throw Error(fmt::format("[physics] gravity_m_s2 = {}: must be a finite number >= 0 (it acts along -z)", gravity_m_s2));
   if (jumps_per_solve < 1) throw Error(fmt::format("[solver] jumps_per_solve = {}: must be >= 1", jumps_per_solve));
+  if (mode == SolverMode::local && (local_hops < 1 || full_solve_every < 1))
+    throw Error(fmt::format("[solver] local_hops = {} and full_solve_every = {}: both must be >= 1", local_hops,
+                            full_solve_every));
   if (jumps_per_solve > 1 && mode != SolverMode::batched)
     throw Error(fmt::format("[solver] jumps_per_solve = {} needs mode = \"batched\" (exact and reference solve at "
                             "every jump)",
@@ -98,6 +103,60 @@ struct Drying::Impl {
   std::vector<Cluster> clusters;
   std::vector<double> threshold;  // current invasion threshold per wet pore (inf: no gas access)
   std::int64_t jumps_since_solve = 1 << 30;
+  std::vector<std::int64_t> changed;  // local mode: pores emptied since the last solve
+  std::vector<std::int64_t> local_index;  // local mode: scratch, node -> unknown (-1)
+
+  // Local mode: re-solve the gas nodes within `hops` of the changed pores, holding every
+  // other node at its value (a Dirichlet ring around the neighbourhood).
+  void local_solve(int hops) {
+    if (local_index.size() != static_cast<std::size_t>(graph.n)) local_index.assign(graph.n, -1);
+    std::vector<std::int64_t> nodes, frontier;
+    for (auto p : changed)
+      if (gas[p] && local_index[p] < 0) {
+        local_index[p] = static_cast<std::int64_t>(nodes.size());
+        nodes.push_back(p);
+        frontier.push_back(p);
+      }
+    for (int h = 0; h < hops && !frontier.empty(); ++h) {
+      std::vector<std::int64_t> next;
+      for (auto i : frontier)
+        for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
+          const std::int64_t j = graph.adj[e];
+          if (gas[j] && local_index[j] < 0) {
+            local_index[j] = static_cast<std::int64_t>(nodes.size());
+            nodes.push_back(j);
+            next.push_back(j);
+          }
+        }
+      frontier.swap(next);
+    }
+    const std::int64_t k = static_cast<std::int64_t>(nodes.size());
+    std::vector<Eigen::Triplet<double>> t;
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(k);
+    for (std::int64_t r = 0; r < k; ++r) {
+      const std::int64_t i = nodes[r];
+      double diag = graph.bulk[i];
+      b[r] += graph.bulk[i] * u_bulk;
+      for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
+        const std::int64_t j = graph.adj[e];
+        diag += graph.g[e];
+        if (local_index[j] >= 0)
+          t.emplace_back(r, local_index[j], -graph.g[e]);
+        else
+          b[r] += graph.g[e] * u[j];  // held: wet (u*), or gas outside the neighbourhood
+      }
+      t.emplace_back(r, r, diag);
+    }
+    Eigen::SparseMatrix<double> a(k, k);
+    a.setFromTriplets(t.begin(), t.end());
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(a);
+    if (ldlt.info() != Eigen::Success) throw Error("vapour system: the local factorisation failed");
+    Eigen::VectorXd x = ldlt.solve(b);
+    for (std::int64_t r = 0; r < k; ++r) {
+      u[nodes[r]] = x[r];
+      local_index[nodes[r]] = -1;
+    }
+  }
   double top_area = 0;
   std::unique_ptr<drying::VapourSolver> solver;
 
@@ -393,7 +452,14 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   for (std::int64_t i = np; i < n; ++i) m.u[i] = m.u_bulk;
   rebuild_clusters();
   for (double v : liquid_) liquid_total_ += v;
-  if (opt_.mode == SolverMode::reference)
+  make_solver();
+}
+
+void Drying::make_solver() {
+  Impl& m = *impl_;
+  // local mode refactorises for its occasional full solves: keeping a factor up to date
+  // by row-adds at every jump would cost what the local solves save
+  if (opt_.mode == SolverMode::reference || opt_.mode == SolverMode::local)
     m.solver = drying::make_reference_solver(m.graph, m.gas);
   else
     m.solver = drying::make_rowadd_solver(m.graph, m.gas);
@@ -450,7 +516,7 @@ void Drying::rebuild_clusters() {
 
 DryingState Drying::state() const {
   const Impl& m = *impl_;
-  return {time_, evaporated_, evaporated_comp_, liquid_total_, m.jumps_since_solve, liquid_, m.u, m.gas};
+  return {time_, evaporated_, evaporated_comp_, liquid_total_, m.jumps_since_solve, liquid_, m.u, m.gas, m.changed};
 }
 
 void Drying::restore(const DryingState& st) {
@@ -471,13 +537,10 @@ void Drying::restore(const DryingState& st) {
   evaporated_comp_ = st.evaporated_compensation_kg;
   liquid_total_ = st.liquid_total_m3;
   m.jumps_since_solve = st.jumps_since_solve;
+  m.changed = st.changed;
   stop_reason_.clear();
   rebuild_clusters();
-  // a fresh factorisation of the gas region as it is now: the same field to round-off
-  if (opt_.mode == SolverMode::reference)
-    m.solver = drying::make_reference_solver(m.graph, m.gas);
-  else
-    m.solver = drying::make_rowadd_solver(m.graph, m.gas);
+  make_solver();  // a fresh factorisation of the gas region as it is now: the same field to round-off
 }
 
 double Drying::saturation() const {
@@ -573,8 +636,20 @@ bool Drying::step(JumpRecord& rec) {
   if (done()) return false;
   Impl& m = *impl_;
   const double rho = opt_.liquid_density_kg_m3;
-  const int batch = opt_.mode == SolverMode::batched ? opt_.jumps_per_solve : 1;
+  const int batch = opt_.mode == SolverMode::batched ? opt_.jumps_per_solve
+                    : opt_.mode == SolverMode::local  ? opt_.full_solve_every
+                                                      : 1;
+  if (opt_.mode == SolverMode::local && m.jumps_since_solve < batch && !m.changed.empty()) {
+    if (opt_.kelvin) {
+      const auto p_liquid = liquid_pressures();
+      for (std::int64_t p = 0; p < m.np; ++p)
+        if (!m.gas[p]) m.u[p] = wet_u(p_liquid[p]);
+    }
+    m.local_solve(opt_.local_hops);
+    m.changed.clear();
+  }
   if (m.jumps_since_solve >= batch) {
+    m.changed.clear();
     if (opt_.kelvin) {  // every wet pore at the vapour pressure of its own meniscus pressure
       const auto p_liquid = liquid_pressures();
       for (std::int64_t p = 0; p < m.np; ++p)
@@ -651,6 +726,7 @@ bool Drying::step(JumpRecord& rec) {
     m.threshold[p] = kInf;
     m.gas[p] = 1;
     m.solver->set_gas(p);
+    if (opt_.mode == SolverMode::local) m.changed.push_back(p);
     m.relabel(c, p);
     for (std::int64_t e = m.tstart[p]; e < m.tstart[p + 1]; ++e) {
       std::int64_t q = m.tadj[e];

@@ -80,14 +80,19 @@ const std::vector<Key>& schema() {
          if (s != "inscribed" && s != "msp") throw Error(fmt::format("{} = \"{}\": use \"inscribed\" or \"msp\"", w, s));
          c.network.entry_radius = parse_entry_radius(s);
        }},
-      {"solver", "mode", "\"exact\"", "\"exact\" (CHOLMOD row-add per jump), \"reference\" (refactorise every jump), \"batched\"",
+      {"solver", "mode", "\"exact\"", "\"exact\" (CHOLMOD row-add per jump), \"reference\" (refactorise every jump), \"batched\", \"local\"",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          auto s = as_string(n, w);
          if (s == "exact") c.drying.mode = SolverMode::exact;
          else if (s == "reference") c.drying.mode = SolverMode::reference;
          else if (s == "batched") c.drying.mode = SolverMode::batched;
-         else throw Error(fmt::format("{} = \"{}\": use \"exact\", \"reference\" or \"batched\"", w, s));
+         else if (s == "local") c.drying.mode = SolverMode::local;
+         else throw Error(fmt::format("{} = \"{}\": use \"exact\", \"reference\", \"batched\" or \"local\"", w, s));
        }},
+      {"solver", "local_hops", "4", "mode = \"local\": gas pores within this many throats of an emptied pore are re-solved",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.local_hops = static_cast<int>(whole(n, w, 1)); }},
+      {"solver", "full_solve_every", "200", "mode = \"local\": the whole vapour field is solved every this many jumps",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solve_every = static_cast<int>(whole(n, w, 1)); }},
       {"solver", "jumps_per_solve", "1", "Haines jumps per vapour solve (> 1 only with mode = \"batched\")",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          auto v = n.value<std::int64_t>();

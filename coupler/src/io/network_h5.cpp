@@ -317,6 +317,7 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
     write_dataset(file, path, "pore.liquid_volume", H5T_NATIVE_DOUBLE, st.liquid_volume.data(), {st.liquid_volume.size()});
     write_dataset(file, path, "vapour.u", H5T_NATIVE_DOUBLE, st.u.data(), {st.u.size()});
     write_dataset(file, path, "vapour.gas", H5T_NATIVE_UINT8, st.gas.data(), {st.gas.size()});
+    write_dataset(file, path, "local.changed", H5T_NATIVE_INT64, st.changed.data(), {st.changed.size()});
     write_attr(file, "step", c.step);
     write_attr(file, "peak_clusters", c.peak_clusters);
     write_attr(file, "n_pores", c.n_pores);
@@ -373,6 +374,7 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
   c.state.liquid_volume = rd.read<double>("pore.liquid_volume", H5T_NATIVE_DOUBLE, 1, &rows);
   c.state.u = rd.read<double>("vapour.u", H5T_NATIVE_DOUBLE, 1, &rows);
   c.state.gas = rd.read<std::uint8_t>("vapour.gas", H5T_NATIVE_UINT8, 1, &rows);
+  c.state.changed = rd.read<std::int64_t>("local.changed", H5T_NATIVE_INT64, 1, &rows);
   return c;
 }
 
