@@ -33,11 +33,17 @@ OPTIONS = [  # (name, config text)
     ("batched jumps_per_solve=5", '[solver]\nmode = "batched"\njumps_per_solve = 5\n'),
     ("batched jumps_per_solve=10", '[solver]\nmode = "batched"\njumps_per_solve = 10\n'),
     ("batched jumps_per_solve=50", '[solver]\nmode = "batched"\njumps_per_solve = 50\n'),
+    ("local hops=2 full_every=10", '[solver]\nmode = "local"\nlocal_hops = 2\n'),
+    ("local hops=4 full_every=10", '[solver]\nmode = "local"\n'),
+    ("local hops=8 full_every=10", '[solver]\nmode = "local"\nlocal_hops = 8\n'),
+    ("local hops=4 full_every=50", '[solver]\nmode = "local"\nfull_solve_every = 50\n'),
     ("column boundary layer", '[boundary_layer]\nmodel = "column"\n'),
     ("grid cell 0.5x", "cell:0.5"),
     ("grid cell 2x", "cell:2"),
     ("grid cell 4x", "cell:4"),
     ("entry radius msp (other model)", "msp"),
+    ("kelvin on (extra physics)", "[physics]\nkelvin = true\n"),
+    ("gravity on (extra physics)", "[physics]\ngravity = true\n"),
 ]
 
 

@@ -36,7 +36,7 @@ struct DryingOptions {
   // local: after a jump only the gas nodes within local_hops of the emptied pore are
   // re-solved (the rest held), and the whole field every full_solve_every jumps
   int local_hops = 4;
-  int full_solve_every = 200;
+  int full_solve_every = 10;
   // physics beyond the paper's assumptions, off by default ([physics] in the config)
   bool kelvin = false;         // meniscus vapour pressure p_v* exp(p_l M / (rho R T)), p_l < 0
   bool gravity = false;        // hydrostatic liquid pressure in the invasion thresholds

@@ -131,6 +131,10 @@ struct Drying::Impl {
       frontier.swap(next);
     }
     const std::int64_t k = static_cast<std::int64_t>(nodes.size());
+    // the ring is held at its values: the change of an emptied pore, which decays only
+    // like 1/r in 3-D, is cut off there until the next full solve (measured in
+    // benchmarks/tradeoff.py; a ring that follows the inner change by the 1/r ratio was
+    // tried and is less accurate)
     std::vector<Eigen::Triplet<double>> t;
     Eigen::VectorXd b = Eigen::VectorXd::Zero(k);
     for (std::int64_t r = 0; r < k; ++r) {
@@ -139,11 +143,13 @@ struct Drying::Impl {
       b[r] += graph.bulk[i] * u_bulk;
       for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
         const std::int64_t j = graph.adj[e];
-        diag += graph.g[e];
-        if (local_index[j] >= 0)
+        if (local_index[j] >= 0) {
+          diag += graph.g[e];
           t.emplace_back(r, local_index[j], -graph.g[e]);
-        else
-          b[r] += graph.g[e] * u[j];  // held: wet (u*), or gas outside the neighbourhood
+        } else {  // held: wet (u*), or gas outside the neighbourhood
+          diag += graph.g[e];
+          b[r] += graph.g[e] * u[j];
+        }
       }
       t.emplace_back(r, r, diag);
     }
@@ -457,9 +463,10 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
 
 void Drying::make_solver() {
   Impl& m = *impl_;
-  // local mode refactorises for its occasional full solves: keeping a factor up to date
-  // by row-adds at every jump would cost what the local solves save
-  if (opt_.mode == SolverMode::reference || opt_.mode == SolverMode::local)
+  // local mode keeps the row-add factor up to date at every jump and solves with it every
+  // full_solve_every jumps: refactorising for those solves costs far more (measured: 44 s
+  // against 1.9 s on the 2,000-particle poly scene)
+  if (opt_.mode == SolverMode::reference)
     m.solver = drying::make_reference_solver(m.graph, m.gas);
   else
     m.solver = drying::make_rowadd_solver(m.graph, m.gas);

@@ -91,7 +91,7 @@ const std::vector<Key>& schema() {
        }},
       {"solver", "local_hops", "4", "mode = \"local\": gas pores within this many throats of an emptied pore are re-solved",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.local_hops = static_cast<int>(whole(n, w, 1)); }},
-      {"solver", "full_solve_every", "200", "mode = \"local\": the whole vapour field is solved every this many jumps",
+      {"solver", "full_solve_every", "10", "mode = \"local\": the whole vapour field is solved every this many jumps",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solve_every = static_cast<int>(whole(n, w, 1)); }},
       {"solver", "jumps_per_solve", "1", "Haines jumps per vapour solve (> 1 only with mode = \"batched\")",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
