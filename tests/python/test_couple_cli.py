@@ -133,3 +133,36 @@ def test_loader_and_force_field_plot_of_a_coupled_run(packed, tmp_path):
     poredry.plot.main([str(out), "--out", str(tmp_path / "fig")])
     assert (tmp_path / "fig" / f"force_field_{out.name}.png").stat().st_size > 5000
     assert not (tmp_path / "fig" / "drying_curves.png").exists()  # a coupled run has no per-jump curve
+
+
+def test_coupled_resume_from_an_event_checkpoint(packed, tmp_path):
+    """A coupled run stopped at an event boundary and resumed (LIGGGHTS restart + drying
+    state) has the uninterrupted run's drying: the same events, jumps, times and forces."""
+    cfg = tmp_path / "c.toml"
+    common = "[coupling]\njumps_per_event = 100\ndem_steps_per_event = 50\noutput_every = 2\n"
+    cfg.write_text(common)
+    args = ["--in", SCRIPT, "--config", cfg, "--var", "pack", packed, "--quiet"]
+    run(["couple", "--out", tmp_path / "full", *args])
+    part_cfg = tmp_path / "p.toml"
+    part_cfg.write_text(common + "checkpoint_every = 4\nmax_events = 9\n")
+    run(["couple", "--in", SCRIPT, "--config", part_cfg, "--var", "pack", packed, "--quiet", "--out", tmp_path / "part"])
+    assert (tmp_path / "part" / "checkpoint.restart").exists()
+    other = tmp_path / "o.toml"
+    other.write_text(common.replace("jumps_per_event = 100", "jumps_per_event = 50"))
+    p = run(["couple", "--in", SCRIPT, "--config", other, "--var", "pack", packed, "--out", tmp_path / "part",
+             "--resume"], check=False)
+    assert p.returncode == 2 and "resume with the same --config" in p.stderr
+    # the stop conditions may change (here: no max_events); the physics and the coupling may not
+    run(["couple", "--out", tmp_path / "part", "--resume", *args])
+    a = list(csv.DictReader(open(tmp_path / "part" / "coupling.csv")))
+    b = list(csv.DictReader(open(tmp_path / "full" / "coupling.csv")))
+    assert len(a) == len(b) and [r["event"] for r in a] == [r["event"] for r in b]
+    for x, y in zip(a, b):
+        assert x["n_jumps"] == y["n_jumps"] and x["n_clusters"] == y["n_clusters"] and x["dem_step"] == y["dem_step"]
+        assert float(x["time_s"]) == pytest.approx(float(y["time_s"]), rel=1e-11)
+        assert float(x["max_force_N"]) == pytest.approx(float(y["max_force_N"]), rel=1e-9)
+    with h5py.File(tmp_path / "part" / "events.h5") as fa, h5py.File(tmp_path / "full" / "events.h5") as fb:
+        assert sorted(fa) == sorted(fb)
+        for g in fa:
+            np.testing.assert_allclose(fa[g]["particle.capillary_force"][:], fb[g]["particle.capillary_force"][:],
+                                       rtol=1e-8, atol=1e-12 * np.abs(fb[g]["particle.capillary_force"][:]).max())

@@ -19,6 +19,7 @@ struct CouplingOptions {
   double end_saturation = 0.0;       // stop when the saturation falls to this
   double end_time_s = 0.0;           // stop after this drying time (0: no limit)
   long max_events = 0;               // stop after this many events (0: no limit)
+  long checkpoint_every = 0;         // events between checkpoints for --resume (0: only on Ctrl-C)
 };
 
 struct RunConfig {

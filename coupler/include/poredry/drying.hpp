@@ -166,7 +166,8 @@ class Drying {
   std::string stop_reason_;
   double wet_u(double p_liquid) const;
   void rebuild_clusters();
-  void make_solver();  // u of a meniscus with liquid pressure p_liquid (Kelvin)
+  void make_solver();
+  void update_kelvin_values();  // u of a meniscus with liquid pressure p_liquid (Kelvin)
 };
 
 }  // namespace poredry

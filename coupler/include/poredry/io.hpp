@@ -84,6 +84,9 @@ struct DryingCheckpoint {
   double pore_volume_sum = 0;
   std::string options_json;
   DryingState state;
+  // a coupled run: the last event done and the packing its network was built from
+  std::int64_t event = -1, dem_step = -1;
+  ParticleSet initial;
 };
 void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c);
 DryingCheckpoint read_checkpoint_h5(const std::string& path);

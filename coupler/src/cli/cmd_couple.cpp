@@ -3,6 +3,7 @@
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -26,8 +27,21 @@ void on_interrupt(int) { g_stop = 1; }
 struct CoupleArgs {
   std::string script, config, out = "couple";
   std::vector<std::string> vars;  // NAME VALUE pairs
-  bool quiet = false, liggghts_screen = false;
+  bool quiet = false, liggghts_screen = false, resume = false;
 };
+
+// What a resume must match: the drying and the coupling as configured.
+nlohmann::json couple_options(const RunConfig& cfg) {
+  const DryingOptions& o = cfg.drying;
+  return {{"temperature_K", o.temperature_K},       {"pressure_Pa", o.pressure_Pa},
+          {"relative_humidity", o.relative_humidity}, {"vapour_pressure_Pa", o.saturation_pressure()},
+          {"boundary_layer_thickness_m", o.boundary_layer_thickness_m},
+          {"grid", o.boundary_layer == BoundaryLayerModel::grid}, {"stefan", o.stefan},
+          {"solver_mode", static_cast<int>(o.mode)}, {"jumps_per_solve", o.jumps_per_solve},
+          {"kelvin", o.kelvin}, {"gravity", o.gravity}, {"auto_physics", o.auto_physics},
+          {"jumps_per_event", cfg.coupling.jumps_per_event}, {"dem_steps_per_event", cfg.coupling.dem_steps_per_event},
+          {"output_every", cfg.coupling.output_every}};
+}
 
 // Runs f on rank 0; an Error there ends every rank with the same message.
 template <class F>
@@ -67,29 +81,85 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
 
   // LIGGGHTS: the user's script, our variables first (index variables defined first win)
   std::vector<std::string> before{fmt::format("variable out index \"{}\"", a.out)};
+  const std::string ckpt_h5 = a.out + "/checkpoint.h5", ckpt_restart = a.out + "/checkpoint.restart";
+  if (a.resume) {
+    // the script reads its DEM state from ${restart} (liggghts_inputs/couple.in does)
+    on_root(comm, [&] {
+      for (const auto& f : {ckpt_h5, ckpt_restart})
+        if (!std::filesystem::exists(f))
+          throw Error(fmt::format("{}: no checkpoint to resume from (set [coupling] checkpoint_every, or stop a run "
+                                  "with Ctrl-C)",
+                                  f));
+    });
+    before.push_back(fmt::format("variable restart index \"{}\"", ckpt_restart));
+  }
   for (std::size_t i = 0; i + 1 < a.vars.size(); i += 2)
     before.push_back(fmt::format("variable {} index \"{}\"", a.vars[i], a.vars[i + 1]));
   LiggghtsSession dem(comm, a.script, co.fix_id, a.out + "/log.liggghts", a.liggghts_screen, before);
 
   ParticleSet initial = dem.gather();
+  ParticleSet current = initial;  // the positions the next event's forces act on
   std::unique_ptr<Network> net;
   std::unique_ptr<Drying> dry;
   std::unique_ptr<CapillaryForceModel> forces;
   std::FILE* csv = nullptr;
+  long event = 0, jumps = 0;
   on_root(comm, [&] {
+    io::DryingCheckpoint ck;
+    if (a.resume) {
+      ck = io::read_checkpoint_h5(ckpt_h5);
+      if (ck.event < 0) throw Error(fmt::format("{}: a checkpoint of `poredry dry`, not of a coupled run", ckpt_h5));
+      if (ck.options_json != couple_options(cfg).dump())
+        throw Error(fmt::format("{}: written with other drying or coupling options: resume with the same --config",
+                                ckpt_h5));
+      if (ck.initial.id != initial.id)
+        throw Error(fmt::format("{}: the particles of the script are not those of the checkpointed run", ckpt_h5));
+      if (ck.dem_step != dem.timestep())
+        throw Error(fmt::format("{}: DEM step {} but {} is at step {} (written while stopping?): the two files do "
+                                "not belong together",
+                                ckpt_h5, ck.dem_step, ckpt_restart, dem.timestep()));
+      initial = ck.initial;  // one-way: the network is the first packing's
+    }
     net = std::make_unique<Network>(build_network(initial, cfg.network));
     dry = std::make_unique<Drying>(*net, cfg.drying);
     forces = std::make_unique<CapillaryForceModel>(*net, initial);
-    csv = std::fopen((a.out + "/coupling.csv.tmp").c_str(), "w");
+    csv = std::fopen((a.out + "/coupling.csv.tmp.new").c_str(), "w");
     if (!csv) throw Error(fmt::format("{}/coupling.csv.tmp: cannot write", a.out));
     std::fprintf(csv, "event,dem_step,time_s,saturation,n_jumps,n_clusters,max_force_N,net_force_N\n");
+    if (a.resume) {
+      dry->restore(ck.state);
+      event = ck.event + 1;
+      jumps = ck.step;
+      const std::string old = std::filesystem::exists(a.out + "/coupling.csv.tmp") ? a.out + "/coupling.csv.tmp"
+                                                                                    : a.out + "/coupling.csv";
+      std::ifstream in(old);
+      std::string line;
+      std::getline(in, line);
+      while (std::getline(in, line)) {
+        const auto comma = line.find(',');
+        if (comma == std::string::npos || std::stol(line.substr(0, comma)) > ck.event) break;
+        std::fprintf(csv, "%s\n", line.c_str());
+      }
+      spdlog::info("resuming after event {} (DEM step {}, drying time {:.4g} s, saturation {:.4f})", ck.event,
+                   dem.timestep(), dry->time(), dry->saturation());
+    }
+    std::fflush(csv);
+    std::filesystem::rename(a.out + "/coupling.csv.tmp.new", a.out + "/coupling.csv.tmp");
     spdlog::info("coupling {} particles, {} pores: {} jumps and {} DEM steps per event", initial.size(), net->n_pores(),
                  co.jumps_per_event, co.dem_steps_per_event);
   });
 
   std::vector<io::DryingSnapshot> saved;
-  ParticleSet current = initial;  // the positions the next event's forces act on
-  std::vector<std::int64_t> ids = initial.id;
+  bool events_written = false;  // a fresh run replaces events.h5, a resumed one adds to it
+  auto save_events = [&] {
+    if (saved.empty() && events_written) return;
+    if (a.resume || events_written)
+      io::append_snapshots_h5(a.out + "/events.h5", saved);
+    else
+      io::write_snapshots_h5(a.out + "/events.h5", saved);
+    events_written = true;
+  };
+  std::vector<std::int64_t> ids = current.id;
   std::int64_t n = static_cast<std::int64_t>(ids.size());
   MPI_Bcast(&n, 1, MPI_INT64_T, 0, comm);
   ids.resize(n);
@@ -97,7 +167,6 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   std::vector<Vec3> force(n);
   g_stop = 0;
   auto old = std::signal(SIGINT, on_interrupt);
-  long event = 0, jumps = 0;
   // where the time goes, per phase (rank 0's clock; the collective phases are the same on all)
   double t_drying = 0, t_forces = 0, t_exchange = 0, t_dem = 0, t_gather = 0, t_output = 0;
   auto now_s = [] { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); };
@@ -155,9 +224,31 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     t_gather += now_s() - t;
     t = now_s();
     if (save) io::write_particles_vtk(fmt::format("{}/vtk/particles_{:06d}.vtp", a.out, event), current, &force);
-    t_output += now_s() - t;
     int len = static_cast<int>(reason.size());
     MPI_Bcast(&len, 1, MPI_INT, 0, comm);
+    int stopping = 0;
+    if (root) stopping = reason == "interrupted";
+    MPI_Bcast(&stopping, 1, MPI_INT, 0, comm);
+    if (stopping || (co.checkpoint_every > 0 && (event + 1) % co.checkpoint_every == 0)) {
+      // at an event boundary: the DEM state by LIGGGHTS itself (collective), then the drying
+      dem.command(fmt::format("write_restart {}.tmp", ckpt_restart));
+      on_root(comm, [&] {
+        std::filesystem::rename(ckpt_restart + ".tmp", ckpt_restart);
+        std::fflush(csv);
+        save_events();
+        saved.clear();
+        io::DryingCheckpoint ck;
+        ck.step = jumps;
+        ck.dem_step = dem.timestep();
+        ck.n_pores = dry->n_pores();
+        ck.options_json = couple_options(cfg).dump();
+        ck.state = dry->state();
+        ck.event = event;
+        ck.initial = initial;
+        io::write_checkpoint_h5(ckpt_h5, ck);
+      });
+    }
+    t_output += now_s() - t;
     if (len > 0) go = 0;
     ++event;
     if (!go) break;
@@ -166,7 +257,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   on_root(comm, [&] {
     std::fclose(csv);
     std::filesystem::rename(a.out + "/coupling.csv.tmp", a.out + "/coupling.csv");
-    io::write_snapshots_h5(a.out + "/events.h5", saved);
+    save_events();
     nlohmann::json j;
     j["events"] = event;
     j["n_jumps"] = jumps;
@@ -214,6 +305,8 @@ Command add_couple(CLI::App& app) {
   sub->add_option("--var", args->vars, "NAME VALUE: an index variable for the script (repeatable)")->expected(2)->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   sub->add_flag("--liggghts-screen", args->liggghts_screen, "show LIGGGHTS' own screen output");
   sub->add_flag("--quiet", args->quiet, "no progress lines");
+  sub->add_flag("--resume", args->resume,
+                "continue the run in --out from its checkpoint (same script, config and --var; the script reads ${restart})");
   return [args](MPI_Comm comm) { return run_couple(*args, comm); };
 }
 

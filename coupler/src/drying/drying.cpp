@@ -99,6 +99,7 @@ struct Drying::Impl {
   std::vector<double> u;           // per node
   double u_star = 0, u_bulk = 0, c = 0;
   double rho_g = 0, z_top = 0;  // gravity: rho_l g (0 when off) and the top face's height
+  std::vector<double> kelvin_pc;  // Kelvin: capillary pressure per cluster id (scratch)
   std::vector<std::int64_t> label;  // cluster per pore, -1 empty
   std::vector<Cluster> clusters;
   std::vector<double> threshold;  // current invasion threshold per wet pore (inf: no gas access)
@@ -609,6 +610,22 @@ std::vector<double> Drying::pore_pressures() const {
   return p;
 }
 
+void Drying::update_kelvin_values() {
+  // every wet pore that touches gas at the vapour pressure of its own meniscus; the others
+  // have no gas neighbour, so their value enters no equation. O(interface), not O(pores).
+  Impl& m = *impl_;
+  if (m.kelvin_pc.size() < m.clusters.size()) m.kelvin_pc.resize(m.clusters.size(), 0.0);
+  for (std::int64_t c : m.alive) {
+    const std::int64_t e = m.entry_pore(c);
+    m.kelvin_pc[c] = e >= 0 ? m.threshold[e] : 0.0;
+  }
+  for (std::int64_t p : m.interface_list) {
+    if (m.label[p] < 0) continue;
+    const double pc = m.kelvin_pc[m.label[p]];
+    m.u[p] = wet_u(pc == 0.0 ? 0.0 : -pc + m.rho_g * (m.z_top - net_.pore_centre[p][2]));
+  }
+}
+
 double Drying::wet_u(double p_liquid) const {
   // Kelvin: p_v = p_v* exp(p_l M / (rho R T)) over a meniscus with liquid pressure p_l
   const double P = opt_.pressure_Pa, pinf = opt_.bulk_vapour_pressure();
@@ -647,20 +664,14 @@ bool Drying::step(JumpRecord& rec) {
                     : opt_.mode == SolverMode::local  ? opt_.full_solve_every
                                                       : 1;
   if (opt_.mode == SolverMode::local && m.jumps_since_solve < batch && !m.changed.empty()) {
-    if (opt_.kelvin) {
-      const auto p_liquid = liquid_pressures();
-      for (std::int64_t p = 0; p < m.np; ++p)
-        if (!m.gas[p]) m.u[p] = wet_u(p_liquid[p]);
-    }
+    if (opt_.kelvin) update_kelvin_values();
     m.local_solve(opt_.local_hops);
     m.changed.clear();
   }
   if (m.jumps_since_solve >= batch) {
     m.changed.clear();
-    if (opt_.kelvin) {  // every wet pore at the vapour pressure of its own meniscus pressure
-      const auto p_liquid = liquid_pressures();
-      for (std::int64_t p = 0; p < m.np; ++p)
-        if (!m.gas[p]) m.u[p] = wet_u(p_liquid[p]);
+    if (opt_.kelvin) {
+      update_kelvin_values();
       m.solver->invalidate_rhs();
     }
     m.solver->solve(m.gas, m.u_bulk, m.u);

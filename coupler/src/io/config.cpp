@@ -125,6 +125,8 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.end_saturation = as_number(n, w); }},
       {"coupling", "end_time_s", "0.0", "stop after this drying time [s] (0: no limit)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.end_time_s = as_number(n, w); }},
+      {"coupling", "checkpoint_every", "0", "write a checkpoint (LIGGGHTS restart + drying state) every K events for --resume (0: only on Ctrl-C)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.checkpoint_every = whole(n, w, 0); }},
       {"coupling", "max_events", "0", "stop after this many coupling events (0: no limit)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.max_events = whole(n, w, 0); }},
   };

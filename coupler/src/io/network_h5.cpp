@@ -328,6 +328,17 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
     write_attr(file, "evaporated_compensation_kg", st.evaporated_compensation_kg);
     write_attr(file, "liquid_total_m3", st.liquid_total_m3);
     write_attr(file, "jumps_since_solve", st.jumps_since_solve);
+    if (c.event >= 0) {
+      const hsize_t n = c.initial.size();
+      write_attr(file, "event", c.event);
+      write_attr(file, "dem_step", c.dem_step);
+      write_attr(file, "box_lo", c.initial.box_lo);
+      write_attr(file, "box_hi", c.initial.box_hi);
+      write_dataset(file, path, "initial.id", H5T_NATIVE_INT64, c.initial.id.data(), {n});
+      write_dataset(file, path, "initial.type", H5T_NATIVE_INT, c.initial.type.data(), {n});
+      write_dataset(file, path, "initial.position", H5T_NATIVE_DOUBLE, flat(c.initial.centre), {n, 3});
+      write_dataset(file, path, "initial.radius", H5T_NATIVE_DOUBLE, c.initial.radius.data(), {n});
+    }
     if (H5Fflush(file, H5F_SCOPE_GLOBAL) < 0) throw Error(fmt::format("{}: flush failed (disk full?)", tmp));
   });
 }
@@ -375,6 +386,17 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
   c.state.u = rd.read<double>("vapour.u", H5T_NATIVE_DOUBLE, 1, &rows);
   c.state.gas = rd.read<std::uint8_t>("vapour.gas", H5T_NATIVE_UINT8, 1, &rows);
   c.state.changed = rd.read<std::int64_t>("local.changed", H5T_NATIVE_INT64, 1, &rows);
+  if (H5Aexists(file, "event") > 0) {
+    c.event = static_cast<std::int64_t>(rd.attr_double("event", -1));
+    c.dem_step = static_cast<std::int64_t>(rd.attr_double("dem_step", -1));
+    c.initial.box_lo = rd.attr_vec3("box_lo");
+    c.initial.box_hi = rd.attr_vec3("box_hi");
+    c.initial.id = rd.read<std::int64_t>("initial.id", H5T_NATIVE_INT64, 1, &rows);
+    c.initial.type = rd.read<int>("initial.type", H5T_NATIVE_INT, 1, &rows);
+    auto pos = rd.read<double>("initial.position", H5T_NATIVE_DOUBLE, 3, &rows);
+    c.initial.radius = rd.read<double>("initial.radius", H5T_NATIVE_DOUBLE, 1, &rows);
+    for (std::size_t i = 0; i < rows; ++i) c.initial.centre.push_back({pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]});
+  }
   return c;
 }
 
