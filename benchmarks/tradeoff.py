@@ -140,18 +140,28 @@ def plot(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 5))
+    families = ["batched", "local", "grid", "column", "entry", "kelvin", "gravity"]
+    colours = dict(zip(families, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    seen = set()
     for r in rows:
         if r["option"] == "exact" or not r["err_saturation_curve"]:
             continue
+        fam = r["option"].split()[0]
         err = max(float(r["err_saturation_curve"]), 1e-6)
-        ax.scatter(r["speedup"], err, marker="o" if r["packing"].startswith("poly") else "s")
-        ax.annotate(f"{r['option']} ({r['packing']})", (r["speedup"], err), fontsize=6, xytext=(3, 3),
-                    textcoords="offset points")
+        label = fam if fam not in seen else None
+        seen.add(fam)
+        ax.scatter(float(r["speedup"]), err, color=colours.get(fam, "k"), label=label,
+                   marker="o" if r["packing"].startswith("poly") else "s")
+        short = r["option"].replace("jumps_per_solve=", "").replace(" (other model)", "").replace(" (extra physics)", "")
+        short = short.replace("batched ", "").replace("local ", "").replace("boundary layer", "")
+        ax.annotate(short, (float(r["speedup"]), err), fontsize=6, xytext=(3, 2), textcoords="offset points",
+                    color=colours.get(fam, "k"))
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("speed-up over exact [-]")
-    ax.set_ylabel("max |dS| at equal t/t_dry [-]")
+    ax.set_xlabel("speed-up over exact [-]  (circles: poly 2,000; squares: mono 2,000)")
+    ax.set_ylabel("max |dS| at equal t/t_dry against exact [-]")
+    ax.legend(fontsize="small", title="option")
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     fig.savefig(path, dpi=150)
@@ -166,7 +176,12 @@ def main():
     ap.add_argument("--work", default="/tmp/poredry-tradeoff")
     ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "tradeoff.csv"))
+    ap.add_argument("--plot-only", action="store_true", help="redraw the plot from the CSV")
     args = ap.parse_args()
+    if args.plot_only:
+        import csv
+        plot(list(csv.DictReader(open(args.out))), Path(args.out).with_suffix(".png"))
+        return
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     rows = []
