@@ -296,21 +296,24 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
 
 }  // namespace
 
+// The input of `dry` and `scene`: a dump or a network file, and a config.
+static void add_scene_inputs(CLI::App* sub, std::string& dump, std::string& network, std::string& config) {
+  sub->add_option("dump", dump, "LIGGGHTS dump to build the network from");
+  sub->add_option("--network", network, "network file (HDF5) instead of a dump");
+  sub->add_option("--config", config, "TOML config (poredry config --defaults prints every key)");
+}
+
 Command add_scene(CLI::App& app) {
   auto args = std::make_shared<SceneArgs>();
   auto* sub = app.add_subcommand("scene", "Dimensionless numbers of a scene and which physics they say matter");
-  sub->add_option("dump", args->dump, "LIGGGHTS dump to build the network from");
-  sub->add_option("--network", args->network, "network file (HDF5) instead of a dump");
-  sub->add_option("--config", args->config, "TOML config");
+  add_scene_inputs(sub, args->dump, args->network, args->config);
   return [args](MPI_Comm comm) { return run_scene(*args, comm); };
 }
 
 Command add_dry(CLI::App& app) {
   auto args = std::make_shared<DryArgs>();
   auto* sub = app.add_subcommand("dry", "Dry a pore network one Haines jump at a time");
-  sub->add_option("dump", args->dump, "LIGGGHTS dump to build the network from");
-  sub->add_option("--network", args->network, "network file (HDF5) instead of a dump");
-  sub->add_option("--config", args->config, "TOML config (poredry config --defaults prints every key)");
+  add_scene_inputs(sub, args->dump, args->network, args->config);
   sub->add_option("--out", args->out, "output folder")->capture_default_str();
   sub->add_option("--snapshot-every", args->snapshot_every, "save the state every K jumps to snapshots.h5 (0: never)");
   sub->add_option("--max-jumps", args->max_jumps, "stop after this many jumps (0: until dry)");

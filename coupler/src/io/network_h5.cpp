@@ -84,6 +84,22 @@ const T* flat(const std::vector<std::array<T, N>>& v) {
 
 // ---- reading ------------------------------------------------------------------------------
 
+// While alive, HDF5 prints no error stacks: the readers give their own messages.
+class QuietHdf5 {
+ public:
+  QuietHdf5() {
+    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
+  QuietHdf5(const QuietHdf5&) = delete;
+  QuietHdf5& operator=(const QuietHdf5&) = delete;
+
+ private:
+  H5E_auto2_t func_ = nullptr;
+  void* data_ = nullptr;
+};
+
 struct Reader {
   hid_t file;
   std::string path;
@@ -192,15 +208,7 @@ void write_network_h5(const std::string& path, const Network& net) {
 }
 
 Network read_network_h5(const std::string& path) {
-  H5E_auto2_t old_func;
-  void* old_data;
-  H5Eget_auto2(H5E_DEFAULT, &old_func, &old_data);
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // our messages, not HDF5's stack dumps
-  struct Restore {
-    H5E_auto2_t f;
-    void* d;
-    ~Restore() { H5Eset_auto2(H5E_DEFAULT, f, d); }
-  } restore{old_func, old_data};
+  QuietHdf5 quiet;
 
   if (H5Fis_hdf5(path.c_str()) <= 0)
     throw Error(fmt::format("{}: not an HDF5 file (or it does not exist); expected a network file from `poredry network`", path));
@@ -344,15 +352,7 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
 }
 
 DryingCheckpoint read_checkpoint_h5(const std::string& path) {
-  H5E_auto2_t old_func;
-  void* old_data;
-  H5Eget_auto2(H5E_DEFAULT, &old_func, &old_data);
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  struct Restore {
-    H5E_auto2_t f;
-    void* d;
-    ~Restore() { H5Eset_auto2(H5E_DEFAULT, f, d); }
-  } restore{old_func, old_data};
+  QuietHdf5 quiet;
   H5Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   if (file < 0) throw Error(fmt::format("{}: no checkpoint to resume from (run with --checkpoint-every K first)", path));
   Reader rd{file, path};
