@@ -242,8 +242,10 @@ def schedule(comm, scenes, out, exe, log=print):
         rows[k] = row
         n = sum(r is not None for r in rows)
         msg = row["error"] if row["status"] != "ok" else f"drying time {row['total_drying_time_s']:.4g} s"
+        elapsed = time.perf_counter() - t0
+        left = elapsed * (len(scenes) - n) / n
         log(f"[study] {n}/{len(scenes)} scene '{row['scene']}' {row['status']} on rank {row['rank']} "
-            f"({msg}), elapsed {time.perf_counter() - t0:.0f} s")
+            f"({msg}), elapsed {elapsed:.0f} s, about {left:.0f} s left")
 
     with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
         own = None
