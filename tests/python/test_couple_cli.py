@@ -135,25 +135,27 @@ def test_loader_and_force_field_plot_of_a_coupled_run(packed, tmp_path):
     assert not (tmp_path / "fig" / "drying_curves.png").exists()  # a coupled run has no per-jump curve
 
 
-def test_coupled_resume_from_an_event_checkpoint(packed, tmp_path):
+@pytest.mark.parametrize("ranks", [None, 2])
+def test_coupled_resume_from_an_event_checkpoint(packed, tmp_path, ranks):
     """A coupled run stopped at an event boundary and resumed (LIGGGHTS restart + drying
-    state) has the uninterrupted run's drying: the same events, jumps, times and forces."""
+    state) has the uninterrupted run's drying: the same events, jumps, times and forces,
+    serially and on 2 ranks (write_restart is collective)."""
     cfg = tmp_path / "c.toml"
     common = "[coupling]\njumps_per_event = 100\ndem_steps_per_event = 50\noutput_every = 2\n"
     cfg.write_text(common)
     args = ["--in", SCRIPT, "--config", cfg, "--var", "pack", packed, "--quiet"]
-    run(["couple", "--out", tmp_path / "full", *args])
+    run(["couple", "--out", tmp_path / "full", *args], ranks=ranks)
     part_cfg = tmp_path / "p.toml"
     part_cfg.write_text(common + "checkpoint_every = 4\nmax_events = 9\n")
-    run(["couple", "--in", SCRIPT, "--config", part_cfg, "--var", "pack", packed, "--quiet", "--out", tmp_path / "part"])
+    run(["couple", "--in", SCRIPT, "--config", part_cfg, "--var", "pack", packed, "--quiet", "--out", tmp_path / "part"], ranks=ranks)
     assert (tmp_path / "part" / "checkpoint.restart").exists()
     other = tmp_path / "o.toml"
     other.write_text(common.replace("jumps_per_event = 100", "jumps_per_event = 50"))
     p = run(["couple", "--in", SCRIPT, "--config", other, "--var", "pack", packed, "--out", tmp_path / "part",
-             "--resume"], check=False)
+             "--resume"], check=False, ranks=ranks)
     assert p.returncode == 2 and "resume with the same --config" in p.stderr
     # the stop conditions may change (here: no max_events); the physics and the coupling may not
-    run(["couple", "--out", tmp_path / "part", "--resume", *args])
+    run(["couple", "--out", tmp_path / "part", "--resume", *args], ranks=ranks)
     a = list(csv.DictReader(open(tmp_path / "part" / "coupling.csv")))
     b = list(csv.DictReader(open(tmp_path / "full" / "coupling.csv")))
     assert len(a) == len(b) and [r["event"] for r in a] == [r["event"] for r in b]
