@@ -179,6 +179,8 @@ def test_forces_at_snapshots(tmp_path):
             assert force.shape == (500, 3) and wall.shape == (6, 3)
             ids = g["particle.id"][:]
             assert sorted(ids.tolist()) == list(range(1, 501))
+            assert g["particle.position"].shape == (500, 3) and g["particle.radius"].shape == (500,)
+            assert 40e-6 < g["particle.radius"][:].min() and g["particle.radius"][:].max() < 160e-6
             biggest = np.abs(force).max()
             # every liquid body is in equilibrium: particles + walls sum to zero
             assert np.abs(force.sum(axis=0) + wall.sum(axis=0)).max() <= 1e-12 * max(biggest, 1e-30) * 500
@@ -187,6 +189,10 @@ def test_forces_at_snapshots(tmp_path):
             elif 0.2 < g.attrs["saturation"] < 0.9:
                 # suction of order 2 gamma / r_throat on areas of order R^2: 1e-5 .. 1e-3 N here
                 assert 1e-5 < biggest < 1e-2
+    import poredry.plot  # the Fig. 5 plot takes a `dry --forces` folder as well
+
+    poredry.plot.main([str(tmp_path), "--out", str(tmp_path / "fig"), "--saturations", "0.7", "0.3"])
+    assert (tmp_path / "fig" / f"force_field_{tmp_path.name}.png").stat().st_size > 5000
     p = run(["dry", "--network", tmp_path / "x.h5", "--out", tmp_path / "o", "--forces", "--snapshot-every", 10],
             check=False)
     assert p.returncode == 2 and "--forces needs the particles" in p.stderr
