@@ -8,23 +8,13 @@ benchmarks/results/coupling.csv. Not a test.
 """
 import argparse
 import json
-import os
-import subprocess
 from pathlib import Path
 
-from results_table import print_row, write_table
+from results_table import print_row, run, write_table
 
 ROOT = Path(__file__).resolve().parents[1]
-MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
 
 
-def run(cmd, ranks=1):
-    cmd = [str(c) for c in cmd]
-    if ranks > 1:
-        cmd = ["mpirun", "-np", str(ranks), *cmd]
-    p = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, **MPI_ENV))
-    if p.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed:\n{p.stdout}\n{p.stderr}")
 
 
 def main():

@@ -8,22 +8,13 @@ packing (per jump, over the same jumps), and writes benchmarks/results/drying.cs
 """
 import argparse
 import json
-import subprocess
-import time
 from pathlib import Path
 
-from results_table import print_row, write_table
+from results_table import print_row, run, write_table
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(cmd):
-    t0 = time.perf_counter()
-    cmd = [str(c) for c in cmd]
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    if p.returncode not in (0,):
-        raise SystemExit(f"{' '.join(map(str, cmd))} failed:\n{p.stdout}\n{p.stderr}")
-    return time.perf_counter() - t0
 
 
 def main():

@@ -10,8 +10,8 @@ import argparse
 import json
 from pathlib import Path
 
-from results_table import print_row, write_table
-from tradeoff import ROOT, curve_errors, poredry, run
+from results_table import print_row, run, write_table
+from tradeoff import ROOT, curve_errors, poredry
 
 MODES = [("exact", ""), ("local", '[solver]\nmode = "local"\n'),
          ("batched10", '[solver]\nmode = "batched"\njumps_per_solve = 10\n')]

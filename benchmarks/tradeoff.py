@@ -14,14 +14,12 @@ and report the force field's relative RMS difference over the particles at S = 0
 """
 import argparse
 import json
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
-from results_table import print_row, write_table
+from results_table import print_row, run, write_table
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
@@ -47,12 +45,6 @@ OPTIONS = [  # (name, config text)
 ]
 
 
-def run(cmd):
-    t0 = time.perf_counter()
-    p = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
-    if p.returncode != 0:
-        raise SystemExit(f"{' '.join(map(str, cmd))} failed:\n{p.stdout}\n{p.stderr}")
-    return time.perf_counter() - t0
 
 
 def curve_errors(run_a, ref):
