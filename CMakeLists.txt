@@ -71,6 +71,7 @@ add_executable(poredry
   coupler/src/cli/cmd_network.cpp
   coupler/src/cli/cmd_dry.cpp
   coupler/src/cli/cmd_couple.cpp
+  coupler/src/cli/run_state.cpp
 )
 target_include_directories(poredry PRIVATE ${CLI11_INCLUDE_DIR} coupler/src/cli)
 target_link_libraries(poredry PRIVATE poredry_liggghts poredry_core MPI::MPI_CXX)

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <random>
 
 #include <gtest/gtest.h>
 
@@ -140,7 +139,6 @@ TEST(Extremes, BoundaryLayerFarThinnerThanAPoreAndFarThickerThanTheSample) {
 
 TEST(Extremes, RadiusRatioTen) {
   // 30 coarse spheres of 2e-4 m among fine ones of 2e-5 m
-  std::mt19937_64 rng(4);
   ParticleSet ps = fixtures::random_packing(30, 2e-4, 2e-4, 1.6e-3, 9, 0.0);
   ParticleSet fine = fixtures::random_packing(20000, 2e-5, 2e-5, 1.6e-3, 10, 0.0);
   for (std::size_t i = 0; i < fine.size() && ps.size() < 1500; ++i) {

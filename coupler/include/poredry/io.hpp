@@ -69,12 +69,13 @@ struct DryingSnapshot {
   std::vector<Vec3> particle_position;  // N x 3, m
   std::vector<double> particle_radius;  // N, m
 };
-// DIR/snapshots.h5: one group per saved step ("step_000042") holding pore.liquid_volume,
-// pore.cluster, vapour.conns, vapour.conductance, vapour.pv, vapour.dirichlet (and, with
-// forces, particle.id, particle.capillary_force, wall.capillary_force, particle.position,
-// particle.radius); attributes step,
-// time_s, saturation.
-void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps);
+// DIR/snapshots.h5 (events.h5 of a coupled run): one group per saved step ("step_000042")
+// holding pore.liquid_volume, pore.cluster, vapour.conns, vapour.conductance, vapour.pv,
+// vapour.dirichlet (and, with forces, particle.id, particle.capillary_force,
+// wall.capillary_force, particle.position, particle.radius); attributes step, time_s,
+// saturation. Adds the groups to those already in `path` (a group of the same step is kept),
+// creating the file if there is none; the file is replaced atomically.
+void append_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps);
 
 // A drying run's checkpoint (DIR/checkpoint.h5): the state, the jump count and what the
 // run was (its options as JSON and a fingerprint of the network) so that a resume with
@@ -90,7 +91,5 @@ struct DryingCheckpoint {
 };
 void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c);
 DryingCheckpoint read_checkpoint_h5(const std::string& path);
-// Appends the snapshots to those already in `path` (groups of the same step are kept).
-void append_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps);
 
 }  // namespace poredry::io

@@ -30,19 +30,6 @@ struct CoupleArgs {
   bool quiet = false, liggghts_screen = false, resume = false;
 };
 
-// What a resume must match: the drying and the coupling as configured.
-nlohmann::json couple_options(const RunConfig& cfg) {
-  const DryingOptions& o = cfg.drying;
-  return {{"temperature_K", o.temperature_K},       {"pressure_Pa", o.pressure_Pa},
-          {"relative_humidity", o.relative_humidity}, {"vapour_pressure_Pa", o.saturation_pressure()},
-          {"boundary_layer_thickness_m", o.boundary_layer_thickness_m},
-          {"grid", o.boundary_layer == BoundaryLayerModel::grid}, {"stefan", o.stefan},
-          {"solver_mode", static_cast<int>(o.mode)}, {"jumps_per_solve", o.jumps_per_solve},
-          {"kelvin", o.kelvin}, {"gravity", o.gravity}, {"auto_physics", o.auto_physics},
-          {"jumps_per_event", cfg.coupling.jumps_per_event}, {"dem_steps_per_event", cfg.coupling.dem_steps_per_event},
-          {"output_every", cfg.coupling.output_every}};
-}
-
 // Runs f on rank 0; an Error there ends every rank with the same message.
 template <class F>
 void on_root(MPI_Comm comm, F&& f) {
@@ -72,16 +59,18 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   if (!root) cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
   const CouplingOptions& co = cfg.coupling;
   if (a.vars.size() % 2) throw Error("--var takes NAME VALUE pairs");
+  const std::string ckpt_h5 = a.out + "/checkpoint.h5", ckpt_restart = a.out + "/checkpoint.restart";
   on_root(comm, [&] {
     std::error_code ec;
     std::filesystem::create_directories(a.out + "/vtk", ec);
     if (ec) throw Error(fmt::format("{}: cannot create the output folder: {}", a.out, ec.message()));
+    if (!a.resume)  // the events and checkpoint of an earlier run in this folder are not ours
+      for (const auto& f : {a.out + "/events.h5", ckpt_h5, ckpt_restart}) std::filesystem::remove(f, ec);
   });
   MPI_Barrier(comm);
 
   // LIGGGHTS: the user's script, our variables first (index variables defined first win)
   std::vector<std::string> before{fmt::format("variable out index \"{}\"", a.out)};
-  const std::string ckpt_h5 = a.out + "/checkpoint.h5", ckpt_restart = a.out + "/checkpoint.restart";
   if (a.resume) {
     // the script reads its DEM state from ${restart} (liggghts_inputs/couple.in does)
     on_root(comm, [&] {
@@ -104,14 +93,12 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   std::unique_ptr<CapillaryForceModel> forces;
   std::FILE* csv = nullptr;
   long event = 0, jumps = 0;
+  nlohmann::json options;  // what summary.json records and a resume must match
   on_root(comm, [&] {
     io::DryingCheckpoint ck;
     if (a.resume) {
       ck = io::read_checkpoint_h5(ckpt_h5);
       if (ck.event < 0) throw Error(fmt::format("{}: a checkpoint of `poredry dry`, not of a coupled run", ckpt_h5));
-      if (ck.options_json != couple_options(cfg).dump())
-        throw Error(fmt::format("{}: written with other drying or coupling options: resume with the same --config",
-                                ckpt_h5));
       if (ck.initial.id != initial.id)
         throw Error(fmt::format("{}: the particles of the script are not those of the checkpointed run", ckpt_h5));
       if (ck.dem_step != dem.timestep())
@@ -122,6 +109,11 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     }
     net = std::make_unique<Network>(build_network(initial, cfg.network));
     dry = std::make_unique<Drying>(*net, cfg.drying);
+    options = drying_options_json(cfg, dry->options());
+    options["jumps_per_event"] = co.jumps_per_event;
+    options["dem_steps_per_event"] = co.dem_steps_per_event;
+    options["output_every"] = co.output_every;
+    if (a.resume) check_same_options(ckpt_h5, ck.options_json, options);
     forces = std::make_unique<CapillaryForceModel>(*net, initial);
     csv = std::fopen((a.out + "/coupling.csv.tmp.new").c_str(), "w");
     if (!csv) throw Error(fmt::format("{}/coupling.csv.tmp: cannot write", a.out));
@@ -130,16 +122,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
       dry->restore(ck.state);
       event = ck.event + 1;
       jumps = ck.step;
-      const std::string old = std::filesystem::exists(a.out + "/coupling.csv.tmp") ? a.out + "/coupling.csv.tmp"
-                                                                                    : a.out + "/coupling.csv";
-      std::ifstream in(old);
-      std::string line;
-      std::getline(in, line);
-      while (std::getline(in, line)) {
-        const auto comma = line.find(',');
-        if (comma == std::string::npos || std::stol(line.substr(0, comma)) > ck.event) break;
-        std::fprintf(csv, "%s\n", line.c_str());
-      }
+      keep_rows_until(a.out + "/coupling.csv", ck.event, csv);
       spdlog::info("resuming after event {} (DEM step {}, drying time {:.4g} s, saturation {:.4f})", ck.event,
                    dem.timestep(), dry->time(), dry->saturation());
     }
@@ -150,14 +133,9 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   });
 
   std::vector<io::DryingSnapshot> saved;
-  bool events_written = false;  // a fresh run replaces events.h5, a resumed one adds to it
-  auto save_events = [&] {
-    if (saved.empty() && events_written) return;
-    if (a.resume || events_written)
-      io::append_snapshots_h5(a.out + "/events.h5", saved);
-    else
-      io::write_snapshots_h5(a.out + "/events.h5", saved);
-    events_written = true;
+  auto save_events = [&] {  // the events since the last save, added to the file
+    io::append_snapshots_h5(a.out + "/events.h5", saved);
+    saved.clear();
   };
   std::vector<std::int64_t> ids = current.id;
   std::int64_t n = static_cast<std::int64_t>(ids.size());
@@ -236,12 +214,11 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
         std::filesystem::rename(ckpt_restart + ".tmp", ckpt_restart);
         std::fflush(csv);
         save_events();
-        saved.clear();
         io::DryingCheckpoint ck;
         ck.step = jumps;
         ck.dem_step = dem.timestep();
         ck.n_pores = dry->n_pores();
-        ck.options_json = couple_options(cfg).dump();
+        ck.options_json = options.dump();
         ck.state = dry->state();
         ck.event = event;
         ck.initial = initial;
@@ -275,13 +252,9 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     j["timing_s"] = {{"drying", t_drying},   {"forces", t_forces}, {"exchange", t_exchange}, {"gather", t_gather},
                      {"dem", t_dem},         {"output", t_output},
                      {"coupling_over_dem", t_dem > 0 ? coupling / t_dem : 0.0}};
-    j["options"] = {{"fix_id", co.fix_id},
-                    {"jumps_per_event", co.jumps_per_event},
-                    {"dem_steps_per_event", co.dem_steps_per_event},
-                    {"coupling", "one-way"},
-                    {"kelvin", dry->options().kelvin},
-                    {"gravity", dry->options().gravity},
-                    {"physics_model", cfg.drying.auto_physics ? "auto" : "paper"}};
+    j["options"] = options;
+    j["options"]["fix_id"] = co.fix_id;
+    j["options"]["coupling"] = "one-way";
     io::write_json_atomic(a.out + "/summary.json", j);
     spdlog::info("{}: {} events, {} jumps, drying time {:.4g} s, saturation {:.4f}, wall {:.1f} s", reason, event, jumps,
                  dry->time(), dry->saturation(), elapsed());

@@ -37,52 +37,6 @@ struct DryArgs {
   bool resume = false;
 };
 
-const char* mode_name(SolverMode m) {
-  return m == SolverMode::exact ? "exact" : m == SolverMode::reference ? "reference" : m == SolverMode::batched ? "batched" : "local";
-}
-
-// The run's options as one JSON object: summary.json records it, and a resume compares it.
-nlohmann::json options_json(const RunConfig& cfg, const Drying& dry) {
-  const DryingOptions& o = dry.options();
-  return {{"temperature_K", o.temperature_K},
-          {"pressure_Pa", o.pressure_Pa},
-          {"relative_humidity", o.relative_humidity},
-          {"vapour_pressure_Pa", o.saturation_pressure()},
-          {"surface_tension_N_m", o.surface_tension_N_m},
-          {"density_kg_m3", o.liquid_density_kg_m3},
-          {"diffusivity_m2_s", o.diffusivity_m2_s},
-          {"stefan", o.stefan},
-          {"boundary_layer", o.boundary_layer == BoundaryLayerModel::grid ? "grid" : "column"},
-          {"boundary_layer_thickness_m", o.boundary_layer_thickness_m},
-          {"boundary_layer_cell_size_m", o.boundary_layer_cell_size_m},
-          {"solver_mode", mode_name(o.mode)},
-          {"jumps_per_solve", o.jumps_per_solve},
-          {"local_hops", o.mode == SolverMode::local ? o.local_hops : 0},
-          {"full_solve_every", o.mode == SolverMode::local ? o.full_solve_every : 0},
-          {"entry_radius", to_string(cfg.network.entry_radius)},
-          {"physics_model", o.auto_physics ? "auto" : "paper"},
-          {"kelvin", o.kelvin},
-          {"gravity", o.gravity},
-          {"gravity_m_s2", o.gravity ? o.gravity_m_s2 : 0.0}};
-}
-
-// The drying curve up to `step` from an earlier session (its .tmp if that one was killed)
-void keep_curve_until(const std::string& csv_path, std::int64_t step, std::FILE* out) {
-  std::string src = std::filesystem::exists(csv_path + ".tmp") ? csv_path + ".tmp" : csv_path;
-  std::ifstream in(src);
-  if (!in) throw Error(fmt::format("{}: the drying curve of the run to resume is missing", csv_path));
-  std::string line;
-  std::getline(in, line);  // header: written anew
-  std::string tail;
-  while (std::getline(in, line)) {
-    const auto comma = line.find(',');
-    if (comma == std::string::npos) break;  // a row cut short by a kill
-    if (std::stoll(line.substr(0, comma)) > step) break;
-    std::fprintf(out, "%s\n", line.c_str());
-  }
-}
-
-
 int run_dry(const DryArgs& a, MPI_Comm comm) {
   if (!is_root(comm)) return 0;
   if (a.dump.empty() == a.network.empty()) throw Error("give either a DUMP file or --network net.h5 (one of them)");
@@ -104,7 +58,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   const double e0 = dry.free_surface_rate();
   spdlog::info("drying {} pores ({} boundary-layer nodes), initial liquid {:.4g} kg, solver {}, free-surface rate "
                "E0 = {:.4g} kg/s",
-               dry.n_pores(), dry.n_boundary_nodes(), dry.initial_liquid_mass(), mode_name(cfg.drying.mode), e0);
+               dry.n_pores(), dry.n_boundary_nodes(), dry.initial_liquid_mass(), solver_mode_name(cfg.drying.mode), e0);
 
   const std::string csv_path = a.out + "/drying.csv";
   const std::string csv_tmp = csv_path + ".tmp";
@@ -113,19 +67,19 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   for (double v : net.pore_volume) volume_sum += v;
   JumpRecord rec;
   std::int64_t peak_clusters = dry.n_clusters();
-  std::string csv_before;  // rows kept from the session resumed
-  if (!a.resume) fs::remove(ckpt_path, ec);  // a checkpoint of an earlier run in this folder is not ours
+  const std::string snaps_path = a.out + "/snapshots.h5";
+  if (!a.resume) {  // a checkpoint or states of an earlier run in this folder are not ours
+    fs::remove(ckpt_path, ec);
+    fs::remove(snaps_path, ec);
+  }
+  const nlohmann::json options = drying_options_json(cfg, dry.options());
   if (a.resume) {
     io::DryingCheckpoint c = io::read_checkpoint_h5(ckpt_path);
     if (c.n_pores != dry.n_pores() || std::abs(c.pore_volume_sum - volume_sum) > 1e-12 * volume_sum)
       throw Error(fmt::format("{}: written for a network of {} pores (volume {:.6g} m^3), this one has {} ({:.6g} m^3): "
                               "resume with the same DUMP or --network",
                               ckpt_path, c.n_pores, c.pore_volume_sum, dry.n_pores(), volume_sum));
-    const auto now = options_json(cfg, dry), then = nlohmann::json::parse(c.options_json);
-    for (auto it = then.begin(); it != then.end(); ++it)
-      if (!now.contains(it.key()) || now[it.key()] != it.value())
-        throw Error(fmt::format("{}: the run used {} = {}, this config has {}: resume with the same --config", ckpt_path,
-                                it.key(), it.value().dump(), now.contains(it.key()) ? now[it.key()].dump() : "nothing"));
+    check_same_options(ckpt_path, c.options_json, options);
     dry.restore(c.state);
     rec.step = c.step;
     peak_clusters = c.peak_clusters;
@@ -135,19 +89,21 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   std::FILE* csv = std::fopen((csv_tmp + ".new").c_str(), "w");
   if (!csv) throw Error(fmt::format("{}: cannot write", csv_tmp));
   std::fprintf(csv, "step,time_s,saturation,evaporation_rate_kg_s,normalised_rate,n_clusters,emptied_pore,n_emptied\n");
-  if (a.resume) keep_curve_until(csv_path, rec.step, csv);
+  if (a.resume) keep_rows_until(csv_path, rec.step, csv);
   std::fflush(csv);
   fs::rename(csv_tmp + ".new", csv_tmp);
   auto checkpoint = [&] {
     std::fflush(csv);
-    io::write_checkpoint_h5(ckpt_path, {rec.step, peak_clusters, dry.n_pores(), volume_sum, options_json(cfg, dry).dump(),
+    io::write_checkpoint_h5(ckpt_path, {rec.step, peak_clusters, dry.n_pores(), volume_sum, options.dump(),
                                         dry.state()});
   };
 
   std::vector<io::DryingSnapshot> snaps;
   std::unique_ptr<CapillaryForceModel> forces;
   if (a.forces) forces = std::make_unique<CapillaryForceModel>(net, particles);
+  std::int64_t last_snapshot = -1;
   auto snapshot = [&](std::int64_t step) {
+    last_snapshot = step;
     io::DryingSnapshot s{step, dry.time(), dry.saturation(), dry.liquid_volume(), dry.cluster_labels(),
                          dry.vapour_problem(), {}, {}, {}, {}, {}};
     if (a.forces) {
@@ -161,14 +117,10 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     snaps.push_back(std::move(s));
   };
   if (a.snapshot_every > 0 && !a.resume) snapshot(0);
-  bool snapshots_written = false;  // a fresh run replaces an old file, a resumed one adds to it
-  auto save_snapshots = [&] {
+  auto save_snapshots = [&] {  // the states since the last save, added to the file
     if (a.snapshot_every <= 0 || snaps.empty()) return;
-    if (a.resume || snapshots_written)
-      io::append_snapshots_h5(a.out + "/snapshots.h5", snaps);
-    else
-      io::write_snapshots_h5(a.out + "/snapshots.h5", snaps);
-    snapshots_written = true;
+    io::append_snapshots_h5(snaps_path, snaps);
+    snaps.clear();
   };
 
   g_interrupted = 0;
@@ -200,7 +152,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   std::fclose(csv);
   fs::rename(csv_tmp, csv_path);
   if (a.snapshot_every > 0) {
-    if (snaps.empty() || snaps.back().step != rec.step) snapshot(rec.step);
+    if (last_snapshot != rec.step) snapshot(rec.step);
     save_snapshots();
   }
   const double remaining = dry.liquid_mass();
@@ -221,7 +173,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   getrusage(RUSAGE_SELF, &usage);
   j["peak_memory_mib"] = usage.ru_maxrss / 1024.0;
   j["stop_reason"] = interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached";
-  j["options"] = options_json(cfg, dry);
+  j["options"] = options;
   if (a.resume) j["resumed"] = true;
   io::write_json_atomic(a.out + "/summary.json", j);
   spdlog::info("{}: {} jumps, drying time {:.4g} s, saturation {:.4f}, peak {} clusters, mass balance error {:.2e}, "

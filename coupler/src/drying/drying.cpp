@@ -99,6 +99,19 @@ struct Drying::Impl {
   std::vector<double> u;           // per node
   double u_star = 0, u_bulk = 0, c = 0;
   double rho_g = 0, z_top = 0;  // gravity: rho_l g (0 when off) and the top face's height
+  // Capillary pressure of every live cluster (its entry threshold), by cluster id; 0 for a
+  // cluster without an entry pore. Ids of dead clusters keep stale values: look up live ones.
+  void cluster_capillary_pressures(std::vector<double>& pc) const {
+    if (pc.size() < clusters.size()) pc.resize(clusters.size(), 0.0);
+    for (std::int64_t c : alive) {
+      const std::int64_t e = entry_pore(c);
+      pc[c] = e >= 0 ? threshold[e] : 0.0;
+    }
+  }
+  // A cluster's liquid is at -P_c where its entry meniscus is; with gravity it is
+  // hydrostatic: p_l(z) = -T* + rho g (z_top - z), T* the entry threshold (which includes
+  // the head at the entry throat). Without a meniscus there is no suction.
+  double liquid_pressure(double pc, double z) const { return pc == 0.0 ? 0.0 : -pc + rho_g * (z_top - z); }
   std::vector<double> kelvin_pc;  // Kelvin: capillary pressure per cluster id (scratch)
   std::vector<std::int64_t> label;  // cluster per pore, -1 empty
   std::vector<Cluster> clusters;
@@ -584,19 +597,13 @@ double Drying::capillary_pressure(std::int64_t p) const {
 }
 
 std::vector<double> Drying::liquid_pressures() const {
-  // a cluster's liquid is at -P_c where its entry meniscus is; with gravity it is
-  // hydrostatic: p_l(z) = -T* + rho g (z_top - z), T* the entry threshold (which includes
-  // the head at the entry throat)
   const Impl& m = *impl_;
-  std::vector<double> pc(m.clusters.size(), 0.0);
-  for (std::int64_t c : m.alive) {
-    std::int64_t e = m.entry_pore(c);
-    if (e >= 0) pc[c] = m.threshold[e];
-  }
+  std::vector<double> pc;
+  m.cluster_capillary_pressures(pc);
   std::vector<double> p(m.np, 0.0);
   for (std::int64_t i = 0; i < m.np; ++i) {
-    if (m.label[i] < 0 || pc[m.label[i]] == 0.0) continue;  // no meniscus: no suction
-    p[i] = -pc[m.label[i]] + m.rho_g * (m.z_top - net_.pore_centre[i][2]);
+    if (m.label[i] < 0) continue;
+    p[i] = m.liquid_pressure(pc[m.label[i]], net_.pore_centre[i][2]);
   }
   return p;
 }
@@ -614,15 +621,10 @@ void Drying::update_kelvin_values() {
   // every wet pore that touches gas at the vapour pressure of its own meniscus; the others
   // have no gas neighbour, so their value enters no equation. O(interface), not O(pores).
   Impl& m = *impl_;
-  if (m.kelvin_pc.size() < m.clusters.size()) m.kelvin_pc.resize(m.clusters.size(), 0.0);
-  for (std::int64_t c : m.alive) {
-    const std::int64_t e = m.entry_pore(c);
-    m.kelvin_pc[c] = e >= 0 ? m.threshold[e] : 0.0;
-  }
+  m.cluster_capillary_pressures(m.kelvin_pc);
   for (std::int64_t p : m.interface_list) {
     if (m.label[p] < 0) continue;
-    const double pc = m.kelvin_pc[m.label[p]];
-    m.u[p] = wet_u(pc == 0.0 ? 0.0 : -pc + m.rho_g * (m.z_top - net_.pore_centre[p][2]));
+    m.u[p] = wet_u(m.liquid_pressure(m.kelvin_pc[m.label[p]], net_.pore_centre[p][2]));
   }
 }
 

@@ -295,9 +295,11 @@ void write_snapshot_group(hid_t file, const std::string& path, const DryingSnaps
   write_attr(g, "saturation", s.saturation);
 }
 
-void write_snapshots(const std::string& path, const std::vector<DryingSnapshot>& snaps, bool append) {
+}  // namespace
+
+void append_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps) {
   write_atomic(path, [&](const std::string& tmp) {
-    const bool keep = append && std::filesystem::exists(path);
+    const bool keep = std::filesystem::exists(path);
     if (keep) std::filesystem::copy_file(path, tmp, std::filesystem::copy_options::overwrite_existing);
     H5Handle file(keep ? H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT)
                        : H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
@@ -306,15 +308,6 @@ void write_snapshots(const std::string& path, const std::vector<DryingSnapshot>&
     H5Handle booltype(make_bool_type(), H5Tclose);
     for (const auto& s : snaps) write_snapshot_group(file, path, s, booltype);
   });
-}
-}  // namespace
-
-void write_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps) {
-  write_snapshots(path, snaps, false);
-}
-
-void append_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps) {
-  write_snapshots(path, snaps, true);
 }
 
 void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
