@@ -167,6 +167,7 @@ class Drying {
   double wet_u(double p_liquid) const;
   void rebuild_clusters();
   void make_solver();
+  void seal_gas_pockets();  // restore: gas pores no vapour path reaches
   void update_kelvin_values();  // u of a meniscus with liquid pressure p_liquid (Kelvin)
 };
 

@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -83,6 +84,26 @@ struct Network {
 // are the surface pores, open to the air through their shadow on the top plane; the other
 // faces are zero-flux walls.
 Network build_network(const ParticleSet& particles, const NetworkOptions& opt, NetworkReport* report = nullptr);
+
+// A pore's identity: its four vertices, particle ids and walls (-1 - face), sorted. A pore
+// of another network with the same key is the same cell of the triangulation.
+std::array<std::int64_t, 4> pore_key(const Network& net, std::size_t p);
+
+// Which pore of `net` (built by build_network from `particles` with net's box) contains a
+// point: the triangulation is made again and its cells matched to the pores by key.
+class PoreLocator {
+ public:
+  PoreLocator(const ParticleSet& particles, const Network& net);
+  ~PoreLocator();
+  PoreLocator(const PoreLocator&) = delete;
+  PoreLocator& operator=(const PoreLocator&) = delete;
+  // The pore whose cell contains x, or -1 (outside the sample, or in a cell of walls only).
+  std::int64_t locate(const Vec3& x) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 // Entry pressure of a throat of entry radius r: 2 gamma / r (inscribed, spherical meniscus)
 // or gamma / r (msp, prismatic convention); infinite for a closed throat (r = 0).

@@ -105,7 +105,7 @@ struct Drying::Impl {
     if (pc.size() < clusters.size()) pc.resize(clusters.size(), 0.0);
     for (std::int64_t c : alive) {
       const std::int64_t e = entry_pore(c);
-      pc[c] = e >= 0 ? threshold[e] : 0.0;
+      pc[c] = e >= 0 && std::isfinite(threshold[e]) ? threshold[e] : 0.0;
     }
   }
   // A cluster's liquid is at -P_c where its entry meniscus is; with gravity it is
@@ -475,6 +475,38 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   make_solver();
 }
 
+// A restored state may hold gas pores that no vapour path joins to a meniscus or to the air
+// (a pocket behind closed throats in a network rebuilt from moved particles): the vapour
+// system would be singular there. Each such node gets a link to the bulk air of 1e-12 of its
+// own conductance: it exchanges nothing (it touches no wet pore), and should a neighbour
+// empty later, the leak is 1e-12 of that path.
+void Drying::seal_gas_pockets() {
+  Impl& m = *impl_;
+  const std::int64_t n = m.graph.n;
+  std::vector<std::uint8_t> reached(n, 0);
+  std::vector<std::int64_t> stack;
+  for (std::int64_t i = 0; i < n; ++i) {
+    if (!m.gas[i]) continue;
+    bool anchored = m.graph.bulk[i] > 0;
+    for (std::int64_t e = m.graph.start[i]; e < m.graph.start[i + 1] && !anchored; ++e) anchored = !m.gas[m.graph.adj[e]];
+    if (anchored) reached[i] = 1, stack.push_back(i);
+  }
+  while (!stack.empty()) {
+    const std::int64_t i = stack.back();
+    stack.pop_back();
+    for (std::int64_t e = m.graph.start[i]; e < m.graph.start[i + 1]; ++e) {
+      const std::int64_t j = m.graph.adj[e];
+      if (m.gas[j] && !reached[j]) reached[j] = 1, stack.push_back(j);
+    }
+  }
+  for (std::int64_t i = 0; i < n; ++i)
+    if (m.gas[i] && !reached[i]) {
+      double d = 0;
+      for (std::int64_t e = m.graph.start[i]; e < m.graph.start[i + 1]; ++e) d += m.graph.g[e];
+      m.graph.bulk[i] = 1e-12 * d;  // 0 for a node with no link at all: the solver holds it alone
+    }
+}
+
 void Drying::make_solver() {
   Impl& m = *impl_;
   // local mode keeps the row-add factor up to date at every jump and solves with it every
@@ -560,6 +592,7 @@ void Drying::restore(const DryingState& st) {
   m.jumps_since_solve = st.jumps_since_solve;
   m.changed = st.changed;
   stop_reason_.clear();
+  seal_gas_pockets();
   rebuild_clusters();
   make_solver();  // a fresh factorisation of the gas region as it is now: the same field to round-off
 }

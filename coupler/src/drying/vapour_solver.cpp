@@ -57,7 +57,10 @@ void residual(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, doubl
 double diagonal(const VapourGraph& gr, std::int64_t i) {
   double d = gr.bulk[i];
   for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e) d += gr.g[e];
-  return d;
+  // a gas node with no link at all (a pore behind closed throats only, which a rebuilt
+  // network of moved particles can leave dry) exchanges nothing: a unit row keeps the system
+  // definite and holds it at the bulk value (its right-hand side is 0)
+  return d > 0 ? d : 1.0;
 }
 
 class Reference : public VapourSolver {

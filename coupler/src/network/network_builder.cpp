@@ -146,6 +146,36 @@ double throat_radius_with_walls(std::vector<Vec3> centre, std::vector<double> ra
   return g::msp_radius(x, r);
 }
 
+
+// The regular triangulation of the particles (weight r^2, info = particle index) and the six
+// wall spheres (info -1 - face). Wall spheres: radius 1e3 box diagonals, surface on the face
+// plane; the sagitta over the face is 1/2000 of the diagonal, far below a particle radius.
+void triangulate(const ParticleSet& ps, const Box& box, double diag, RT& rt) {
+  std::vector<std::pair<RT::Weighted_point, std::int64_t>> pts;
+  pts.reserve(ps.size() + 6);
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const auto& c = ps.centre[i];
+    pts.emplace_back(RT::Weighted_point(K::Point_3(c[0], c[1], c[2]), ps.radius[i] * ps.radius[i]),
+                     static_cast<std::int64_t>(i));
+  }
+  const double big = 1e3 * diag;
+  Vec3 mid = g::scale(g::add(box.lo, box.hi), 0.5);
+  for (int f = 0; f < 6; ++f) {
+    Vec3 c = g::add(box.project(f, mid), g::scale(box.normal(f), big));
+    pts.emplace_back(RT::Weighted_point(K::Point_3(c[0], c[1], c[2]), big * big), -1 - f);
+  }
+  rt.insert(pts.begin(), pts.end());  // spatially sorted range insertion
+  std::int64_t walls_present = 0;
+  for (auto v = rt.finite_vertices_begin(); v != rt.finite_vertices_end(); ++v) walls_present += v->info() < 0;
+  if (walls_present != 6) throw Error("internal: a box wall vanished from the triangulation");
+}
+
+double box_diagonal(const Box& box) {
+  double diag = 0;
+  for (int d = 0; d < 3; ++d) diag += (box.hi[d] - box.lo[d]) * (box.hi[d] - box.lo[d]);
+  return std::sqrt(diag);
+}
+
 }  // namespace
 
 Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkReport* report_out) {
@@ -162,26 +192,8 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
   diag = std::sqrt(diag);
 
   auto t0 = std::chrono::steady_clock::now();
-  std::vector<std::pair<RT::Weighted_point, std::int64_t>> pts;
-  pts.reserve(ps.size() + 6);
-  for (std::size_t i = 0; i < ps.size(); ++i) {
-    const auto& c = ps.centre[i];
-    pts.emplace_back(RT::Weighted_point(K::Point_3(c[0], c[1], c[2]), ps.radius[i] * ps.radius[i]),
-                     static_cast<std::int64_t>(i));
-  }
-  // Wall spheres: radius 1e3 box diagonals, surface on the face plane. The sagitta over the
-  // face is 1/2000 of the diagonal, far below a particle radius.
-  const double big = 1e3 * diag;
-  Vec3 mid = g::scale(g::add(box.lo, box.hi), 0.5);
-  for (int f = 0; f < 6; ++f) {
-    Vec3 c = g::add(box.project(f, mid), g::scale(box.normal(f), big));
-    pts.emplace_back(RT::Weighted_point(K::Point_3(c[0], c[1], c[2]), big * big), -1 - f);
-  }
   RT rt;
-  rt.insert(pts.begin(), pts.end());  // spatially sorted range insertion
-  std::int64_t walls_present = 0;
-  for (auto v = rt.finite_vertices_begin(); v != rt.finite_vertices_end(); ++v) walls_present += v->info() < 0;
-  if (walls_present != 6) throw Error("internal: a box wall vanished from the triangulation");
+  triangulate(ps, box, diag, rt);
   rep.hidden_spheres = static_cast<std::int64_t>(ps.size()) - (static_cast<std::int64_t>(rt.number_of_vertices()) - 6);
   rep.seconds_triangulation = seconds_since(t0);
 
@@ -460,6 +472,52 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
       "the other faces are zero-flux";
   if (report_out) *report_out = rep;
   return net;
+}
+
+}  // namespace poredry
+
+namespace poredry {
+
+std::array<std::int64_t, 4> pore_key(const Network& net, std::size_t p) {
+  std::array<std::int64_t, 4> key = net.pore_spheres[p];
+  std::uint8_t mask = net.pore_walls.empty() ? 0 : net.pore_walls[p];
+  int f = 0;
+  for (auto& k : key)
+    if (k < 0) {
+      while (f < 6 && !(mask & (1u << f))) ++f;
+      k = -1 - f++;
+    }
+  std::sort(key.begin(), key.end());
+  return key;
+}
+
+struct PoreLocator::Impl {
+  RT rt;
+};
+
+PoreLocator::PoreLocator(const ParticleSet& ps, const Network& net) : impl_(std::make_unique<Impl>()) {
+  const Box box{net.box_lo, net.box_hi};
+  triangulate(ps, box, box_diagonal(box), impl_->rt);
+  std::map<std::array<std::int64_t, 4>, std::int64_t> index;
+  for (std::size_t p = 0; p < net.n_pores(); ++p) index[pore_key(net, p)] = static_cast<std::int64_t>(p);
+  for (auto c = impl_->rt.finite_cells_begin(); c != impl_->rt.finite_cells_end(); ++c) {
+    std::array<std::int64_t, 4> key;
+    for (int k = 0; k < 4; ++k) {
+      std::int64_t i = c->vertex(k)->info();
+      key[k] = i < 0 ? i : ps.id[i];
+    }
+    std::sort(key.begin(), key.end());
+    auto it = index.find(key);
+    c->info() = it == index.end() ? kNoPore : it->second;
+  }
+}
+
+PoreLocator::~PoreLocator() = default;
+
+std::int64_t PoreLocator::locate(const Vec3& x) const {
+  auto c = impl_->rt.locate(RT::Weighted_point(K::Point_3(x[0], x[1], x[2]), 0.0));
+  if (impl_->rt.is_infinite(c)) return kNoPore;
+  return c->info();
 }
 
 }  // namespace poredry
