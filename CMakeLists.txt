@@ -46,6 +46,9 @@ add_library(poredry_core
   coupler/src/drying/drying.cpp
   coupler/src/drying/vapour_solver.cpp
   coupler/src/forces/capillary.cpp
+  coupler/src/coupling/coupled_drying.cpp
+  coupler/src/coupling/liquid_transfer.cpp
+  coupler/src/coupling/mechanics.cpp
   coupler/src/io/atomic_file.cpp
   coupler/src/io/config.cpp
   coupler/src/io/network_h5.cpp
@@ -58,7 +61,7 @@ target_link_libraries(poredry_core PUBLIC CGAL::CGAL Eigen3::Eigen HDF5::HDF5 sp
 # Only this library sees LIGGGHTS headers.
 add_library(poredry_liggghts
   coupler/src/liggghts/packing.cpp
-  coupler/src/liggghts/coupling.cpp
+  coupler/src/liggghts/session.cpp
   coupler/src/liggghts/session_support.cpp
 )
 target_include_directories(poredry_liggghts PRIVATE ${LIGGGHTS_HEADER_PARENT})

@@ -8,6 +8,7 @@ add_executable(poredry_tests
   test_forces.cpp
   test_extremes.cpp
   test_physics.cpp
+  test_coupling.cpp
 )
 target_link_libraries(poredry_tests PRIVATE poredry_core GTest::gtest_main)
 target_compile_definitions(poredry_tests PRIVATE POREDRY_TEST_FIXTURES="${CMAKE_SOURCE_DIR}/tests/fixtures")

@@ -6,7 +6,7 @@
 
 #include <gtest/gtest.h>
 
-#include "poredry/coupling.hpp"
+#include "poredry/liggghts.hpp"
 #include "poredry/error.hpp"
 
 using namespace poredry;

@@ -2,6 +2,7 @@
 import csv
 import json
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -19,19 +20,110 @@ def packed(tmp_path_factory):
     return out
 
 
-def couple(tmp, pack, ranks=None):
-    cfg = tmp / "c.toml"
-    cfg.write_text("[coupling]\njumps_per_event = 100\ndem_steps_per_event = 200\noutput_every = 2\n")
-    out = tmp / f"run{ranks or 1}"
+def couple(tmp, pack, ranks=None, extra="", name=None, output_every=2):
+    cfg = tmp / f"{name or 'c'}.toml"
+    cfg.write_text(f"[coupling]\njumps_per_event = 100\noutput_every = {output_every}\n" + extra)
+    out = tmp / (name or f"run{ranks or 1}")
     run(["couple", "--in", SCRIPT, "--config", cfg, "--out", out, "--var", "pack", pack, "--quiet"], ranks=ranks)
     return out
 
 
-def test_coupled_drying_serial_equals_two_ranks(packed, tmp_path):
-    a, b = couple(tmp_path, packed), couple(tmp_path, packed, ranks=2)
+def dem_frames(path):
+    """{timestep: (ids, positions, radii)} of every frame of a LIGGGHTS dump, sorted by id."""
+    lines = Path(path).read_text().splitlines()
+    out = {}
+    for i, l in enumerate(lines):
+        if l.startswith("ITEM: TIMESTEP"):
+            n = int(lines[i + 3])
+            cols = lines[i + 8].split()[2:]
+            a = np.array([[float(v) for v in r.split()] for r in lines[i + 9:i + 9 + n]])
+            a = a[np.argsort(a[:, cols.index("id")])]
+            c = {k: a[:, j] for j, k in enumerate(cols)}
+            out[int(lines[i + 1])] = (c["id"], np.c_[c["x"], c["y"], c["z"]], c["radius"])
+    return out
+
+
+def vtk_particles(path):
+    piece = ET.parse(path).getroot().find("PolyData/Piece")
+    arrays = {d.get("Name"): np.array(d.text.split(), float) for d in piece.iter("DataArray")}
+    pts = piece.find("Points/DataArray")
+    return np.array(pts.text.split(), float).reshape(-1, 3), arrays
+
+
+@pytest.fixture(scope="module")
+def two_way(packed, tmp_path_factory):
+    """The default coupling (two-way) of the 300-particle packing, run to the end."""
+    return couple(tmp_path_factory.mktemp("two_way"), packed, name="full")
+
+
+def test_two_way_run_stays_contained_and_shrinks(packed, two_way):
+    """The aggregate keeps its particles and shrinks a little: displacements from the packing
+    to the end of the drying (mean <= 0.5, 99th percentile <= 2 mean radii, the highest top
+    rises <= 0.5 mean radii) and the height strain (99th percentile of the tops) between -5 %
+    and +0.2 %: the limits of shared/tools/coupled_sanity.py."""
+    s = json.loads((two_way / "summary.json").read_text())
+    assert s["stop_reason"].startswith(("dry", "1 liquid", "2 liquid", "3 liquid")), s["stop_reason"]
+    assert s["options"]["coupling"] == "two-way" and s["network_rebuilds"] > 0
+    assert s["mass_balance_error"] <= 1e-13  # liquid + evaporated + expelled = initial, to round-off
+    start = dem_frames(packed / "packing.dump")
+    end = dem_frames(two_way / "dem.dump")
+    ids0, x0, r = start[max(start)]
+    ids1, x1, _ = end[max(end)]
+    np.testing.assert_array_equal(ids0, ids1)  # no particle lost
+    rm = r.mean()
+    d = np.linalg.norm(x1 - x0, axis=1) / rm
+    assert d.mean() <= 0.5 and np.percentile(d, 99) <= 2.0, (d.mean(), np.percentile(d, 99))
+    assert ((x1[:, 2] + r).max() - (x0[:, 2] + r).max()) / rm <= 0.5
+    h0, h1 = np.percentile(x0[:, 2] + r, 99), np.percentile(x1[:, 2] + r, 99)
+    assert -0.05 <= h1 / h0 - 1 <= 0.002, h1 / h0 - 1
+    rows = list(csv.DictReader(open(two_way / "coupling.csv")))
+    assert len(rows) == s["events"]
+    for row in rows:
+        assert float(row["mass_balance_error"]) <= 1e-13
+        assert float(row["kinetic_energy_J"]) < s["options"]["relax_kinetic_energy_J"] or row["relax_capped"] == "1"
+    assert min(float(r["volumetric_strain"]) for r in rows) < -0.005  # the capillary load compacts it
+
+
+def test_force_free_control_does_not_move(packed, tmp_path):
+    """The same coupled run without capillary forces (surface tension 1e-7 of water's): the
+    start is an equilibrium of the simulated configuration, so nothing moves (<= 0.05 mean
+    radii on average)."""
+    out = couple(tmp_path, packed, extra="max_events = 6\n[liquid]\nsurface_tension_N_m = 7.27e-9\n")
+    start = dem_frames(packed / "packing.dump")
+    _, x0, r = start[max(start)]
+    x1, _ = vtk_particles(sorted((out / "vtk").glob("particles_*.vtp"))[-1])
+    d = np.linalg.norm(x1 - x0, axis=1) / r.mean()
+    assert d.mean() <= 0.05, d.mean()
+
+
+def test_quasi_static_result_does_not_depend_on_the_relaxation_settings(packed, two_way, tmp_path):
+    """Two chunk sizes and kinetic-energy thresholds of the quasi-static relaxation: the
+    positions after the same events (equal saturation) agree within 0.05 mean radii."""
+    a = couple(tmp_path, packed, extra="max_events = 6\n", name="a", output_every=1)
+    b = couple(tmp_path, packed, extra="max_events = 6\nrelax_chunk_steps = 100\n", name="b", output_every=1)
+    # two-way serial runs are reproducible: `a` is the start of the full run (other output)
+    full = list(csv.DictReader(open(two_way / "coupling.csv")))[:6]
+    for x, y in zip(csv.DictReader(open(a / "coupling.csv")), full):
+        assert (x["time_s"], x["saturation"], x["dem_step"]) == (y["time_s"], y["saturation"], y["dem_step"])
+    sa = [float(r["saturation"]) for r in csv.DictReader(open(a / "coupling.csv"))]
+    sb = [float(r["saturation"]) for r in csv.DictReader(open(b / "coupling.csv"))]
+    rm = np.mean(dem_frames(packed / "packing.dump")[max(dem_frames(packed / "packing.dump"))][2])
+    for k in (2, 5):  # b's event nearest a's saturation after event k
+        j = int(np.argmin(np.abs(np.array(sb) - sa[k])))
+        xa, _ = vtk_particles(a / "vtk" / f"particles_{k:06d}.vtp")
+        xb, _ = vtk_particles(b / "vtk" / f"particles_{j:06d}.vtp")
+        d = np.linalg.norm(xa - xb, axis=1) / rm
+        assert d.mean() <= 0.05, (k, sa[k], sb[j], d.mean())
+
+
+def test_one_way_serial_equals_two_ranks(packed, tmp_path):
+    """One-way (the paper's scheme: the network of the start): the drying is that of the fixed
+    network whatever LIGGGHTS does, so serial and 2 ranks agree to the last digit."""
+    extra = 'mode = "one-way"\nmax_events = 8\n'
+    a = couple(tmp_path, packed, extra=extra, name="one1")
+    b = couple(tmp_path, packed, ranks=2, extra=extra, name="one2")
     sa, sb = (json.loads((p / "summary.json").read_text()) for p in (a, b))
-    assert sa["mpi_ranks"] == 1 and sb["mpi_ranks"] == 2
-    assert sa["stop_reason"].startswith(("dry", "1 liquid", "2 liquid", "3 liquid"))
+    assert sa["mpi_ranks"] == 1 and sb["mpi_ranks"] == 2 and sa["options"]["coupling"] == "one-way"
     assert sa["n_jumps"] == sb["n_jumps"] and sa["total_drying_time_s"] == sb["total_drying_time_s"]
     ra, rb = (list(csv.DictReader(open(p / "coupling.csv"))) for p in (a, b))
     assert len(ra) == len(rb) == sa["events"]
@@ -50,18 +142,35 @@ def test_coupled_drying_serial_equals_two_ranks(packed, tmp_path):
             assert np.abs(total).max() <= 1e-10 * scale
 
 
-def test_event_outputs(packed, tmp_path):
-    out = couple(tmp_path, packed)
-    s = json.loads((out / "summary.json").read_text())
-    vtks = sorted((out / "vtk").glob("particles_*.vtp"))
+def test_two_way_on_two_ranks_agrees_with_serial(packed, two_way, tmp_path):
+    """Two-way: LIGGGHTS sums in another order on 2 ranks, so the networks differ at
+    round-off and the runs part ways; the drying time agrees within 1 %."""
+    b = couple(tmp_path, packed, ranks=2, name="two2")
+    sa, sb = (json.loads((p / "summary.json").read_text()) for p in (two_way, b))
+    assert sb["mpi_ranks"] == 2
+    assert sb["total_drying_time_s"] == pytest.approx(sa["total_drying_time_s"], rel=0.01)
+
+
+def test_event_outputs(two_way):
+    s = json.loads((two_way / "summary.json").read_text())
+    vtks = sorted((two_way / "vtk").glob("particles_*.vtp"))
     assert len(vtks) >= s["events"] // 2
-    root = ET.parse(vtks[len(vtks) // 2]).getroot()
-    piece = root.find("PolyData/Piece")
-    arrays = {d.get("Name"): np.array(d.text.split(), float) for d in piece.iter("DataArray")}
-    assert int(piece.get("NumberOfPoints")) == 300
+    x, arrays = vtk_particles(vtks[len(vtks) // 2])
+    assert x.shape == (300, 3)
     f = arrays["capillary_force"].reshape(-1, 3)
     assert np.allclose(np.linalg.norm(f, axis=1), arrays["capillary_force_magnitude"], rtol=1e-12)
-    assert (out / "dem.dump").stat().st_size > 0  # the script's own LIGGGHTS dump
+    assert (two_way / "dem.dump").stat().st_size > 0  # the script's own LIGGGHTS dump
+    header = open(two_way / "coupling.csv").readline().strip().split(",")
+    for col in ("relax_steps", "kinetic_energy_J", "max_displacement_m", "height_m", "bulk_volume_m3",
+                "volumetric_strain", "coordination", "mean_contact_force_N", "mass_balance_error"):
+        assert col in header
+
+
+def test_removed_key_is_explained(packed, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[coupling]\ndem_steps_per_event = 50\n")
+    p = run(["couple", "--in", SCRIPT, "--config", cfg, "--out", tmp_path / "o", "--var", "pack", packed], check=False)
+    assert p.returncode == 2 and "events are quasi-static now" in p.stderr
 
 
 def test_missing_fix_is_reported(packed, tmp_path):
@@ -94,24 +203,25 @@ def test_a_bad_config_ends_both_ranks_with_one_message(packed, tmp_path):
     assert p.stderr.count("unknown key (did you mean 'jumps_per_event'?)") == 1, p.stderr
 
 
-def test_loader_and_force_field_plot_of_a_coupled_run(packed, tmp_path):
+def test_loader_and_force_field_plot_of_a_coupled_run(packed, two_way, tmp_path):
     import matplotlib.collections
 
     import poredry
     import poredry.plot
 
-    out = couple(tmp_path, packed)
+    out = two_way
     r = poredry.load_run(out)
     assert r["kind"] == "couple" and len(r["curve"]["event"]) == r["summary"]["events"]
     snaps = poredry.plot.force_snapshots(r)
     assert len(snaps) == len(r["snapshots"]) >= 2
     dump, _ = read_dump(packed / "packing.dump")
     first = snaps[0]
-    assert first["particle.position"].shape == (300, 3) and first["particle.capillary_force"].shape == (300, 3)
-    # event 0 is the packing itself: positions and radii as dumped (17 digits)
-    order = np.argsort(dump["id"])
-    np.testing.assert_array_equal(first["particle.id"], np.array(dump["id"])[order])
-    np.testing.assert_allclose(first["particle.radius"], np.array(dump["radius"])[order], rtol=1e-15)
+    n = len(first["particle.id"])
+    assert first["particle.position"].shape == (n, 3) and first["particle.capillary_force"].shape == (n, 3)
+    # the network's particles (all but those on top of the surface), with the dump's radii
+    assert 290 <= n <= 300
+    radius = dict(zip(dump["id"], dump["radius"]))
+    np.testing.assert_allclose(first["particle.radius"], [radius[i] for i in first["particle.id"]], rtol=1e-15)
 
     targets = (0.8, 0.4)
     fig = poredry.plot.force_field(r, targets)
@@ -122,7 +232,7 @@ def test_loader_and_force_field_plot_of_a_coupled_run(packed, tmp_path):
         s = snaps[int(np.argmin(np.abs(sat - target)))]
         assert ax.get_ylabel() == "z [mm]" and ax.get_title().startswith(f"S = {s['saturation']:.2f}")
         sel = poredry.plot.slab_mask(s["particle.position"], s["particle.radius"])
-        assert 0 < sel.sum() < 300
+        assert 0 < sel.sum() < len(s["particle.id"])
         discs = [c for c in ax.collections if isinstance(c, matplotlib.collections.PatchCollection)][0]
         np.testing.assert_allclose(discs.get_array(), np.linalg.norm(s["particle.capillary_force"][sel], axis=1),
                                    rtol=1e-15)
@@ -133,15 +243,21 @@ def test_loader_and_force_field_plot_of_a_coupled_run(packed, tmp_path):
     poredry.plot.main([str(out), "--out", str(tmp_path / "fig")])
     assert (tmp_path / "fig" / f"force_field_{out.name}.png").stat().st_size > 5000
     assert not (tmp_path / "fig" / "drying_curves.png").exists()  # a coupled run has no per-jump curve
+    fig = poredry.plot.shrinkage([r])
+    sat, strain = fig.axes[1].lines[0].get_data()
+    np.testing.assert_array_equal(sat, r["curve"]["saturation"])
+    np.testing.assert_array_equal(strain, 100 * r["curve"]["volumetric_strain"])
+    assert (tmp_path / "fig" / "shrinkage.png").stat().st_size > 5000
 
 
 @pytest.mark.parametrize("ranks", [None, 2])
 def test_coupled_resume_from_an_event_checkpoint(packed, tmp_path, ranks):
     """A coupled run stopped at an event boundary and resumed (LIGGGHTS restart + drying
     state) has the uninterrupted run's drying: the same events, jumps, times and forces,
-    serially and on 2 ranks (write_restart is collective)."""
+    serially and on 2 ranks (write_restart is collective). One-way, whose drying does not
+    depend on the DEM's round-off; the two-way state's export and import is tested in C++."""
     cfg = tmp_path / "c.toml"
-    common = "[coupling]\njumps_per_event = 100\ndem_steps_per_event = 50\noutput_every = 2\n"
+    common = '[coupling]\nmode = "one-way"\njumps_per_event = 100\noutput_every = 2\n'
     cfg.write_text(common)
     args = ["--in", SCRIPT, "--config", cfg, "--var", "pack", packed, "--quiet"]
     run(["couple", "--out", tmp_path / "full", *args], ranks=ranks)
@@ -160,7 +276,7 @@ def test_coupled_resume_from_an_event_checkpoint(packed, tmp_path, ranks):
     b = list(csv.DictReader(open(tmp_path / "full" / "coupling.csv")))
     assert len(a) == len(b) and [r["event"] for r in a] == [r["event"] for r in b]
     for x, y in zip(a, b):
-        assert x["n_jumps"] == y["n_jumps"] and x["n_clusters"] == y["n_clusters"] and x["dem_step"] == y["dem_step"]
+        assert x["n_jumps"] == y["n_jumps"] and x["n_clusters"] == y["n_clusters"]
         assert float(x["time_s"]) == pytest.approx(float(y["time_s"]), rel=1e-11)
         assert float(x["max_force_N"]) == pytest.approx(float(y["max_force_N"]), rel=1e-9)
     with h5py.File(tmp_path / "part" / "events.h5") as fa, h5py.File(tmp_path / "full" / "events.h5") as fb:

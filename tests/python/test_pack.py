@@ -32,7 +32,10 @@ def test_preset_counts_sizes_and_fractions(tmp_path, preset):
     ratio = max(radii) / min(radii)
     if preset == "mono":
         assert ratio == pytest.approx(1.0, abs=1e-12)
-        assert 0.57 <= s["solid_fraction"] <= 0.66
+        # jammed at 200 Pa (overlaps ~0.01 %), not pressed: a 500-sphere box keeps a loose wall
+        # layer, the interior is random-close-packed
+        assert 0.54 <= s["solid_fraction"] <= 0.66
+        assert 0.60 <= s["interior_solid_fraction"] <= 0.68
     elif preset.startswith("bi"):
         assert ratio == pytest.approx(2.0, rel=1e-12)
         target = 0.30 if preset == "bi30" else 0.70
@@ -41,9 +44,14 @@ def test_preset_counts_sizes_and_fractions(tmp_path, preset):
         assert s["coarse_volume_fraction"] == pytest.approx(coarse, rel=1e-9)
     else:
         assert ratio >= 3.0 - 1e-9
-    # solid-like: particles touch (jammed), with small overlaps
-    assert s["contacts_per_particle"] > 3.5 and s["jammed"]
-    assert s["mean_overlap"] < 0.04
+    # solid-like: the compaction ended on its pressure criterion (jammed), and the packing
+    # settled without lid still has its particles in contact (pair contacts; wall contacts are
+    # not counted) and carries its weight, with small overlaps
+    assert s["jammed"] and s["compacted_pressure_Pa"] >= s["target_pressure_Pa"] == 200.0
+    assert s["contacts_per_particle"] > 3.0
+    g = 9.81 * 2500 * s["solid_fraction"] * (box[2][1] - box[2][0])  # hydrostatic weight at the bottom
+    assert 0.05 * g < s["pressure_Pa"] < g  # the mean over the height: about half the bottom's
+    assert s["mean_overlap"] < 0.01
     # all inside the box
     for axis, (lo, hi) in zip("xyz", box):
         assert all(lo <= v <= hi for v in atoms[axis])

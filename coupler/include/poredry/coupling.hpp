@@ -1,46 +1,237 @@
 #pragma once
-// A running LIGGGHTS simulation seen from poredry: positions and radii gathered by atom
-// tag, forces applied through the user's `fix ID all external pf/callback 1 1`. This header
-// names no LIGGGHTS type; only coupler/src/liggghts/ includes LIGGGHTS headers.
-#include <mpi.h>
-
+// Coupled drying: the drying's capillary forces acting on a DEM packing, event by event
+// (DESIGN.md section 6). The event loop is written against DemBackend, which the LIGGGHTS
+// adapter (poredry/liggghts.hpp) implements and the tests replace by a double; nothing here
+// names LIGGGHTS.
+//
+// One event: advance the drying by jumps_per_event Haines jumps, compute the capillary
+// forces on the packing the network was built from, hand them to the DEM, relax the DEM
+// quasi-statically (chunks of steps until the kinetic energy is below a threshold), gather
+// the positions and, in two-way coupling, rebuild the network when a particle has moved
+// more than a tolerance since the last build, carrying the liquid over.
+#include <array>
+#include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "poredry/drying.hpp"
+#include "poredry/forces.hpp"
+#include "poredry/network.hpp"
 #include "poredry/particles.hpp"
 
 namespace poredry {
 
-class LiggghtsSession {
- public:
-  // Opens LIGGGHTS on `comm`, runs `before` (commands, e.g. index variables) and then
-  // `script` (which defines the external fix `fix_id` and does not run after it), and
-  // registers the force callback on that fix. Collective.
-  LiggghtsSession(MPI_Comm comm, const std::string& script, const std::string& fix_id, const std::string& log_path,
-                  bool screen, const std::vector<std::string>& before = {});
-  ~LiggghtsSession();
-  LiggghtsSession(const LiggghtsSession&) = delete;
-  LiggghtsSession& operator=(const LiggghtsSession&) = delete;
+// External forces by particle id, as handed to the DEM.
+struct ForceField {
+  std::vector<std::int64_t> ids;
+  std::vector<Vec3> force;  // N
+  // With reference positions, a particle's force acts only while it stays within valid_radius
+  // of its reference (a force computed for one geometry does not follow a particle that has
+  // left it); without, wherever it goes.
+  std::vector<Vec3> reference;
+  double valid_radius = 0;
+  // The change from the forces acting now to these is spread linearly over this many steps
+  // (a sudden change of a stiff packing's load would launch particles: quasi-static loading).
+  long ramp_steps = 0;
+};
 
-  // All particles on rank 0 (sorted by id; box = the simulation box), empty elsewhere. Collective.
-  ParticleSet gather() const;
-  // Forces [N] per particle id (ids[i] -> force[i]); every rank passes the same arrays.
-  // They act, unchanged, at every step of the following runs. Collective.
-  void set_forces(const std::vector<std::int64_t>& ids, const std::vector<Vec3>& force);
-  // Runs `steps` DEM steps. Collective.
-  void run(long steps);
-  // Runs one LIGGGHTS command on all ranks (for tests and scripts). Collective.
-  void command(const std::string& cmd);
-  // The total force LIGGGHTS holds on each atom after the last step (pair + walls + the
-  // external fix), by id, on rank 0. Collective.
-  ParticleSet gather_forces(std::vector<Vec3>& force) const;
-  long timestep() const;
-  double dt() const;
+// What the event loop needs of a DEM code. Every call is collective (all ranks call it in
+// the same order); rank 0 holds the gathered particles and passes the forces.
+class DemBackend {
+ public:
+  virtual ~DemBackend() = default;
+  virtual bool is_root() const = 0;
+  // Runs f on rank 0; an exception there is raised on every rank with the same message.
+  virtual void on_root(const std::function<void()>& f) = 0;
+  // Rank 0's value on every rank.
+  virtual std::int64_t broadcast(std::int64_t value) = 0;
+  // All particles on rank 0, sorted by id, with the simulation box; empty elsewhere.
+  virtual ParticleSet gather() = 0;
+  // Rank 0's forces (see ForceField); they act during the following runs.
+  virtual void set_forces(const ForceField& field) = 0;
+  virtual void run(long steps) = 0;
+  // Translational kinetic energy of all particles, J, on every rank (a rattler may spin
+  // forever: fix viscous damps no rotation, and the packing's threshold is translational).
+  virtual double kinetic_energy() = 0;
+  virtual long timestep() const = 0;
+};
+
+// How `poredry couple` interleaves drying and DEM ([coupling] in the config).
+struct CouplingOptions {
+  std::string fix_id = "capillary";  // the script's `fix ID all external pf/callback 1 1`
+  bool two_way = true;               // mode = "two-way" (default) or "one-way" (the paper)
+  int jumps_per_event = 10;          // Haines jumps between force updates
+  // quasi-static relaxation of every event: chunks of relax_chunk_steps until the kinetic
+  // energy is below relax_kinetic_energy_J (0: the packing's threshold, the script's
+  // variable ke_threshold), at most relax_max_steps (a cap that is reported when hit)
+  long relax_chunk_steps = 200;
+  long relax_max_steps = 200000;
+  double relax_kinetic_energy_J = 0.0;
+  // two-way: rebuild the network when a particle that carries a capillary force has moved
+  // more than this fraction of the smallest radius since the last build
+  double rebuild_displacement = 0.05;
+  // every change of the forces (a drying event, a rebuild) is ramped in over this many steps
+  long force_ramp_steps = 400;
+  // two-way: at most this many rebuilds during one event's relaxation; then the forces stay
+  // as they are until the packing is at rest (a rattler whose cell flips back and forth as it
+  // moves would otherwise keep the relaxation going). A force always stops acting on a particle
+  // that has moved ten rebuild tolerances from where it was computed.
+  long max_rebuilds_per_event = 100;
+  int output_every = 1;              // save every K-th event
+  double end_saturation = 0.0;       // stop when the saturation falls to this
+  double end_time_s = 0.0;           // stop after this drying time (0: no limit)
+  long max_events = 0;               // stop after this many events (0: no limit)
+  long checkpoint_every = 0;         // events between checkpoints for --resume (0: only on Ctrl-C)
+};
+
+// The mechanical state of a packing on a box whose sides and bottom are walls and whose top
+// is free: what the shrinkage curve plots.
+struct PackingMechanics {
+  double height_m = 0;             // 99th percentile of the particle tops z + r, above the bottom
+  double bulk_volume_m3 = 0;       // height x the box's horizontal section
+  double coordination = 0;         // particle-particle contacts per particle
+  double mean_contact_force_N = 0; // Hertz normal force of the overlaps, mean over contacts
+};
+// youngs_Pa, poisson: the DEM's contact parameters (E* = E / (2 (1 - nu^2)) for equal materials).
+PackingMechanics packing_mechanics(const ParticleSet& ps, double youngs_Pa, double poisson);
+
+// The sample a coupled network is built on: the DEM box's sides and bottom, and as its top the
+// aggregate's current surface (the 99th percentile of the particle tops, so that one particle
+// pushed out does not lift it), not the DEM box top. A particle whose centre lies above that
+// surface sits in the air on top of the sample: it is left out of the network (no pore, no
+// capillary force).
+ParticleSet coupled_sample(const ParticleSet& gathered);
+
+// Liquid carried from one network to a rebuilt one (two-way coupling). A pore whose key (its
+// vertices) persists keeps its state; a new pore takes the state of the old pore that contains
+// its centre. Every liquid body (old and new clusters linked through these sources) keeps its
+// liquid volume to round-off: a deficit is drained from its pores in the order they would
+// invade (lowest entry pressure to gas first), an excess fills the gas pores next to it
+// (narrowest throat first) and, when there is none (a saturated body pressed by the shrinking
+// packing), leaves through the open top (expelled).
+struct LiquidTransfer {
+  std::vector<double> liquid;     // per new pore, m^3
+  double expelled_m3 = 0;         // liquid pressed out of the sample
+  std::int64_t kept = 0;          // new pores whose key was an old pore's
+  std::int64_t located = 0;       // new pores that took the state of the old pore around their centre
+  std::int64_t bodies = 0;        // liquid bodies balanced
+  double max_body_error = 0;      // largest |old - new - expelled| / old over the bodies
+};
+LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_particles,
+                               const std::vector<double>& old_liquid, const Network& new_net,
+                               const ParticleSet& new_particles);
+
+// One coupling event as recorded in coupling.csv.
+struct EventRecord {
+  std::int64_t event = 0, dem_step = 0, n_jumps = 0, n_clusters = 0;
+  double time_s = 0, saturation = 0;
+  double max_force_N = 0, net_force_N = 0;
+  long relax_steps = 0;             // DEM steps of this event's relaxation
+  bool relax_capped = false;        // relax_max_steps hit before the kinetic energy fell
+  double kinetic_energy_J = 0;      // at the end of the relaxation
+  double max_displacement_m = 0;    // largest particle displacement during the event
+  double displacement_since_build_m = 0;
+  std::int64_t rebuilds_in_event = 0;  // network rebuilds during this event's relaxation
+  std::int64_t n_rebuilds = 0, n_pores = 0;
+  PackingMechanics mechanics;
+  double volumetric_strain = 0;     // bulk volume / initial bulk volume - 1
+  double expelled_kg = 0;           // liquid pressed out of the sample so far
+  double evaporated_kg = 0;         // so far
+  double mass_balance_error = 0;    // |initial - liquid - evaporated - expelled| / initial
+};
+
+// What a coupled run needs to continue (rank 0): the drying state on the current network and
+// the particles that network was built from, plus the run's own counters.
+struct CouplingState {
+  std::int64_t event = -1, jumps = 0, rebuilds = 0;
+  double initial_mass_kg = 0, expelled_kg = 0, initial_bulk_volume_m3 = 0;
+  ParticleSet network_particles;  // positions the current network was built from
+  ParticleSet initial;            // the packing at the start (displacements, strain)
+  DryingState drying;
+};
+
+// What the loop needs to know of the DEM's material and relaxation.
+struct DemParameters {
+  double youngs_Pa = 1e7, poisson = 0.3;  // contact model (for the mean contact force)
+  double kinetic_energy_threshold_J = 0;  // quasi-static: an event's relaxation ends below this
+};
+
+class CoupledDrying {
+ public:
+  // network: how pore networks are built; drying: the drying options. Collective.
+  CoupledDrying(DemBackend& dem, const CouplingOptions& opt, const NetworkOptions& network,
+                const DryingOptions& drying, const DemParameters& dem_parameters);
+  ~CoupledDrying();
+  CoupledDrying(const CoupledDrying&) = delete;
+  CoupledDrying& operator=(const CoupledDrying&) = delete;
+
+  // A fresh run: relax the DEM with no capillary force (the start must be an equilibrium of
+  // the configuration simulated), then build the first network. Collective.
+  void set_up();
+  // A resumed run: the DEM is already at the checkpointed state. Collective.
+  void resume(const CouplingState& state);
+  // One event; false once the run should stop (stop_reason says why). Collective; the record
+  // is filled on rank 0.
+  bool advance(EventRecord& rec);
+  // Ask the run to stop after the current event (e.g. on Ctrl-C); rank 0's flag counts.
+  void request_stop(const std::string& reason) { stop_request_ = reason; }
+  const std::string& stop_reason() const { return stop_reason_; }  // rank 0
+  std::int64_t events_done() const { return event_; }  // on every rank
+
+  // rank 0 only
+  CouplingState state() const;
+  const Network& network() const { return *net_; }
+  const Drying& drying() const { return *dry_; }
+  const ParticleSet& particles() const { return current_; }        // positions after the last event
+  const ParticleSet& network_particles() const { return built_; }  // positions of the last build
+  const CapillaryForces& forces() const { return forces_; }        // the last event's forces
+  double relax_threshold_J() const { return ke_threshold_; }
+  double set_up_displacement_m() const { return set_up_displacement_; }
+  double liquid_mass_balance_error() const;
+  double initial_liquid_mass_kg() const { return initial_mass_; }
+  double expelled_kg() const { return expelled_kg_; }
+  double evaporated_kg() const { return dry_->evaporated_mass(); }
+  std::int64_t rebuilds() const { return rebuilds_; }
+  std::int64_t jumps() const { return jumps_; }
+  // seconds spent per phase (rank 0's clock)
+  struct Timing {
+    double drying = 0, forces = 0, dem = 0, gather = 0, rebuild = 0;
+  };
+  const Timing& timing() const { return timing_; }
 
  private:
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
+  DemBackend& dem_;
+  CouplingOptions opt_;
+  NetworkOptions net_opt_;
+  DryingOptions dry_opt_;
+  DemParameters dem_par_;
+  double ke_threshold_ = 0;
+  std::unique_ptr<Network> net_;
+  std::unique_ptr<Drying> dry_;
+  std::unique_ptr<CapillaryForceModel> force_model_;
+  CapillaryForces forces_;
+  ParticleSet initial_, built_, built_all_, current_;  // built_: the network's particles
+  std::int64_t event_ = 0, jumps_ = 0, rebuilds_ = 0;
+  double initial_mass_ = 0, expelled_kg_ = 0, initial_bulk_ = 0;
+  double rebuild_tolerance_m_ = 0, set_up_displacement_ = 0;
+  long ramp_left_ = 0;  // steps until the last change of the forces is complete
+  std::vector<std::uint8_t> forced_;  // per particle of built_all_: carries a capillary force
+  bool warned_one_way_ = false;
+  std::string stop_request_, stop_reason_;
+  Timing timing_;
+
+  void build(const ParticleSet& gathered);  // rank 0: network, drying and force model from scratch
+  void rebuild(const ParticleSet& gathered);  // rank 0: a new network with the liquid carried over
+  // Quasi-static relaxation (collective). Two-way: the positions are checked after every
+  // chunk, and when a particle has moved more than the tolerance since the last build the
+  // network is rebuilt and the forces recomputed on it before the relaxation goes on, so that
+  // no force outlives the geometry it was computed on.
+  long relax(double& ke, bool& capped, std::int64_t& rebuilds);
+  // collective: the forces of the current state on the current network, ramped in over ramp_steps
+  void apply_forces(long ramp_steps);
+  void finish_start(const ParticleSet& gathered);  // rank 0: tolerances and references
 };
 
 }  // namespace poredry

@@ -85,9 +85,11 @@ struct DryingCheckpoint {
   double pore_volume_sum = 0;
   std::string options_json;
   DryingState state;
-  // a coupled run: the last event done and the packing its network was built from
-  std::int64_t event = -1, dem_step = -1;
-  ParticleSet initial;
+  // a coupled run: the last event done, the packing at its start, and the particles its
+  // current network was built from (two-way: the last rebuild)
+  std::int64_t event = -1, dem_step = -1, rebuilds = 0;
+  double expelled_kg = 0, initial_mass_kg = 0, initial_bulk_volume_m3 = 0;
+  ParticleSet initial, network_particles;
 };
 void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c);
 DryingCheckpoint read_checkpoint_h5(const std::string& path);

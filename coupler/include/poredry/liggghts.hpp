@@ -5,8 +5,11 @@
 
 #include <cstdint>
 #include <map>
+#include <memory>
+#include <vector>
 #include <string>
 
+#include "poredry/coupling.hpp"
 #include "poredry/particles.hpp"
 
 namespace poredry {
@@ -22,6 +25,9 @@ struct PackingRun {
   double density = 2500;     // kg/m^3
   int seed = 1;
   bool screen = true;        // LIGGGHTS' own screen output (thermo, [pack] lines)
+  // the compaction ends when the relaxed packing carries this pressure (pair virial), Pa
+  double target_pressure_Pa = 200.0;
+  double gravity_m_s2 = 9.81;  // along -z once the lid is removed
   std::map<std::string, std::string> variables;  // more index variables for the script
 };
 
@@ -32,11 +38,56 @@ struct PackingOutcome {
   double kinetic_energy = 0;    // J, at the end
   double ke_threshold = 0;      // J
   std::int64_t steps = 0;
+  // at the end of the compaction (lid on) and at the end (lid off, settled under gravity)
+  double compacted_pressure_Pa = 0, compacted_contacts_per_particle = 0;
+  double pressure_Pa = 0, contacts_per_particle = 0;
+  double growth_factor = 1;  // the radii at the end of the compaction over the target radii
 };
 
 // Runs on every rank of `comm` (LIGGGHTS' own domain decomposition). Throws poredry::Error
 // for what can be checked before LIGGGHTS starts; a LIGGGHTS ERROR ends the program.
 PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm);
+
+// A running LIGGGHTS simulation seen from poredry: positions and radii gathered by atom
+// tag, forces applied through the user's `fix ID all external pf/callback 1 1`; the DEM
+// backend of a coupled run.
+class LiggghtsSession : public DemBackend {
+ public:
+  // Opens LIGGGHTS on `comm`, runs `before` (commands, e.g. index variables) and then
+  // `script` (which defines the external fix `fix_id` and does not run after it), and
+  // registers the force callback on that fix. Collective.
+  LiggghtsSession(MPI_Comm comm, const std::string& script, const std::string& fix_id, const std::string& log_path,
+                  bool screen, const std::vector<std::string>& before = {});
+  ~LiggghtsSession() override;
+  LiggghtsSession(const LiggghtsSession&) = delete;
+  LiggghtsSession& operator=(const LiggghtsSession&) = delete;
+
+  bool is_root() const override;
+  void on_root(const std::function<void()>& f) override;
+  std::int64_t broadcast(std::int64_t value) override;
+  // All particles on rank 0 (sorted by id; box = the simulation box), empty elsewhere.
+  ParticleSet gather() override;
+  // Forces [N] per particle id (ids[i] -> force[i]), rank 0's arrays. They act, unchanged,
+  // at every step of the following runs.
+  void set_forces(const ForceField& field) override;
+  // The same, acting at once and everywhere (ids[i] -> force[i]).
+  void set_forces(const std::vector<std::int64_t>& ids, const std::vector<Vec3>& force);
+  void run(long steps) override;
+  double kinetic_energy() override;
+  long timestep() const override;
+  // Runs one LIGGGHTS command on all ranks (for tests and scripts). Collective.
+  void command(const std::string& cmd);
+  // The total force LIGGGHTS holds on each atom after the last step (pair + walls + the
+  // external fix), by id, on rank 0. Collective.
+  ParticleSet gather_forces(std::vector<Vec3>& force) const;
+  // An equal-style or index variable of the script as a number (NaN if it has none).
+  double variable(const std::string& name);
+  double dt() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 // The smallest prime >= n (LIGGGHTS wants prime seeds above 10000).
 int next_prime(int n);

@@ -24,6 +24,8 @@ struct PackArgs {
   double radius = 50e-6 * std::cbrt(10.0);
   double solid_fraction = 0.62;
   double density = 2500;
+  double pressure = 200.0;
+  double gravity = 9.81;
   int seed = 1;
   std::string out = "pack";
   std::string script;
@@ -52,6 +54,13 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   run.density = a.density;
   run.seed = a.seed;
   run.screen = !a.quiet;
+  if (!(a.pressure > 0 && std::isfinite(a.pressure)))
+    throw Error(fmt::format("--pressure {}: the confining pressure that ends the compaction must be positive (Pa)",
+                            a.pressure));
+  if (!(a.gravity >= 0 && std::isfinite(a.gravity)))
+    throw Error(fmt::format("--gravity {}: must be a finite number >= 0 (m/s^2, along -z)", a.gravity));
+  run.target_pressure_Pa = a.pressure;
+  run.gravity_m_s2 = a.gravity;
   int nranks = 1;
   MPI_Comm_size(comm, &nranks);
   spdlog::info("packing preset '{}': {} particles, radii {:.4g}-{:.4g} m, box {:.4g} m, target solid fraction {}, "
@@ -77,9 +86,16 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   j["coarse_volume_fraction"] = st.volume_fraction_type1;
   j["target_coarse_volume_fraction"] = dist.volume_fraction_of_type(1);
   j["contacts_per_particle"] = st.contacts_per_particle;
-  // a jammed random packing has about 4 or more contacts per particle (rattlers included)
-  const bool jammed = st.contacts_per_particle >= 3.0;
+  // jammed: the compaction ended on its pressure criterion (a relaxed packing that carries a
+  // load is solid-like); particle-particle contacts per particle are reported beside it
+  const bool jammed = res.compacted_pressure_Pa >= a.pressure;
   j["jammed"] = jammed;
+  j["target_pressure_Pa"] = a.pressure;
+  j["compacted_pressure_Pa"] = res.compacted_pressure_Pa;
+  j["compacted_contacts_per_particle"] = res.compacted_contacts_per_particle;
+  j["pressure_Pa"] = res.pressure_Pa;  // at the end: lid removed, settled under gravity
+  j["gravity_m_s2"] = a.gravity;
+  j["growth_factor"] = res.growth_factor;
   j["mean_overlap"] = st.mean_overlap;
   j["max_overlap"] = st.max_overlap;
   j["final_kinetic_energy_J"] = res.kinetic_energy;
@@ -94,16 +110,17 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   j["restart"] = std::filesystem::path(res.restart_path).filename().string();
   io::write_json_atomic(a.out + "/summary.json", j);
 
-  spdlog::info("packed {} particles in {:.1f} s: solid fraction {:.4f} (interior {:.4f}), radii {:.4g}-{:.4g} m, "
-               "{:.2f} contacts/particle, mean overlap {:.2f} %, kinetic energy {:.3g} J (threshold {:.3g} J){}",
-               st.particles, wall, st.solid_fraction, st.interior_solid_fraction, st.radius_min, st.radius_max,
+  spdlog::info("packed {} particles in {:.1f} s: compacted to {:.4g} Pa with {:.2f} contacts/particle, box {:.5g} m; "
+               "settled under gravity without lid: solid fraction {:.4f} (interior {:.4f}), pressure {:.3g} Pa, {:.2f} "
+               "contacts/particle, mean overlap {:.3f} %, kinetic energy {:.3g} J (threshold {:.3g} J){}",
+               st.particles, wall, res.compacted_pressure_Pa, res.compacted_contacts_per_particle,
+               ps.box_hi[0] - ps.box_lo[0], st.solid_fraction, st.interior_solid_fraction, res.pressure_Pa,
                st.contacts_per_particle, 100 * st.mean_overlap, res.kinetic_energy, res.ke_threshold,
                res.kinetic_energy < res.ke_threshold ? "" : " NOT RELAXED: raise max_checks");
   if (!jammed)
-    spdlog::warn("the packing is not jammed ({:.2f} contacts per particle): the target solid fraction {} is below "
-                 "this size distribution's jamming density in this box; raise --solid-fraction (0.64-0.66 for large "
-                 "polydisperse packings)",
-                 st.contacts_per_particle, a.solid_fraction);
+    spdlog::warn("the packing is not jammed: the compaction stopped at {:.3g} Pa, below the target {} Pa (the "
+                 "increments ran out; raise max_increments in the script or start from a higher --solid-fraction)",
+                 res.compacted_pressure_Pa, a.pressure);
   spdlog::info("wrote {}, {}, {}/summary.json", res.dump_path, res.restart_path, a.out);
   return 0;
 }
@@ -121,8 +138,16 @@ Command add_pack(CLI::App& app) {
                   "volume-equivalent radius [m]: every preset has mean particle volume 4/3 pi r^3, so equal "
                   "--particles gives the same box")
       ->capture_default_str();
-  sub->add_option("--solid-fraction", args->solid_fraction, "target solid fraction of the box")->capture_default_str();
+  sub->add_option("--solid-fraction", args->solid_fraction,
+                  "solid fraction of the insertion box at the target radii (the compaction then continues or stops "
+                  "short on --pressure, and the box is scaled with the packing)")
+      ->capture_default_str();
   sub->add_option("--density", args->density, "particle density [kg/m^3]")->capture_default_str();
+  sub->add_option("--pressure", args->pressure,
+                  "confining pressure [Pa] at which the compaction ends (the packing is then scaled to the exact "
+                  "radii, the lid removed and the packing settled under gravity)")
+      ->capture_default_str();
+  sub->add_option("--gravity", args->gravity, "gravity [m/s^2] along -z after the lid is removed")->capture_default_str();
   sub->add_option("--seed", args->seed, "random seed (same seed and rank count: same packing)")->capture_default_str();
   sub->add_option("--out", args->out, "output folder")->capture_default_str();
   sub->add_option("--script", args->script, "LIGGGHTS packing script (default: liggghts_inputs/pack.in)");

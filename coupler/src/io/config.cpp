@@ -1,5 +1,6 @@
 #include "poredry/config.hpp"
 
+#include <cmath>
 #include <fstream>
 #include <functional>
 #include <optional>
@@ -117,8 +118,29 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.fix_id = as_string(n, w); }},
       {"coupling", "jumps_per_event", "10", "Haines jumps between two force updates (coupling events)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.jumps_per_event = static_cast<int>(whole(n, w, 1)); }},
-      {"coupling", "dem_steps_per_event", "100", "DEM steps run with each force field",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.dem_steps_per_event = whole(n, w, 0); }},
+      {"coupling", "mode", "\"two-way\"", "\"two-way\": the network is rebuilt from the moving particles and the liquid carried over; \"one-way\": the network of the start throughout (the paper's scheme)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) {
+         const std::string m = as_string(n, w);
+         if (m != "two-way" && m != "one-way") throw Error(fmt::format("{} = \"{}\": use \"two-way\" or \"one-way\"", w, m));
+         c.coupling.two_way = m == "two-way";
+       }},
+      {"coupling", "relax_chunk_steps", "200", "quasi-static events: DEM steps between two kinetic-energy checks",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_chunk_steps = whole(n, w, 1); }},
+      {"coupling", "relax_max_steps", "200000", "quasi-static events: the most DEM steps one relaxation may take (reported when hit)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_max_steps = whole(n, w, 1); }},
+      {"coupling", "relax_kinetic_energy_J", "0.0", "an event's relaxation ends when the kinetic energy [J] is below this at two checks in a row (0: the packing's threshold, the script's variable ke_threshold)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_kinetic_energy_J = as_number(n, w); }},
+      {"coupling", "rebuild_displacement", "0.05", "two-way: rebuild the network when a particle that carries a capillary force has moved this fraction of the smallest radius since the last build",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.rebuild_displacement = as_number(n, w); }},
+      {"coupling", "force_ramp_steps", "400", "quasi-static loading: every change of the capillary forces (an event, a rebuild) is ramped in linearly over this many DEM steps",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.force_ramp_steps = whole(n, w, 0); }},
+      {"coupling", "max_rebuilds_per_event", "100", "two-way: at most this many network rebuilds during one event's relaxation (then its forces stay until the packing is at rest)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.max_rebuilds_per_event = whole(n, w, 0); }},
+      {"coupling", "dem_steps_per_event", "", "replaced by the quasi-static relaxation (relax_chunk_steps, relax_max_steps): refused",
+       [](const toml::node&, RunConfig&, const std::string& w) {
+         throw Error(fmt::format("{}: events are quasi-static now (the DEM runs until it is at rest): remove the key, "
+                                 "or set relax_chunk_steps and relax_max_steps", w));
+       }},
       {"coupling", "output_every", "1", "save the state, forces and VTK every K-th event",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.output_every = static_cast<int>(whole(n, w, 1)); }},
       {"coupling", "end_saturation", "0.0", "stop when the saturation falls to this value",
@@ -202,6 +224,13 @@ RunConfig parse_config(const std::string& text, const std::string& source) {
           throw Error(fmt::format("{}:{}: [physics] {} is decided by model = \"auto\": remove it, or use model = "
                                   "\"paper\" to set it yourself",
                                   source, (*ph)[k].node()->source().begin.line, k));
+  const auto& co = cfg.coupling;
+  if (!(co.rebuild_displacement > 0 && std::isfinite(co.rebuild_displacement)))
+    throw Error(fmt::format("{}: [coupling] rebuild_displacement = {}: must be a positive fraction of the smallest radius",
+                            source, co.rebuild_displacement));
+  if (!(co.relax_kinetic_energy_J >= 0 && std::isfinite(co.relax_kinetic_energy_J)))
+    throw Error(fmt::format("{}: [coupling] relax_kinetic_energy_J = {}: must be >= 0 (0: the packing's threshold)",
+                            source, co.relax_kinetic_energy_J));
   try {
     cfg.drying.validate();
   } catch (const Error& e) {
@@ -222,6 +251,7 @@ std::string default_config_toml() {
   std::string out = "# poredry run configuration: every key, at its default. SI units.\n";
   std::string current;
   for (const auto& k : schema()) {
+    if (k.doc.find(": refused") != std::string::npos) continue;  // kept only to explain its removal
     if (k.table != current) {
       out += fmt::format("\n[{}]\n", k.table);
       current = k.table;

@@ -330,15 +330,23 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
     write_attr(file, "liquid_total_m3", st.liquid_total_m3);
     write_attr(file, "jumps_since_solve", st.jumps_since_solve);
     if (c.event >= 0) {
-      const hsize_t n = c.initial.size();
       write_attr(file, "event", c.event);
       write_attr(file, "dem_step", c.dem_step);
-      write_attr(file, "box_lo", c.initial.box_lo);
-      write_attr(file, "box_hi", c.initial.box_hi);
-      write_dataset(file, path, "initial.id", H5T_NATIVE_INT64, c.initial.id.data(), {n});
-      write_dataset(file, path, "initial.type", H5T_NATIVE_INT, c.initial.type.data(), {n});
-      write_dataset(file, path, "initial.position", H5T_NATIVE_DOUBLE, flat(c.initial.centre), {n, 3});
-      write_dataset(file, path, "initial.radius", H5T_NATIVE_DOUBLE, c.initial.radius.data(), {n});
+      write_attr(file, "rebuilds", c.rebuilds);
+      write_attr(file, "expelled_kg", c.expelled_kg);
+      write_attr(file, "initial_mass_kg", c.initial_mass_kg);
+      write_attr(file, "initial_bulk_volume_m3", c.initial_bulk_volume_m3);
+      auto particles = [&](const std::string& prefix, const ParticleSet& ps) {
+        const hsize_t n = ps.size();
+        write_attr(file, (prefix + "box_lo").c_str(), ps.box_lo);
+        write_attr(file, (prefix + "box_hi").c_str(), ps.box_hi);
+        write_dataset(file, path, prefix + "id", H5T_NATIVE_INT64, ps.id.data(), {n});
+        write_dataset(file, path, prefix + "type", H5T_NATIVE_INT, ps.type.data(), {n});
+        write_dataset(file, path, prefix + "position", H5T_NATIVE_DOUBLE, flat(ps.centre), {n, 3});
+        write_dataset(file, path, prefix + "radius", H5T_NATIVE_DOUBLE, ps.radius.data(), {n});
+      };
+      particles("initial.", c.initial);
+      particles("network.", c.network_particles);
     }
     if (H5Fflush(file, H5F_SCOPE_GLOBAL) < 0) throw Error(fmt::format("{}: flush failed (disk full?)", tmp));
   });
@@ -380,15 +388,28 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
   c.state.gas = rd.read<std::uint8_t>("vapour.gas", H5T_NATIVE_UINT8, 1, &rows);
   c.state.changed = rd.read<std::int64_t>("local.changed", H5T_NATIVE_INT64, 1, &rows);
   if (H5Aexists(file, "event") > 0) {
-    c.event = static_cast<std::int64_t>(rd.attr_double("event", -1));
-    c.dem_step = static_cast<std::int64_t>(rd.attr_double("dem_step", -1));
-    c.initial.box_lo = rd.attr_vec3("box_lo");
-    c.initial.box_hi = rd.attr_vec3("box_hi");
-    c.initial.id = rd.read<std::int64_t>("initial.id", H5T_NATIVE_INT64, 1, &rows);
-    c.initial.type = rd.read<int>("initial.type", H5T_NATIVE_INT, 1, &rows);
-    auto pos = rd.read<double>("initial.position", H5T_NATIVE_DOUBLE, 3, &rows);
-    c.initial.radius = rd.read<double>("initial.radius", H5T_NATIVE_DOUBLE, 1, &rows);
-    for (std::size_t i = 0; i < rows; ++i) c.initial.centre.push_back({pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]});
+    c.event = static_cast<std::int64_t>(need("event"));
+    c.dem_step = static_cast<std::int64_t>(need("dem_step"));
+    c.rebuilds = static_cast<std::int64_t>(need("rebuilds"));
+    c.expelled_kg = need("expelled_kg");
+    c.initial_mass_kg = need("initial_mass_kg");
+    c.initial_bulk_volume_m3 = need("initial_bulk_volume_m3");
+    auto particles = [&](const std::string& prefix, ParticleSet& ps) {
+      if (H5Aexists(file, (prefix + "box_lo").c_str()) <= 0)
+        throw Error(fmt::format("{}: attribute '{}box_lo' missing: not a coupled checkpoint of this version", path, prefix));
+      ps.box_lo = rd.attr_vec3((prefix + "box_lo").c_str());
+      ps.box_hi = rd.attr_vec3((prefix + "box_hi").c_str());
+      std::size_t n = 0;
+      ps.id = rd.read<std::int64_t>(prefix + "id", H5T_NATIVE_INT64, 1, &n);
+      ps.type = rd.read<int>(prefix + "type", H5T_NATIVE_INT, 1, &rows);
+      auto pos = rd.read<double>(prefix + "position", H5T_NATIVE_DOUBLE, 3, &rows);
+      ps.radius = rd.read<double>(prefix + "radius", H5T_NATIVE_DOUBLE, 1, &rows);
+      if (ps.type.size() != n || pos.size() != 3 * n || ps.radius.size() != n)
+        throw Error(fmt::format("{}: the {}* datasets have different lengths", path, prefix));
+      for (std::size_t i = 0; i < n; ++i) ps.centre.push_back({pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]});
+    };
+    particles("initial.", c.initial);
+    particles("network.", c.network_particles);
   }
   return c;
 }

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -71,7 +72,10 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   // Inserted at 1/growth of the final radii: solid fraction ~ target / growth^3 ~ 8 %,
   // loose enough for insert/pack to place every particle without contacts.
   const double growth = 2.0;
-  const double youngs = 1.0e7, poisson = 0.3;
+  // Soft next to glass (63 GPa), for the time step; stiff enough that the capillary load
+  // (~10 kPa) strains the packing by ~0.5 % (Hertz: strain ~ (p / E)^(2/3)) and the grains do
+  // not rearrange much under it
+  const double youngs = 1.0e8, poisson = 0.3;
   double rmin = 1e300, mean_mass = 0;
   for (const auto& c : run.distribution.classes) {
     rmin = std::min(rmin, c.radius);
@@ -83,6 +87,15 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   const double v_quiet = 1e-5 * rmin / t_r;
   const double ke_threshold = 0.5 * static_cast<double>(run.particles) * mean_mass * v_quiet * v_quiet;
   const double damping = 4e-4 * mean_mass / t_r;  // fix viscous gamma, kg/s
+  // The coupled runs relax quasi-statically under capillary forces ~1e3 x the weight: a grain
+  // squeezed out between two that the liquid pulls together is a snap-through, and underdamped
+  // it flies off. Heavy numerical damping (a quarter of the explicit stability limit
+  // gamma dt / m < 1 of the lightest particle) turns it into a creep that stops where the grain
+  // is free.
+  double mmin = 1e300;
+  for (const auto& c : run.distribution.classes)
+    mmin = std::min(mmin, run.density * 4.0 / 3.0 * M_PI * std::pow(c.radius, 3));
+  const double coupling_damping = 0.25 * mmin / dt;
   const int seed = next_prime(100003 + 1009 * std::abs(run.seed));
 
   PackingOutcome out;
@@ -114,16 +127,19 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
       {"youngs", fmt::format("{:.6g}", youngs)},
       {"poisson", fmt::format("{:.6g}", poisson)},
       {"damping", fmt::format("{:.6g}", damping)},
+      {"coupling_damping", fmt::format("{:.6g}", coupling_damping)},
       {"ke_threshold", fmt::format("{:.6g}", ke_threshold)},
       {"skin", fmt::format("{:.6g}", 0.5 * rmin)},
+      {"p_target", fmt::format("{:.17g}", run.target_pressure_Pa)},
+      {"gravity", fmt::format("{:.17g}", run.gravity_m_s2)},
   };
   for (const auto& [k, v] : run.variables) vars[k] = v;
   if (rank == 0) {  // the contact model and time step, for scripts that continue from the restart
     std::ofstream f(run.out_dir + "/dem_settings.in");
     f << "# written by poredry pack: the DEM settings the packing was made with\n";
-    for (const char* k : {"dt", "youngs", "poisson", "damping", "skin"})
+    for (const char* k : {"dt", "youngs", "poisson", "damping", "coupling_damping", "skin", "ke_threshold", "gravity"})
       f << fmt::format("variable {} index {}\n", k, vars[k]);
-    f << "variable restitution index 0.3\nvariable friction index 0.1\n";
+    f << "variable restitution index 0.3\nvariable friction index 0.5\nvariable rolling_friction index 0.1\n";
   }
   for (const auto& [k, v] : vars) {
     std::string cmd = fmt::format("variable {} index \"{}\"", k, v);
@@ -133,11 +149,21 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   liggghts_detail::watch_log(out.log_path);
   lammps_file(lmp, script.data());
 
-  char ke_name[] = "ke_final";
-  if (auto* ke = static_cast<double*>(lammps_extract_variable(lmp, ke_name, nullptr))) {
-    out.kinetic_energy = *ke;
-    free(ke);
-  }
+  auto constant = [&](const char* name) {  // an equal-style variable the script left, NaN if none
+    std::string n = name;
+    double v = std::nan("");
+    if (auto* x = static_cast<double*>(lammps_extract_variable(lmp, n.data(), nullptr))) {
+      v = *x;
+      free(x);
+    }
+    return v;
+  };
+  out.kinetic_energy = constant("ke_final");
+  out.pressure_Pa = constant("p_final");
+  out.contacts_per_particle = constant("z_final");
+  out.compacted_pressure_Pa = constant("p_compacted");
+  out.compacted_contacts_per_particle = constant("z_compacted");
+  out.growth_factor = constant("g_final");
   if (auto* step = static_cast<long*>(lammps_extract_global(lmp, const_cast<char*>("ntimestep")))) out.steps = *step;
   liggghts_detail::unwatch_log();
   out.ke_threshold = ke_threshold;

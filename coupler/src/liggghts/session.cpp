@@ -11,13 +11,15 @@
 #include <liggghts/domain.h>
 #include <liggghts/fix.h>
 #include <liggghts/fix_external.h>
+#include <liggghts/input.h>
+#include <liggghts/variable.h>
 #include <liggghts/lammps.h>
 #include <liggghts/library.h>
 #include <liggghts/modify.h>
 #include <liggghts/update.h>
 
-#include "poredry/coupling.hpp"
 #include "poredry/error.hpp"
+#include "poredry/liggghts.hpp"
 #include "session_support.hpp"
 
 namespace poredry {
@@ -27,14 +29,37 @@ struct LiggghtsSession::Impl {
   void* handle = nullptr;
   LAMMPS_NS::LAMMPS* lmp = nullptr;
   // force per atom tag, identical on every rank (tags index it directly)
-  std::vector<double> force_by_tag;  // 3 * (max tag + 1)
+  // per atom tag (3 * (max tag + 1)), identical on every rank: the forces acting at the last
+  // set_forces (from) and the new ones (to), ramped between over ramp_steps from ramp_start
+  std::vector<double> from_by_tag, to_by_tag;
+  std::vector<double> ref_by_tag;  // empty: forces act anywhere
+  double valid_r2 = 0;
+  long ramp_start = 0, ramp_steps = 0;
 
-  static void callback(void* self, LAMMPS_NS::bigint, int nlocal, int* tag, double**, double** fext) {
+  double fraction(long step) const {
+    if (ramp_steps <= 0) return 1.0;
+    return std::clamp(static_cast<double>(step - ramp_start) / static_cast<double>(ramp_steps), 0.0, 1.0);
+  }
+  double acting(std::size_t t, int d, double frac) const {
+    const double a = 3 * t + d < from_by_tag.size() ? from_by_tag[3 * t + d] : 0.0;
+    const double b = 3 * t + d < to_by_tag.size() ? to_by_tag[3 * t + d] : 0.0;
+    return a + frac * (b - a);
+  }
+
+  static void callback(void* self, LAMMPS_NS::bigint step, int nlocal, int* tag, double** x, double** fext) {
     auto* m = static_cast<Impl*>(self);
-    const std::size_t n = m->force_by_tag.size() / 3;
+    const double frac = m->fraction(static_cast<long>(step));
+    const std::size_t n = m->ref_by_tag.size() / 3;
     for (int i = 0; i < nlocal; ++i) {
       const std::size_t t = static_cast<std::size_t>(tag[i]);
-      for (int d = 0; d < 3; ++d) fext[i][d] = t < n ? m->force_by_tag[3 * t + d] : 0.0;
+      bool on = true;
+      if (!m->ref_by_tag.empty()) {
+        on = t < n;
+        double d2 = 0;
+        for (int d = 0; on && d < 3; ++d) d2 += (x[i][d] - m->ref_by_tag[3 * t + d]) * (x[i][d] - m->ref_by_tag[3 * t + d]);
+        on = on && d2 <= m->valid_r2;
+      }
+      for (int d = 0; d < 3; ++d) fext[i][d] = on ? m->acting(t, d, frac) : 0.0;
     }
   }
 };
@@ -96,7 +121,57 @@ std::vector<T> gather_to_root(MPI_Comm comm, const std::vector<T>& local, MPI_Da
 }
 }  // namespace
 
-ParticleSet LiggghtsSession::gather() const {
+bool LiggghtsSession::is_root() const {
+  int rank = 0;
+  MPI_Comm_rank(impl_->comm, &rank);
+  return rank == 0;
+}
+
+void LiggghtsSession::on_root(const std::function<void()>& f) {
+  std::string msg;
+  if (is_root()) try {
+      f();
+    } catch (const std::exception& e) {
+      msg = e.what();
+      if (msg.empty()) msg = "unknown error";
+    }
+  int len = static_cast<int>(msg.size());
+  MPI_Bcast(&len, 1, MPI_INT, 0, impl_->comm);
+  if (len > 0) {
+    msg.resize(len);
+    MPI_Bcast(msg.data(), len, MPI_CHAR, 0, impl_->comm);
+    throw Error(msg);
+  }
+}
+
+std::int64_t LiggghtsSession::broadcast(std::int64_t value) {
+  MPI_Bcast(&value, 1, MPI_INT64_T, 0, impl_->comm);
+  return value;
+}
+
+double LiggghtsSession::kinetic_energy() {
+  auto* atom = impl_->lmp->atom;
+  double ke = 0;
+  for (int i = 0; i < atom->nlocal; ++i) {
+    const double* v = atom->v[i];
+    ke += 0.5 * atom->rmass[i] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  }
+  double total = 0;
+  MPI_Allreduce(&ke, &total, 1, MPI_DOUBLE, MPI_SUM, impl_->comm);
+  return total;
+}
+
+double LiggghtsSession::variable(const std::string& name) {
+  std::string n = name;
+  auto* vars = impl_->lmp->input->variable;
+  if (vars->find(n.data()) < 0) return std::nan("");
+  const char* text = vars->retrieve(n.data());  // index, equal, ... as text
+  char* end = nullptr;
+  const double v = text ? std::strtod(text, &end) : std::nan("");
+  return text && end != text ? v : std::nan("");
+}
+
+ParticleSet LiggghtsSession::gather() {
   std::vector<Vec3> dummy;
   return gather_forces(dummy);
 }
@@ -141,11 +216,49 @@ ParticleSet LiggghtsSession::gather_forces(std::vector<Vec3>& force) const {
 }
 
 void LiggghtsSession::set_forces(const std::vector<std::int64_t>& ids, const std::vector<Vec3>& force) {
-  std::int64_t maxtag = 0;
-  for (auto id : ids) maxtag = std::max(maxtag, id);
-  impl_->force_by_tag.assign(3 * static_cast<std::size_t>(maxtag + 1), 0.0);
-  for (std::size_t i = 0; i < ids.size(); ++i)
-    for (int d = 0; d < 3; ++d) impl_->force_by_tag[3 * ids[i] + d] = force[i][d];
+  ForceField f;
+  f.ids = ids;
+  f.force = force;
+  set_forces(f);
+}
+
+void LiggghtsSession::set_forces(const ForceField& root) {
+  ForceField f = root;
+  const std::int64_t n = broadcast(static_cast<std::int64_t>(f.ids.size()));
+  const std::int64_t limited = broadcast(f.reference.empty() ? 0 : 1);
+  f.ids.resize(n);
+  f.force.resize(n);
+  MPI_Bcast(f.ids.data(), static_cast<int>(n), MPI_INT64_T, 0, impl_->comm);
+  MPI_Bcast(f.force.data(), static_cast<int>(3 * n), MPI_DOUBLE, 0, impl_->comm);
+  MPI_Bcast(&f.ramp_steps, 1, MPI_LONG, 0, impl_->comm);
+  if (limited) {
+    f.reference.resize(n);
+    MPI_Bcast(f.reference.data(), static_cast<int>(3 * n), MPI_DOUBLE, 0, impl_->comm);
+    MPI_Bcast(&f.valid_radius, 1, MPI_DOUBLE, 0, impl_->comm);
+  }
+  Impl& m = *impl_;
+  std::int64_t maxtag = static_cast<std::int64_t>(std::max(m.from_by_tag.size(), m.to_by_tag.size()) / 3) - 1;
+  for (auto id : f.ids) maxtag = std::max(maxtag, id);
+  const std::size_t size = 3 * static_cast<std::size_t>(maxtag + 1);
+  // what acts now (a ramp may be under way) is where the next ramp starts
+  const long now = timestep();
+  const double frac = m.fraction(now);
+  std::vector<double> from(size);
+  for (std::size_t t = 0; t < size / 3; ++t)
+    for (int d = 0; d < 3; ++d) from[3 * t + d] = m.acting(t, d, frac);
+  m.from_by_tag = std::move(from);
+  m.to_by_tag.assign(size, 0.0);
+  for (std::size_t i = 0; i < f.ids.size(); ++i)
+    for (int d = 0; d < 3; ++d) m.to_by_tag[3 * f.ids[i] + d] = f.force[i][d];
+  m.ramp_start = now;
+  m.ramp_steps = f.ramp_steps;
+  m.ref_by_tag.clear();
+  m.valid_r2 = f.valid_radius * f.valid_radius;
+  if (limited) {
+    m.ref_by_tag.assign(size, 0.0);
+    for (std::size_t i = 0; i < f.ids.size(); ++i)
+      for (int d = 0; d < 3; ++d) m.ref_by_tag[3 * f.ids[i] + d] = f.reference[i][d];
+  }
 }
 
 void LiggghtsSession::run(long steps) { command(fmt::format("run {} post no", steps)); }

@@ -1,0 +1,305 @@
+// The coupled event loop: drying -> forces -> quasi-static DEM -> (two-way) rebuilt network.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "poredry/coupling.hpp"
+#include "poredry/error.hpp"
+
+namespace poredry {
+namespace {
+
+double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+// Largest distance a particle moved between two gathers of the same particles (only those
+// flagged in `only`, if given).
+double max_displacement(const ParticleSet& a, const ParticleSet& b, const std::vector<std::uint8_t>* only = nullptr) {
+  if (a.id != b.id) throw Error("the DEM's particles changed (ids differ between two gathers): particles were lost");
+  double m = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (only && !(*only)[i]) continue;
+    double d2 = 0;
+    for (int d = 0; d < 3; ++d) d2 += (a.centre[i][d] - b.centre[i][d]) * (a.centre[i][d] - b.centre[i][d]);
+    m = std::max(m, d2);
+  }
+  return std::sqrt(m);
+}
+
+}  // namespace
+
+CoupledDrying::CoupledDrying(DemBackend& dem, const CouplingOptions& opt, const NetworkOptions& network,
+                             const DryingOptions& drying, const DemParameters& par)
+    : dem_(dem), opt_(opt), net_opt_(network), dry_opt_(drying), dem_par_(par) {
+  ke_threshold_ = opt_.relax_kinetic_energy_J > 0 ? opt_.relax_kinetic_energy_J : par.kinetic_energy_threshold_J;
+  if (!(ke_threshold_ > 0) || !std::isfinite(ke_threshold_))
+    throw Error("[coupling] relax_kinetic_energy_J: no kinetic-energy threshold for the quasi-static relaxation (set "
+                "it, or let the script define the variable ke_threshold as poredry pack's dem_settings.in does)");
+  if (opt_.relax_chunk_steps < 1) throw Error("[coupling] relax_chunk_steps must be at least 1");
+}
+
+CoupledDrying::~CoupledDrying() = default;
+
+// Chunks of DEM steps until the kinetic energy is below the threshold at two checks in a row
+// (one low value can be the turning point of an oscillation), at most relax_max_steps.
+long CoupledDrying::relax(double& ke, bool& capped, std::int64_t& rebuilds) {
+  long steps = 0;
+  int quiet = 0;
+  capped = false;
+  rebuilds = 0;
+  for (;;) {
+    if (steps >= opt_.relax_max_steps) {
+      capped = true;
+      break;
+    }
+    const long chunk = std::min(opt_.relax_chunk_steps, opt_.relax_max_steps - steps);
+    double t = now_s();
+    dem_.run(chunk);
+    steps += chunk;
+    ramp_left_ -= chunk;
+    ke = dem_.kinetic_energy();
+    timing_.dem += now_s() - t;
+    if (opt_.two_way && rebuilds < opt_.max_rebuilds_per_event) {
+      t = now_s();
+      ParticleSet now = dem_.gather();
+      timing_.gather += now_s() - t;
+      std::int64_t moved = 0;
+      dem_.on_root([&] {
+        moved = max_displacement(built_all_, now, &forced_) > rebuild_tolerance_m_;
+      });
+      if (dem_.broadcast(moved)) {
+        dem_.on_root([&] { rebuild(now); });
+        apply_forces(opt_.force_ramp_steps);
+        ++rebuilds;
+        quiet = 0;
+        continue;
+      }
+    }
+    quiet = ke < ke_threshold_ && ramp_left_ <= 0 ? quiet + 1 : 0;  // at rest under the full forces
+    if (quiet >= 2) break;
+  }
+  return steps;
+}
+
+void CoupledDrying::apply_forces(long ramp_steps) {
+  ForceField field;
+  dem_.on_root([&] {
+    const double t = now_s();
+    forces_ = force_model_->evaluate(dry_->pore_pressures());
+    for (std::size_t i = 0; i < forces_.particle.size(); ++i)
+      for (double v : forces_.particle[i])
+        if (!std::isfinite(v))
+          throw Error(fmt::format("internal: the capillary force on particle {} is not finite (event {})",
+                                  built_.id[i], event_));
+    field.ids = built_.id;  // particles outside the network (on top of the sample) get no force
+    field.force = forces_.particle;
+    // the particles whose motion makes the forces stale: those that carry one (a grain of the
+    // dry region, a rattler, may move without changing any force)
+    forced_.assign(built_all_.size(), 0);
+    for (std::size_t i = 0, k = 0; i < built_.size(); ++i) {
+      while (k < built_all_.size() && built_all_.id[k] != built_.id[i]) ++k;  // both sorted by id
+      const auto& f = forces_.particle[i];
+      if (k < built_all_.size()) forced_[k] = f[0] != 0 || f[1] != 0 || f[2] != 0;
+    }
+    field.ramp_steps = ramp_steps;
+    // two-way: a force holds only near the geometry it was computed on (ten rebuild
+    // tolerances: the check after each chunk rebuilds long before, unless the rebuilds of the
+    // event ran out); one-way (the paper) applies it wherever the particle goes
+    if (opt_.two_way) {
+      field.reference = built_.centre;
+      field.valid_radius = 10.0 * rebuild_tolerance_m_;
+    }
+    timing_.forces += now_s() - t;
+  });
+  dem_.set_forces(field);
+  ramp_left_ = ramp_steps;
+}
+
+void CoupledDrying::build(const ParticleSet& gathered) {
+  ParticleSet sample = coupled_sample(gathered);
+  force_model_.reset();
+  dry_.reset();
+  net_ = std::make_unique<Network>(build_network(sample, net_opt_));
+  dry_ = std::make_unique<Drying>(*net_, dry_opt_);
+  force_model_ = std::make_unique<CapillaryForceModel>(*net_, sample);
+  built_ = std::move(sample);
+  built_all_ = gathered;
+}
+
+void CoupledDrying::rebuild(const ParticleSet& gathered) {
+  const double t = now_s();
+  ParticleSet sample = coupled_sample(gathered);
+  auto net = std::make_unique<Network>(build_network(sample, net_opt_));
+  LiquidTransfer tr = transfer_liquid(*net_, built_, dry_->liquid_volume(), *net, sample);
+  if (tr.max_body_error > 1e-12)
+    throw Error(fmt::format("internal: the liquid transfer to the rebuilt network lost {:.3g} of a body's mass",
+                            tr.max_body_error));
+  auto dry = std::make_unique<Drying>(*net, dry_opt_);
+  const DryingState old = dry_->state();
+  DryingState st = dry->state();
+  st.time_s = old.time_s;
+  st.evaporated_kg = old.evaporated_kg;
+  st.evaporated_compensation_kg = old.evaporated_compensation_kg;
+  st.liquid_volume = tr.liquid;
+  double total = 0;
+  for (std::size_t p = 0; p < tr.liquid.size(); ++p) {
+    st.gas[p] = tr.liquid[p] > 0 ? 0 : 1;
+    total += tr.liquid[p];
+  }
+  st.liquid_total_m3 = total;
+  st.jumps_since_solve = 1 << 30;  // the new gas region is solved before the next jump
+  st.changed.clear();
+  dry->restore(st);
+  expelled_kg_ += tr.expelled_m3 * dry_opt_.liquid_density_kg_m3;
+  auto forces = std::make_unique<CapillaryForceModel>(*net, sample);
+  // the old drying refers to the old network: replace it first
+  dry_ = std::move(dry);
+  net_ = std::move(net);
+  force_model_ = std::move(forces);
+  built_ = std::move(sample);
+  built_all_ = gathered;
+  ++rebuilds_;
+  timing_.rebuild += now_s() - t;
+}
+
+void CoupledDrying::finish_start(const ParticleSet& gathered) {
+  current_ = gathered;
+  double rmin = HUGE_VAL;
+  for (double r : gathered.radius) rmin = std::min(rmin, r);
+  rebuild_tolerance_m_ = opt_.rebuild_displacement * rmin;
+  initial_bulk_ = packing_mechanics(initial_, dem_par_.youngs_Pa, dem_par_.poisson).bulk_volume_m3;
+}
+
+void CoupledDrying::set_up() {
+  dem_.set_forces(ForceField{});
+  const ParticleSet before = dem_.gather();
+  double ke = 0;
+  bool capped = false;
+  std::int64_t rebuilds = 0;
+  const bool two_way = opt_.two_way;
+  opt_.two_way = false;  // no network yet: nothing to rebuild
+  relax(ke, capped, rebuilds);
+  opt_.two_way = two_way;
+  const ParticleSet after = dem_.gather();
+  dem_.on_root([&] {
+    if (after.size() < 4) throw Error(fmt::format("the DEM holds {} particles: a pore network needs at least 4", after.size()));
+    set_up_displacement_ = max_displacement(before, after);
+    if (capped)
+      spdlog::warn("the start did not come to rest within relax_max_steps = {} (kinetic energy {:.3g} J, threshold "
+                   "{:.3g} J)",
+                   opt_.relax_max_steps, ke, ke_threshold_);
+    initial_ = after;
+    // one-way: the network of the packing as given (identical for every rank count; the
+    // relaxation above moves it by round-off where it was at rest), two-way: of the relaxed one
+    build(opt_.two_way ? after : before);
+    initial_mass_ = dry_->initial_liquid_mass();
+    finish_start(after);
+  });
+}
+
+void CoupledDrying::resume(const CouplingState& st) {
+  const ParticleSet now = dem_.gather();
+  dem_.on_root([&] {
+    initial_ = st.initial;
+    build(st.network_particles);
+    dry_->restore(st.drying);
+    event_ = st.event + 1;
+    jumps_ = st.jumps;
+    rebuilds_ = st.rebuilds;
+    initial_mass_ = st.initial_mass_kg;
+    expelled_kg_ = st.expelled_kg;
+    finish_start(now);
+    initial_bulk_ = st.initial_bulk_volume_m3;
+  });
+  event_ = dem_.broadcast(event_);
+  apply_forces(0);  // what acted at the checkpoint: the next event ramps from there
+}
+
+double CoupledDrying::liquid_mass_balance_error() const {
+  if (!(initial_mass_ > 0)) return 0.0;
+  return std::abs(initial_mass_ - dry_->liquid_mass() - dry_->evaporated_mass() - expelled_kg_) / initial_mass_;
+}
+
+CouplingState CoupledDrying::state() const {
+  CouplingState s;
+  s.event = event_ - 1;
+  s.jumps = jumps_;
+  s.rebuilds = rebuilds_;
+  s.initial_mass_kg = initial_mass_;
+  s.expelled_kg = expelled_kg_;
+  s.initial_bulk_volume_m3 = initial_bulk_;
+  s.network_particles = built_;
+  s.initial = initial_;
+  s.drying = dry_->state();
+  return s;
+}
+
+bool CoupledDrying::advance(EventRecord& rec) {
+  dem_.on_root([&] {
+    const double t = now_s();
+    JumpRecord jr;
+    for (int k = 0; k < opt_.jumps_per_event && dry_->step(jr); ++k) ++jumps_;
+    timing_.drying += now_s() - t;
+    if (!stop_request_.empty()) stop_reason_ = stop_request_;
+    else if (dry_->done()) stop_reason_ = dry_->stop_reason();
+    else if (dry_->saturation() <= opt_.end_saturation) stop_reason_ = "end_saturation reached";
+    else if (opt_.end_time_s > 0 && dry_->time() >= opt_.end_time_s) stop_reason_ = "end_time_s reached";
+    else if (opt_.max_events > 0 && event_ + 1 >= opt_.max_events) stop_reason_ = "max_events reached";
+  });
+  apply_forces(opt_.force_ramp_steps);
+  dem_.on_root([&] {
+    rec = EventRecord{};
+    rec.event = event_;
+    rec.time_s = dry_->time();
+    rec.saturation = dry_->saturation();
+    rec.n_jumps = jumps_;
+    rec.n_clusters = dry_->n_clusters();
+    Vec3 total{0, 0, 0};
+    for (const auto& v : forces_.particle) {
+      rec.max_force_N = std::max(rec.max_force_N, std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+      for (int d = 0; d < 3; ++d) total[d] += v[d];
+    }
+    for (const auto& v : forces_.wall)
+      for (int d = 0; d < 3; ++d) total[d] += v[d];
+    rec.net_force_N = std::sqrt(total[0] * total[0] + total[1] * total[1] + total[2] * total[2]);
+  });
+  double ke = 0;
+  bool capped = false;
+  std::int64_t rebuilds = 0;
+  const long steps = relax(ke, capped, rebuilds);
+  const double t = now_s();
+  ParticleSet now = dem_.gather();
+  timing_.gather += now_s() - t;
+  dem_.on_root([&] {
+    rec.relax_steps = steps;
+    rec.relax_capped = capped;
+    rec.kinetic_energy_J = ke;
+    rec.rebuilds_in_event = rebuilds;
+    rec.dem_step = dem_.timestep();
+    rec.max_displacement_m = max_displacement(current_, now);
+    rec.displacement_since_build_m = max_displacement(built_all_, now);
+    current_ = now;
+    rec.mechanics = packing_mechanics(now, dem_par_.youngs_Pa, dem_par_.poisson);
+    rec.volumetric_strain = initial_bulk_ > 0 ? rec.mechanics.bulk_volume_m3 / initial_bulk_ - 1.0 : 0.0;
+    if (!opt_.two_way && rec.displacement_since_build_m > rebuild_tolerance_m_ && !warned_one_way_) {
+      warned_one_way_ = true;
+      spdlog::warn("one-way coupling: a particle has moved {:.3g} m ({:.3g} of the smallest radius) since the network "
+                   "was built; its forces are no longer those of the particles' positions (mode = \"two-way\" "
+                   "rebuilds the network)",
+                   rec.displacement_since_build_m,
+                   rec.displacement_since_build_m / rebuild_tolerance_m_ * opt_.rebuild_displacement);
+    }
+    rec.n_rebuilds = rebuilds_;
+    rec.n_pores = static_cast<std::int64_t>(net_->n_pores());
+    rec.expelled_kg = expelled_kg_;
+    rec.evaporated_kg = dry_->evaporated_mass();
+    rec.mass_balance_error = liquid_mass_balance_error();
+  });
+  const bool stop = dem_.broadcast(stop_reason_.empty() ? 0 : 1) != 0;
+  ++event_;
+  return !stop;
+}
+
+}  // namespace poredry
