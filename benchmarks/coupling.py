@@ -1,54 +1,88 @@
-"""Coupling overhead: time per event spent in the drying, the forces, the exchange (broadcast
-+ callback table) and the gather, against the time in DEM steps, for 2k and 20k particles on
-1 and 2 ranks. Packs each size once (or reuses --work), runs `poredry couple` for a fixed
-number of events at the default dem_steps_per_event, and writes
-benchmarks/results/coupling.csv. Not a test.
+"""Coupled drying, two-way against one-way: where the time goes (DEM relaxation, network
+rebuilds with the liquid transfer, drying, forces, gather), how many rebuilds, the final
+shrinkage, and what the two-way coupling changes in the drying (total drying time and E/E0
+at S = 0.9, 0.5, 0.2 against the one-way run). Packs each size once (or reuses --work),
+runs `poredry couple` to the end with liggghts_inputs/couple_default.toml in both modes,
+and writes benchmarks/results/coupling.csv. Not a test.
 
-    .venv/bin/python benchmarks/coupling.py [--sizes 2000 20000] [--events 40]
+    .venv/bin/python benchmarks/coupling.py [--sizes 2000] [--max-events N]
 """
 import argparse
 import json
 from pathlib import Path
+
+import numpy as np
 
 from results_table import print_row, run, write_table
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def curve(out):
+    rows = np.genfromtxt(out / "coupling.csv", delimiter=",", names=True)
+    return {k: rows[k] for k in rows.dtype.names}
+
+
+def rate_at(c, e0, saturations):
+    """E/E0 per event (evaporated mass over the event's drying time), interpolated at S."""
+    t, m, s = c["time_s"], c["evaporated_kg"], c["saturation"]
+    e = np.diff(m) / np.maximum(np.diff(t), 1e-300) / e0
+    smid = 0.5 * (s[1:] + s[:-1])
+    order = np.argsort(smid)
+    return [float(np.interp(x, smid[order], e[order])) if smid.min() <= x <= smid.max() else float("nan")
+            for x in saturations]
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sizes", type=int, nargs="+", default=[2000, 20000])
-    ap.add_argument("--events", type=int, default=40)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[2000])
+    ap.add_argument("--max-events", type=int, default=0, help="stop each run after N events (0: to the end)")
     ap.add_argument("--work", default="/tmp/poredry-bench-couple")
+    ap.add_argument("--reuse", action="store_true", help="keep runs already finished in --work (their summary's wall time)")
     ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "coupling.csv"))
     args = ap.parse_args()
     work = Path(args.work)
     rows = []
+    base = (ROOT / "liggghts_inputs" / "couple_default.toml").read_text()
     for n in args.sizes:
         pack = work / f"poly{n}"
         if not (pack / "packing.restart").exists():
             run([args.bin, "pack", "--preset", "poly", "--particles", n, "--out", pack, "--quiet"])
-        cfg = work / "couple.toml"
-        cfg.write_text(f"[coupling]\nmax_events = {args.events}\noutput_every = 1000000\n")
-        for ranks in (1, 2):
-            out = work / f"couple-{n}-{ranks}"
-            run([args.bin, "couple", "--in", ROOT / "liggghts_inputs" / "couple.in", "--config", cfg, "--out", out,
-                 "--var", "pack", pack, "--quiet"], ranks)
+        result = {}
+        for mode in ("two-way", "one-way"):
+            cfg = work / f"couple-{mode}.toml"
+            text = base.replace('mode = "two-way"', f'mode = "{mode}"')
+            if args.max_events:
+                text += f"max_events = {args.max_events}\n"
+            cfg.write_text(text)
+            out = work / f"couple-{n}-{mode}"
+            if args.reuse and (out / "summary.json").exists():
+                wall = json.loads((out / "summary.json").read_text())["wall_time_s"]
+            else:
+                wall = run([args.bin, "couple", "--in", ROOT / "liggghts_inputs" / "couple.in", "--config", cfg,
+                            "--out", out, "--var", "pack", pack, "--quiet"])
             s = json.loads((out / "summary.json").read_text())
+            c = curve(out)
+            result[mode] = (s, c)
             t = s["timing_s"]
             ev = s["events"]
-            rows.append({"particles": n, "ranks": ranks, "events": ev,
-                         "dem_steps_per_event": s["options"]["dem_steps_per_event"],
-                         "dem_ms_per_event": round(1e3 * t["dem"] / ev, 3),
-                         "drying_ms_per_event": round(1e3 * t["drying"] / ev, 3),
-                         "forces_ms_per_event": round(1e3 * t["forces"] / ev, 3),
-                         "exchange_ms_per_event": round(1e3 * t["exchange"] / ev, 4),
-                         "gather_ms_per_event": round(1e3 * t["gather"] / ev, 4),
-                         "coupling_percent_of_dem": round(100 * t["coupling_over_dem"], 2)})
+            e = rate_at(c, s["free_surface_rate_kg_s"], (0.9, 0.5, 0.2))
+            rows.append({"particles": n, "mode": mode, "events": ev, "wall_s": round(wall, 1),
+                         "dem_s": round(t["dem"], 1), "rebuild_s": round(t["rebuild"], 1),
+                         "drying_s": round(t["drying"], 2), "forces_s": round(t["forces"], 2),
+                         "gather_s": round(t["gather"], 2), "rebuilds": s["network_rebuilds"],
+                         "dem_steps": s["dem_steps"], "relaxations_capped": s["relaxations_capped"],
+                         "drying_time_s": round(s["total_drying_time_s"], 1),
+                         "E/E0 at S=0.9": round(e[0], 4), "E/E0 at S=0.5": round(e[1], 4),
+                         "E/E0 at S=0.2": round(e[2], 4),
+                         "min_volumetric_strain": round(float(c["volumetric_strain"].min()), 5),
+                         "final_volumetric_strain": round(s["final_volumetric_strain"], 5),
+                         "mass_balance_error": s["mass_balance_error"]})
             print_row(rows[-1])
+        (s2, _), (s1, _) = result["two-way"], result["one-way"]
+        print(f"{n} particles: two-way drying time {s2['total_drying_time_s']:.1f} s against one-way "
+              f"{s1['total_drying_time_s']:.1f} s ({100 * (s2['total_drying_time_s'] / s1['total_drying_time_s'] - 1):+.2f} %)")
     write_table(rows, args.out)
 
 

@@ -7,9 +7,9 @@ For each option: wall time, speed-up over exact, and the error against exact: to
 time (relative), the saturation curve (max |dS| at equal normalised time t/t_dry), the
 normalised drying-rate curve (max |d(E/E0)| at equal saturation). `msp` against `inscribed` is
 another model, not an approximation: its distance is reported the same way. Coupled runs
-(a 500-particle poly packing, one-way coupling) vary jumps_per_event and dem_steps_per_event
+(a 500-particle poly packing, two-way coupling) vary jumps_per_event and rebuild_displacement
 and report the force field's relative RMS difference over the particles at S = 0.9, 0.5,
-0.2 against one jump per event. Writes benchmarks/results/tradeoff.csv and tradeoff.png
+0.2 against 10 jumps per event (the network particles of the two runs matched by id). Writes benchmarks/results/tradeoff.csv and tradeoff.png
 (speed-up vs error, log axes).
 """
 import argparse
@@ -98,12 +98,13 @@ def couple_rows(args, work):
     pack = work / "couple-poly500"
     if not (pack / "packing.restart").exists():
         run([args.bin, "pack", "--preset", "poly", "--particles", 500, "--seed", 1, "--out", pack, "--quiet"])
-    variants = [(1, 10), (5, 10), (20, 10), (100, 10), (20, 50), (20, 200)]
+    # (jumps per event, rebuild tolerance in smallest radii): two-way, the default coupling
+    variants = [(10, 0.05), (20, 0.05), (50, 0.05), (100, 0.05), (50, 0.1), (50, 0.2)]
     rows, ref, ref_wall = [], None, None
-    for jpe, steps in variants:
+    for jpe, tol in variants:
         f = work / "couple.toml"
-        f.write_text(f"[coupling]\njumps_per_event = {jpe}\ndem_steps_per_event = {steps}\noutput_every = 1\n")
-        out = work / f"couple-{jpe}-{steps}"
+        f.write_text(f"[coupling]\njumps_per_event = {jpe}\nrebuild_displacement = {tol}\noutput_every = 1\n")
+        out = work / f"couple-{jpe}-{tol}"
         run([args.bin, "couple", "--in", ROOT / "liggghts_inputs" / "couple.in", "--config", f, "--out", out, "--var",
              "pack", pack, "--quiet"])
         r = poredry.load_run(out)
@@ -114,9 +115,10 @@ def couple_rows(args, work):
         for target in (0.9, 0.5, 0.2):
             a = min(r["snapshots"], key=lambda s: abs(s["saturation"] - target))
             b = min(ref["snapshots"], key=lambda s: abs(s["saturation"] - target))
-            fa, fb = a["particle.capillary_force"], b["particle.capillary_force"]
+            common, ia, ib = np.intersect1d(a["particle.id"], b["particle.id"], return_indices=True)
+            fa, fb = a["particle.capillary_force"][ia], b["particle.capillary_force"][ib]
             errs.append(np.sqrt(np.mean(np.sum((fa - fb) ** 2, axis=1)) / np.mean(np.sum(fb ** 2, axis=1))))
-        rows.append({"packing": "poly500 coupled", "option": f"jumps_per_event={jpe} dem_steps_per_event={steps}",
+        rows.append({"packing": "poly500 coupled", "option": f"jumps_per_event={jpe} rebuild_displacement={tol}",
                      "pores": r["summary"]["n_pores"], "wall_s": round(wall, 3), "speedup": round(ref_wall / wall, 2),
                      "drying_time_s": r["summary"]["total_drying_time_s"],
                      "err_drying_time": f"{abs(r['summary']['total_drying_time_s'] / ref['summary']['total_drying_time_s'] - 1):.3g}",

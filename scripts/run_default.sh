@@ -2,8 +2,8 @@
 # The main job on the built-in default scene (DESIGN.md section 1): installs what is
 # missing, builds, packs the `poly` aggregate (2,000 spheres, radii 50-150 um) with
 # LIGGGHTS, builds its pore network, dries it (exact mode, 1 mm boundary layer into dry air at
-# 20 C) and runs the one-way coupled DEM with the capillary forces. Results in runs/default/
-# (or $1).
+# 20 C) and runs the two-way coupled DEM with the capillary forces (the aggregate shrinks as
+# it dries). Results in runs/default/ (or $1).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
@@ -21,4 +21,5 @@ echo "[run] packing: $out/pack/summary.json and $out/pack/packing.dump"
 echo "[run] network: $out/network.h5; for ParaView: $out/vtk/{pores,throats,particles}.vtp"
 echo "[run] drying curve: $out/dry/drying.csv (summary $out/dry/summary.json, states $out/dry/snapshots.h5)"
 echo "[run] figures: $out/figures/drying_curves.png, clusters.png, force_field_couple.png"
+echo "[run] shrinkage (coupled drying curve, volumetric strain against saturation and time): $out/figures/shrinkage.png"
 echo "[run] coupled DEM: $out/couple/coupling.csv, forces per event $out/couple/events.h5, ParaView $out/couple/vtk/particles_*.vtp"

@@ -3,7 +3,9 @@
     python -m poredry.plot DIR [DIR ...] --out FIG_DIR [--saturations 0.9 0.5 0.2]
 
 writes drying_curves.png/.pdf and clusters.png/.pdf into FIG_DIR, and for every run that
-saved capillary forces (`poredry couple`, or `poredry dry --forces`) force_field_NAME.png/.pdf.
+saved capillary forces (`poredry couple`, or `poredry dry --forces`) force_field_NAME.png/.pdf,
+and for coupled runs shrinkage.png/.pdf (drying curve, volumetric strain against saturation and
+time).
 """
 import argparse
 from pathlib import Path
@@ -138,6 +140,38 @@ def force_field(run, saturations=(0.9, 0.5, 0.2), normal="y", thickness=None, ax
     return fig
 
 
+def shrinkage(runs, axes=None):
+    """The mechanical response of coupled runs (coupling.csv): the drying curve S(t), the
+    volumetric strain against saturation and against time, one line per run."""
+    if axes is None:
+        fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    else:
+        fig = axes[0].figure
+    ax_sat, ax_es, ax_et = axes
+    for run in runs:
+        c = run["curve"]
+        t = c["time_s"] / 3600.0
+        label = _label(run)
+        ax_sat.plot(t, c["saturation"], label=label)
+        ax_es.plot(c["saturation"], 100 * c["volumetric_strain"], label=label)
+        ax_et.plot(t, 100 * c["volumetric_strain"], label=label)
+    ax_sat.set_xlabel("drying time [h]")
+    ax_sat.set_ylabel("saturation S [-]")
+    ax_sat.set_title("drying curve")
+    ax_es.set_xlabel("saturation S [-]")
+    ax_es.invert_xaxis()  # drying goes left to right
+    ax_es.set_ylabel("volumetric strain [%]")
+    ax_es.set_title("shrinkage against saturation")
+    ax_et.set_xlabel("drying time [h]")
+    ax_et.set_ylabel("volumetric strain [%]")
+    ax_et.set_title("shrinkage against time")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    if len(runs) > 1:
+        ax_sat.legend()
+    return fig
+
+
 def _save(fig, out, name):
     for ext in ("png", "pdf"):
         fig.savefig(out / f"{name}.{ext}", dpi=150)
@@ -161,6 +195,9 @@ def main(argv=None):
     if dried:
         _save(drying_curves(dried), out, "drying_curves")
         _save(clusters(dried), out, "clusters")
+    coupled = [r for r in runs if r.get("kind") == "couple" and "volumetric_strain" in r.get("curve", {})]
+    if coupled:
+        _save(shrinkage(coupled), out, "shrinkage")
     for run in runs:
         if force_snapshots(run):
             _save(force_field(run, args.saturations, thickness=args.slab), out, f"force_field_{run['path'].name}")
