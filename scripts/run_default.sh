@@ -14,7 +14,7 @@ mkdir -p "$out"
 ./build/poredry network "$out/pack/packing.dump" --out "$out/network.h5" --vtk "$out/vtk"
 ./build/poredry dry --network "$out/network.h5" --out "$out/dry" --snapshot-every 1000
 ./build/poredry couple --in liggghts_inputs/couple.in --config liggghts_inputs/couple_default.toml \
-  --out "$out/couple" --var pack "$out/pack" --quiet
+  --out "$out/couple" --var pack "$out/pack"
 .venv/bin/python -m poredry.plot "$out/dry" "$out/couple" --out "$out/figures"
 echo
 echo "[run] packing: $out/pack/summary.json and $out/pack/packing.dump"

@@ -213,12 +213,16 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
         for (auto id : run.particles().id) f.push_back(by_id.count(id) ? by_id[id] : Vec3{0, 0, 0});
         io::write_particles_vtk(fmt::format("{}/vtk/particles_{:06d}.vtp", a.out, rec.event), run.particles(), &f);
       }
-      if (!a.quiet)
+      if (!a.quiet) {
+        // time left, from the liquid left at the mean pace so far (the events slow down late)
+        const double done = 1.0 - rec.saturation, wall = elapsed();
+        const std::string left = done > 0.01 ? fmt::format("{:.0f} s", wall * rec.saturation / done) : "?";
         spdlog::info("event {} saturation {:.4f} drying time {:.4g} s, {} clusters, max force {:.3g} N; DEM {} steps{}, "
-                     "moved {:.3g} m, strain {:.3g}, {} rebuilds; wall {:.1f} s",
+                     "moved {:.3g} m, strain {:.3g}, {} rebuilds; wall {:.1f} s, about {} left",
                      rec.event, rec.saturation, rec.time_s, rec.n_clusters, rec.max_force_N, rec.relax_steps,
                      rec.relax_capped ? " (CAP)" : "", rec.max_displacement_m, rec.volumetric_strain, rec.n_rebuilds,
-                     elapsed());
+                     wall, left);
+      }
     });
     const bool interrupted = dem.broadcast(dem.is_root() && run.stop_reason() == "interrupted" ? 1 : 0) != 0;
     if (interrupted || (more && co.checkpoint_every > 0 && run.events_done() % co.checkpoint_every == 0)) {
