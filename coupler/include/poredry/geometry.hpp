@@ -105,6 +105,18 @@ struct SampleBox {
   }
 };
 
+// A face of a wall cell, as both the network (its void area) and the forces (normal, sectors,
+// contact-line arcs) see it: through two centres a, b and the direction of box face f (a strip
+// from the centres down to the wall), or through one centre a and the directions of faces f0
+// and f1 (a corner; opposite faces never meet: area 0).
+struct WallFace {
+  double area;                  // full area of the face, m^2
+  std::array<double, 2> angle;  // interior angle at each centre (a corner has one), rad
+  Vec3 normal;                  // unit, orientation not fixed
+};
+WallFace strip_face(const Vec3& a, const Vec3& b, int f, const SampleBox& box);
+WallFace corner_face(const Vec3& a, int f0, int f1, const SampleBox& box);
+
 // Corners of a cell with wall vertices, clipped by the box: every particle centre
 // projected on every subset of the cell's walls that meet (the ray towards a wall ends on
 // its plane; opposite faces never meet).

@@ -64,23 +64,19 @@ Face facet(const std::vector<std::size_t>& real_idx, const std::vector<int>& wal
       f.arc.push_back(th * r(k));
     }
   } else if (walls.size() == 1) {
-    Vec3 n = box.normal(walls[0]);
-    Vec3 a = x(0), b = x(1);
-    f.normal = unit(g::cross(g::sub(b, a), n));
-    double ha = box.distance(walls[0], a), hb = box.distance(walls[0], b);
-    f.area = 0.5 * (ha + hb) * g::norm(g::sub(box.project(walls[0], a), box.project(walls[0], b)));
-    double ta = g::interior_angle(a, b, g::add(a, n)), tb = g::interior_angle(b, a, g::add(b, n));
+    const g::WallFace w = g::strip_face(x(0), x(1), walls[0], box);  // the network's throat face too
+    f.normal = w.normal;
+    f.area = w.area;
     f.sphere = {real_idx[0], real_idx[1]};
-    f.solid = {0.5 * ta * r(0) * r(0), 0.5 * tb * r(1) * r(1)};
-    f.arc = {ta * r(0), tb * r(1)};
+    f.solid = {0.5 * w.angle[0] * r(0) * r(0), 0.5 * w.angle[1] * r(1) * r(1)};
+    f.arc = {w.angle[0] * r(0), w.angle[1] * r(1)};
   } else if (walls.size() == 2) {
-    Vec3 n0 = box.normal(walls[0]), n1 = box.normal(walls[1]);
-    f.normal = unit(g::cross(n0, n1));
-    f.area = box.distance(walls[0], x(0)) * box.distance(walls[1], x(0));
-    double th = std::acos(std::clamp(g::dot(n0, n1), -1.0, 1.0));
+    const g::WallFace w = g::corner_face(x(0), walls[0], walls[1], box);
+    f.normal = w.normal;
+    f.area = w.area;
     f.sphere = {real_idx[0]};
-    f.solid = {0.5 * th * r(0) * r(0)};
-    f.arc = {th * r(0)};
+    f.solid = {0.5 * w.angle[0] * r(0) * r(0)};
+    f.arc = {w.angle[0] * r(0)};
   }
   if (g::dot(f.normal, toward) < 0) f.normal = g::scale(f.normal, -1.0);
   return f;

@@ -309,4 +309,26 @@ std::vector<Vec3> clipped_corners(const std::vector<Vec3>& centres, const std::v
   return pts;
 }
 
+WallFace strip_face(const Vec3& a, const Vec3& b, int f, const SampleBox& box) {
+  const Vec3 n = SampleBox::normal(f);
+  WallFace w;
+  w.area = 0.5 * (box.distance(f, a) + box.distance(f, b)) * norm(sub(box.project(f, a), box.project(f, b)));
+  w.angle = {interior_angle(a, b, add(a, n)), interior_angle(b, a, add(b, n))};
+  const Vec3 c = cross(sub(b, a), n);
+  const double l = norm(c);
+  w.normal = l > 0 ? scale(c, 1.0 / l) : Vec3{0, 0, 0};
+  return w;
+}
+
+WallFace corner_face(const Vec3& a, int f0, int f1, const SampleBox& box) {
+  const Vec3 n0 = SampleBox::normal(f0), n1 = SampleBox::normal(f1);
+  WallFace w;
+  w.area = SampleBox::axis(f0) == SampleBox::axis(f1) ? 0.0 : box.distance(f0, a) * box.distance(f1, a);
+  w.angle = {std::acos(std::clamp(dot(n0, n1), -1.0, 1.0)), 0.0};
+  const Vec3 c = cross(n0, n1);
+  const double l = norm(c);
+  w.normal = l > 0 ? scale(c, 1.0 / l) : Vec3{0, 0, 0};
+  return w;
+}
+
 }  // namespace poredry::geometry

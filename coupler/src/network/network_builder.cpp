@@ -416,23 +416,20 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
         // a strip between particles and walls, bounded by the centres and their feet
         double area;
         double sector = 0, segment = 0, lens = 0;
-        if (real.size() == 2) {
+        if (real.size() == 2) {  // the face the forces see too (geometry::strip_face)
           const Vertex &p = real[0], &q = real[1];
           int f = faces[0];
-          double hp = box.distance(f, p.x), hq = box.distance(f, q.x);
-          double lateral = g::norm(g::sub(box.project(f, p.x), box.project(f, q.x)));
-          area = 0.5 * (hp + hq) * lateral;
-          Vec3 n = box.normal(f);
-          sector = 0.5 * g::interior_angle(p.x, q.x, g::add(p.x, n)) * p.r * p.r +
-                   0.5 * g::interior_angle(q.x, p.x, g::add(q.x, n)) * q.r * q.r;
+          const g::WallFace w = g::strip_face(p.x, q.x, f, box);
+          area = w.area;
+          sector = 0.5 * w.angle[0] * p.r * p.r + 0.5 * w.angle[1] * q.r * q.r;
           lens = 0.5 * g::lens_area(p.r, q.r, g::norm(g::sub(q.x, p.x)));
-          segment = 0.5 * (g::segment_area(p.r, hp) + g::segment_area(q.r, hq));
+          segment = 0.5 * (g::segment_area(p.r, box.distance(f, p.x)) + g::segment_area(q.r, box.distance(f, q.x)));
         } else {  // one particle in the corner of two walls (a box edge)
           const Vertex& p = real[0];
-          double h0 = box.distance(faces[0], p.x), h1 = box.distance(faces[1], p.x);
-          area = (box.axis(faces[0]) == box.axis(faces[1])) ? 0.0 : h0 * h1;
-          sector = 0.25 * M_PI * p.r * p.r;
-          segment = 0.5 * (g::segment_area(p.r, h0) + g::segment_area(p.r, h1));
+          const g::WallFace w = g::corner_face(p.x, faces[0], faces[1], box);
+          area = w.area;
+          sector = 0.5 * w.angle[0] * p.r * p.r;
+          segment = 0.5 * (g::segment_area(p.r, box.distance(faces[0], p.x)) + g::segment_area(p.r, box.distance(faces[1], p.x)));
         }
         raw_area = area - sector;
         void_area = std::max(0.0, raw_area + lens + segment);
