@@ -72,7 +72,9 @@ struct PackingStats {
   double mean_overlap = 0;           // overlap / mean radius of the pair, over contacts
   double max_overlap = 0;
   std::int64_t outside_box = 0;      // centres outside the box
+  double mean_contact_force_N = 0;   // Hertz normal force of the overlaps (with youngs_Pa > 0)
 };
-PackingStats packing_stats(const ParticleSet& ps);
+// youngs_Pa, poisson: a contact model for mean_contact_force_N (E* = E / (2 (1 - nu^2))).
+PackingStats packing_stats(const ParticleSet& ps, double youngs_Pa = 0, double poisson = 0);
 
 }  // namespace poredry

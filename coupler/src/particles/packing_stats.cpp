@@ -6,7 +6,7 @@
 
 namespace poredry {
 
-PackingStats packing_stats(const ParticleSet& ps) {
+PackingStats packing_stats(const ParticleSet& ps, double youngs, double poisson) {
   PackingStats s;
   const std::size_t n = ps.size();
   s.particles = static_cast<std::int64_t>(n);
@@ -42,7 +42,8 @@ PackingStats packing_stats(const ParticleSet& ps) {
   grid.reserve(n * 2);
   for (std::size_t i = 0; i < n; ++i) grid.emplace(key(cell_of(ps.centre[i], 0), cell_of(ps.centre[i], 1), cell_of(ps.centre[i], 2)), i);
   std::int64_t contacts = 0;
-  double overlap_sum = 0;
+  double overlap_sum = 0, force_sum = 0;
+  const double estar = youngs / (2.0 * (1.0 - poisson * poisson));
   for (std::size_t i = 0; i < n; ++i) {
     const auto& x = ps.centre[i];
     bool inner = true;
@@ -65,6 +66,8 @@ PackingStats packing_stats(const ParticleSet& ps) {
               double rel = ov / (0.5 * (ps.radius[i] + ps.radius[j]));
               ++contacts;
               overlap_sum += rel;
+              const double rstar = ps.radius[i] * ps.radius[j] / (ps.radius[i] + ps.radius[j]);
+              if (youngs > 0) force_sum += 4.0 / 3.0 * estar * std::sqrt(rstar) * std::pow(ov, 1.5);
               s.max_overlap = std::max(s.max_overlap, rel);
             }
           }
@@ -73,6 +76,7 @@ PackingStats packing_stats(const ParticleSet& ps) {
   s.interior_solid_fraction = inner_volume > 0 ? inner_solid / inner_volume : 0.0;
   s.contacts_per_particle = 2.0 * contacts / n;
   s.mean_overlap = contacts ? overlap_sum / contacts : 0.0;
+  s.mean_contact_force_N = contacts ? force_sum / contacts : 0.0;
   return s;
 }
 
