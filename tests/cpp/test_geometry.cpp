@@ -137,3 +137,27 @@ TEST(Geometry, PowerCentreOfEqualSpheresIsTheCircumcentre) {
   std::array<Vec3, 4> flat{Vec3{0, 0, 0}, Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{1, 1, 0}};
   EXPECT_FALSE(g::power_centre(flat, {0.1, 0.1, 0.1, 0.1}, c));
 }
+
+// The top-plane face of a cell (the network's open area and the forces' wall face): three
+// spheres on an equilateral triangle of side 2R, centres R/2 below the top. Polygon area
+// sqrt(3) R^2; each sphere owns a pi/3 sector of its cross-section, radius sqrt(3)/2 R.
+TEST(Geometry, TopPlaneFaceOfThreeSpheres) {
+  g::SampleBox box{{-R, -R, -10 * R}, {10 * R, 10 * R, 0.5 * R}};
+  auto t = triplet();
+  std::vector<Vec3> centres(t.begin(), t.end());
+  std::vector<double> radii(3, R);
+  const int top = 5;
+  const g::PlaneFace f = g::plane_face(centres, radii, {top}, top, box);
+  EXPECT_NEAR(f.area, std::sqrt(3.0) * R * R, kExact * R * R);
+  ASSERT_EQ(f.sphere.size(), 3u);
+  for (std::size_t k = 0; k < 3; ++k) {
+    EXPECT_NEAR(f.angle[k], M_PI / 3, kExact);
+    EXPECT_NEAR(f.rho[k], std::sqrt(3.0) / 2 * R, kExact * R);
+  }
+  EXPECT_NEAR(f.solid_area(), 3 * M_PI / 8 * R * R, kExact * R * R);
+  // a sphere whose centre is a radius or more below the plane does not cut it: no sector
+  radii[1] = 0.5 * R;
+  const g::PlaneFace g2 = g::plane_face(centres, radii, {top}, top, box);
+  EXPECT_EQ(g2.sphere.size(), 2u);
+  EXPECT_NEAR(g2.area, f.area, kExact * R * R);
+}

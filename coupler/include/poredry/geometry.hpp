@@ -117,6 +117,19 @@ struct WallFace {
 WallFace strip_face(const Vec3& a, const Vec3& b, int f, const SampleBox& box);
 WallFace corner_face(const Vec3& a, int f0, int f1, const SampleBox& box);
 
+// The face of a wall cell on the plane of its wall w (the open top's cross-section, or the
+// part of a wall a pore touches): the convex polygon of the cell's clipped corners on that
+// plane; each sphere that cuts the plane owns the sector of its cross-section (radius rho) at
+// the polygon corner that is its centre's foot.
+struct PlaneFace {
+  double area = 0;                   // full polygon area, m^2
+  std::vector<std::size_t> sphere;   // index into the centres given
+  std::vector<double> angle, rho;    // interior angle at the foot (rad), cross-section radius (m)
+  double solid_area() const;         // sum of the sectors 1/2 angle rho^2
+};
+PlaneFace plane_face(const std::vector<Vec3>& centres, const std::vector<double>& radii, const std::vector<int>& walls,
+                     int w, const SampleBox& box);
+
 // Corners of a cell with wall vertices, clipped by the box: every particle centre
 // projected on every subset of the cell's walls that meet (the ray towards a wall ends on
 // its plane; opposite faces never meet).

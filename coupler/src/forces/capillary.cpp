@@ -82,44 +82,24 @@ Face facet(const std::vector<std::size_t>& real_idx, const std::vector<int>& wal
   return f;
 }
 
-// The face of a wall cell on box wall w: the convex polygon of the cell's corners on that
-// plane; spheres that cut the plane own the sector of their cross-section.
+// The face of a wall cell on box wall w: the network's open-top cross-section too.
 Face wall_face(const std::vector<std::size_t>& real_idx, const std::vector<int>& walls, int w, const ParticleSet& ps,
                const Box& box) {
   Face f;
   f.wall = w;
   f.normal = g::scale(box.normal(w), -1.0);  // into the pore
-  const int ax = w / 2, u = (ax + 1) % 3, v = (ax + 2) % 3;
-  // the corners on plane w; a corner that is the plain foot of a centre belongs to it
   std::vector<Vec3> centres;
-  for (auto i : real_idx) centres.push_back(ps.centre[i]);
-  std::vector<std::array<double, 2>> pts;
-  std::vector<std::size_t> owner;
-  for (const auto& c : g::clipped_corners(centres, walls, box)) {
-    if (c[ax] != box.plane(w)) continue;
-    pts.push_back({c[u], c[v]});
-    std::size_t who = static_cast<std::size_t>(-1);
-    for (std::size_t k = 0; k < centres.size(); ++k)
-      if (c == box.project(w, centres[k])) who = k;
-    owner.push_back(who);
+  std::vector<double> radii;
+  for (auto i : real_idx) {
+    centres.push_back(ps.centre[i]);
+    radii.push_back(ps.radius[i]);
   }
-  const std::vector<std::size_t> h = g::convex_hull_2d(pts);
-  f.area = g::polygon_area(pts, h);
-  for (std::size_t i = 0; i < h.size(); ++i) {
-    std::size_t k = owner[h[i]];
-    if (k == static_cast<std::size_t>(-1)) continue;
-    std::size_t pi = real_idx[k];
-    double hgt = box.distance(w, ps.centre[pi]), R = ps.radius[pi];
-    if (hgt >= R || h.size() < 3) continue;
-    double rho = std::sqrt(R * R - hgt * hgt);
-    const auto& a = pts[h[i]];
-    const auto& pr = pts[h[(i + h.size() - 1) % h.size()]];
-    const auto& nx = pts[h[(i + 1) % h.size()]];
-    Vec3 a3{a[0], a[1], 0}, p3{pr[0], pr[1], 0}, n3{nx[0], nx[1], 0};
-    double th = g::interior_angle(a3, p3, n3);
-    f.sphere.push_back(pi);
-    f.solid.push_back(0.5 * th * rho * rho);
-    f.arc.push_back(th * rho);
+  const g::PlaneFace pf = g::plane_face(centres, radii, walls, w, box);
+  f.area = pf.area;
+  for (std::size_t k = 0; k < pf.sphere.size(); ++k) {
+    f.sphere.push_back(real_idx[pf.sphere[k]]);
+    f.solid.push_back(0.5 * pf.angle[k] * pf.rho[k] * pf.rho[k]);
+    f.arc.push_back(pf.angle[k] * pf.rho[k]);
   }
   return f;
 }

@@ -309,6 +309,45 @@ std::vector<Vec3> clipped_corners(const std::vector<Vec3>& centres, const std::v
   return pts;
 }
 
+PlaneFace plane_face(const std::vector<Vec3>& centres, const std::vector<double>& radii, const std::vector<int>& walls,
+                     int w, const SampleBox& box) {
+  const int ax = SampleBox::axis(w), u = (ax + 1) % 3, v = (ax + 2) % 3;
+  std::vector<std::array<double, 2>> pts;
+  std::vector<std::size_t> owner;  // the centre whose foot the corner is, or npos
+  constexpr std::size_t npos = static_cast<std::size_t>(-1);
+  for (const auto& c : clipped_corners(centres, walls, box)) {
+    if (c[ax] != box.plane(w)) continue;
+    pts.push_back({c[u], c[v]});
+    std::size_t who = npos;
+    for (std::size_t k = 0; k < centres.size(); ++k)
+      if (c == box.project(w, centres[k])) who = k;
+    owner.push_back(who);
+  }
+  const std::vector<std::size_t> h = convex_hull_2d(pts);
+  PlaneFace f;
+  f.area = polygon_area(pts, h);
+  if (h.size() < 3) return f;  // a degenerate polygon has no corners to own
+  for (std::size_t i = 0; i < h.size(); ++i) {
+    const std::size_t k = owner[h[i]];
+    if (k == npos) continue;
+    const double hgt = box.distance(w, centres[k]), R = radii[k];
+    if (hgt >= R) continue;
+    const auto& a = pts[h[i]];
+    const auto& pr = pts[h[(i + h.size() - 1) % h.size()]];
+    const auto& nx = pts[h[(i + 1) % h.size()]];
+    f.sphere.push_back(k);
+    f.angle.push_back(interior_angle(Vec3{a[0], a[1], 0}, Vec3{pr[0], pr[1], 0}, Vec3{nx[0], nx[1], 0}));
+    f.rho.push_back(std::sqrt(R * R - hgt * hgt));
+  }
+  return f;
+}
+
+double PlaneFace::solid_area() const {
+  double s = 0;
+  for (std::size_t k = 0; k < sphere.size(); ++k) s += 0.5 * angle[k] * rho[k] * rho[k];
+  return s;
+}
+
 WallFace strip_face(const Vec3& a, const Vec3& b, int f, const SampleBox& box) {
   const Vec3 n = SampleBox::normal(f);
   WallFace w;

@@ -116,16 +116,6 @@ double hull_volume(const std::vector<Vec3>& pts) {
   return 0.0;
 }
 
-// Area of the convex hull of plane points, and the hull's vertices in order.
-double polygon_area_2d(const std::vector<std::array<double, 2>>& pts, std::vector<std::array<double, 2>>* hull_out) {
-  auto h = g::convex_hull_2d(pts);
-  if (hull_out) {
-    hull_out->clear();
-    for (auto i : h) hull_out->push_back(pts[i]);
-  }
-  return g::polygon_area(pts, h);
-}
-
 // Entry radius of a throat bounded by particle discs and wall lines, all in one plane. A
 // wall line is a disc so large (1e4 x the throat's size) that its curvature is negligible.
 double throat_radius_with_walls(std::vector<Vec3> centre, std::vector<double> radius, const std::vector<Vec3>& wall_foot,
@@ -325,34 +315,24 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
     net.pore_spheres.push_back(ids);
     walls_of_pore.push_back(wall_mask);
 
-    // open top: the cell's shadow on the top plane, less the particles' cross-sections
+    // open top: the cell's face on the top plane, less the particles' cross-sections
     bool top = false;
     for (int f : faces) top = top || f == kTopFace;
     double area = 0, dist = 0, pe = std::numeric_limits<double>::infinity();
     if (top) {
-      auto corners = clipped_corners(real, faces, box);
-      std::vector<std::array<double, 2>> flat;
-      for (const auto& p : corners) flat.push_back({p[0], p[1]});
-      std::vector<std::array<double, 2>> hull2;
-      area = polygon_area_2d(flat, &hull2);
+      std::vector<Vec3> centres;
+      std::vector<double> radii;
       std::vector<Vec3> disc_c;
       std::vector<double> disc_r;
       for (const auto& p : real) {
-        double h = box.distance(kTopFace, p.x);
-        double rho = h < p.r ? std::sqrt(p.r * p.r - h * h) : 0.0;
-        Vec3 foot = box.project(kTopFace, p.x);
-        disc_c.push_back(foot);
-        disc_r.push_back(rho);
-        if (rho <= 0) continue;
-        for (std::size_t k = 0; k < hull2.size(); ++k)  // the cross-section's sector inside the shadow
-          if (hull2[k][0] == foot[0] && hull2[k][1] == foot[1]) {
-            const auto& pr = hull2[(k + hull2.size() - 1) % hull2.size()];
-            const auto& nx = hull2[(k + 1) % hull2.size()];
-            Vec3 a3{pr[0], pr[1], foot[2]}, b3{nx[0], nx[1], foot[2]};
-            area -= 0.5 * g::interior_angle(foot, a3, b3) * rho * rho;
-          }
+        centres.push_back(p.x);
+        radii.push_back(p.r);
+        const double h = box.distance(kTopFace, p.x);
+        disc_c.push_back(box.project(kTopFace, p.x));
+        disc_r.push_back(h < p.r ? std::sqrt(p.r * p.r - h * h) : 0.0);
       }
-      area = std::max(area, 0.0);
+      const g::PlaneFace open = g::plane_face(centres, radii, faces, kTopFace, box);  // the forces' top face too
+      area = std::max(open.area - open.solid_area(), 0.0);
       std::vector<Vec3> wall_foot, wall_n;
       Vec3 ref = box.project(kTopFace, real[0].x);
       for (int f : faces)
