@@ -26,11 +26,12 @@ def print_row(row):
 
 
 def write_table(rows, path):
-    """Writes the rows (dicts with the same keys) to a CSV file, creating its folder."""
+    """Writes the rows to a CSV file, creating its folder; a key some rows lack is left empty there."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    keys = list(dict.fromkeys(k for row in rows for k in row))
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w = csv.DictWriter(f, fieldnames=keys, restval="")
         w.writeheader()
         w.writerows(rows)
     print(f"wrote {path}")

@@ -1,7 +1,7 @@
 """Speed against accuracy: one poly and one mono packing dried in `exact` mode and in every
 approximate option, each compared with `exact` on the same packing.
 
-    .venv/bin/python benchmarks/tradeoff.py [--particles 2000] [--presets poly mono] [--no-couple]
+    .venv/bin/python benchmarks/tradeoff.py [--particles 2000] [--presets poly mono] [--no-couple | --only-couple]
 
 For each option: wall time, speed-up over exact, and the error against exact: total drying
 time (relative), the saturation curve (max |dS| at equal normalised time t/t_dry), the
@@ -167,6 +167,7 @@ def main():
     ap.add_argument("--particles", type=int, default=2000)
     ap.add_argument("--presets", nargs="+", default=["poly", "mono"])
     ap.add_argument("--no-couple", action="store_true")
+    ap.add_argument("--only-couple", action="store_true", help="re-run the coupled rows, keep the others from the CSV")
     ap.add_argument("--work", default="/tmp/poredry-tradeoff")
     ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "tradeoff.csv"))
@@ -179,8 +180,12 @@ def main():
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     rows = []
-    for preset in args.presets:
-        rows += drying_rows(args, work, preset)
+    if args.only_couple:
+        import csv
+        rows = [r for r in csv.DictReader(open(args.out)) if "coupled" not in r["packing"]]
+    else:
+        for preset in args.presets:
+            rows += drying_rows(args, work, preset)
     if not args.no_couple:
         rows += couple_rows(args, work)
     write_table(rows, args.out)
