@@ -38,10 +38,13 @@ find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp REQUIRED)
 
 # ---- the library: one folder per stage --------------------------------------------------
 add_library(poredry_core
+  coupler/src/common/files.cpp
   coupler/src/particles/dump_reader.cpp
   coupler/src/particles/size_distribution.cpp
+  coupler/src/particles/particle_set.cpp
   coupler/src/particles/packing_stats.cpp
   coupler/src/network/geometry.cpp
+  coupler/src/network/network.cpp
   coupler/src/network/network_builder.cpp
   coupler/src/drying/drying.cpp
   coupler/src/drying/vapour_solver.cpp

@@ -27,6 +27,10 @@ set_tests_properties(liggghts_mpi2 PROPERTIES PROCESSORS 2)
 # UBSan (their objects come first, so the library's uninstrumented copies are not linked).
 add_executable(poredry_sanitized_readers test_bad_inputs.cpp
   ${CMAKE_SOURCE_DIR}/coupler/src/particles/dump_reader.cpp
+  ${CMAKE_SOURCE_DIR}/coupler/src/particles/particle_set.cpp
+  ${CMAKE_SOURCE_DIR}/coupler/src/common/files.cpp
+  ${CMAKE_SOURCE_DIR}/coupler/src/network/network.cpp
+  ${CMAKE_SOURCE_DIR}/coupler/src/io/network_h5.cpp
   ${CMAKE_SOURCE_DIR}/coupler/src/io/config.cpp)
 target_include_directories(poredry_sanitized_readers PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
 set(POREDRY_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g)

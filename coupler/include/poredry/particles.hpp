@@ -21,6 +21,11 @@ struct ParticleSet {
   std::size_t size() const { return radius.size(); }
 };
 
+// Refuses a particle set no network can be built on, naming `source` and the atom: lengths
+// that differ, repeated ids, non-finite or non-positive radii, non-finite centres, an empty or
+// non-finite box, a centre outside the box, a box thinner than the smallest radius.
+void validate(const ParticleSet& ps, const std::string& source);
+
 // Reads snapshot `frame` (0-based; negative counts from the end, -1 = last) of a LIGGGHTS
 // `dump custom` text file. Columns are found by the `ITEM: ATOMS` header in any order; it
 // needs `id`, positions (`x y z`, or unwrapped `xu yu zu`, or scaled `xs ys zs`) and

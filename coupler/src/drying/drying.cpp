@@ -16,6 +16,10 @@
 
 namespace poredry {
 
+// The boundary-layer grid: 2e7 nodes is about 6 GiB of factor; a finer grid is a mistake
+// in cell_size_m or in the box, not a model choice.
+constexpr double kMaxBoundaryLayerNodes = 2e7;
+
 double water_saturation_pressure(double T) {
   // Buck (1996) over liquid water: 2338.4 Pa at 20 C, 101.31 kPa at 100 C
   double c = T - 273.15;
@@ -390,8 +394,16 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
       for (double l : net.throat_length) sum += l;
       h = net.n_throats() ? 2.0 * sum / net.n_throats() : std::cbrt(net.void_volume / np);
     }
-    const std::int64_t nx = std::max<std::int64_t>(1, std::llround(lx / h));
-    const std::int64_t ny = std::max<std::int64_t>(1, std::llround(ly / h));
+    // the grid is the one allocation a config value sizes: bound it before allocating
+    const double cols_x = std::max(1.0, std::round(lx / h)), cols_y = std::max(1.0, std::round(ly / h));
+    const double layers = std::min(60.0, std::max(1.0, std::round(s_bl / std::sqrt(lx / cols_x * ly / cols_y))));
+    if (!(cols_x * cols_y * layers <= kMaxBoundaryLayerNodes))
+      throw Error(fmt::format("[boundary_layer] the grid over the {:.4g} x {:.4g} m top face would have {:.4g} x {:.4g} "
+                              "columns x {:.0f} layers = {:.4g} nodes, more than the limit {:.0e}: raise cell_size_m "
+                              "(now {:.4g} m) or use model = \"column\"",
+                              lx, ly, cols_x, cols_y, layers, cols_x * cols_y * layers, kMaxBoundaryLayerNodes, h));
+    const std::int64_t nx = static_cast<std::int64_t>(cols_x);
+    const std::int64_t ny = static_cast<std::int64_t>(cols_y);
     const double hx = lx / nx, hy = ly / ny;
     const double hz = std::sqrt(hx * hy);
     std::vector<double> dz;

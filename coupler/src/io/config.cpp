@@ -3,6 +3,7 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <optional>
 #include <sstream>
 
@@ -10,6 +11,7 @@
 #include <toml++/toml.h>
 
 #include "poredry/error.hpp"
+#include "poredry/files.hpp"
 
 namespace poredry {
 namespace {
@@ -20,16 +22,44 @@ struct Key {
   std::function<void(const toml::node&, RunConfig&, const std::string& where)> set;
 };
 
+// Counts (events, steps, jumps) stay far below what a run can reach in a lifetime; a larger
+// one is a typo, and the bound keeps every product of counts inside 64 bits.
+constexpr long kMaxCount = 1000000000000L;
+
 double as_number(const toml::node& n, const std::string& where) {
   // toml++'s value<> converts between types (a bool reads as 1); the config takes none of that
   if (n.is_floating_point() || n.is_integer()) return *n.value<double>();
   throw Error(fmt::format("{}: expected a number", where));
 }
-long whole(const toml::node& n, const std::string& where, long minimum) {
+long whole(const toml::node& n, const std::string& where, long minimum, long maximum = kMaxCount) {
+  // only a TOML integer: 2.0 and true are not counts
   auto v = n.is_integer() ? n.value<std::int64_t>() : std::nullopt;
   if (!v) throw Error(fmt::format("{}: expected a whole number", where));
-  if (*v < minimum) throw Error(fmt::format("{} = {}: must be at least {}", where, *v, minimum));
+  if (*v < minimum || *v > maximum)
+    throw Error(fmt::format("{} = {}: must be in [{}, {}]", where, *v, minimum, maximum));
   return static_cast<long>(*v);
+}
+int whole_int(const toml::node& n, const std::string& where, long minimum) {
+  return static_cast<int>(whole(n, where, minimum, std::numeric_limits<int>::max()));
+}
+// A physical quantity with its plausible range: a value outside is a typo or a unit mistake
+// (NaN and inf fail every comparison and are refused too). The bounds are wide on purpose;
+// they exist so that nothing downstream divides by 5e-324 or multiplies by 1e308.
+double ranged(const toml::node& n, const std::string& where, double lo, double hi, const char* unit,
+              const char* hint = "") {
+  const double v = as_number(n, where);
+  if (!(v >= lo && v <= hi))
+    throw Error(fmt::format("{} = {}: must be in [{:g}, {:g}] {}{}", where, v, lo, hi, unit, hint));
+  return v;
+}
+double positive_ranged(const toml::node& n, const std::string& where, double lo, double hi, const char* unit,
+                       const char* hint = "") {
+  const double v = as_number(n, where);
+  if (!(v > 0) || !std::isfinite(v))
+    throw Error(fmt::format("{} = {}: must be a positive number ({}){}", where, v, unit, hint));
+  if (!(v >= lo && v <= hi))
+    throw Error(fmt::format("{} = {}: must be in [{:g}, {:g}] {}{}", where, v, lo, hi, unit, hint));
+  return v;
 }
 bool as_bool(const toml::node& n, const std::string& where) {
   if (n.is_boolean()) return *n.value<bool>();
@@ -43,19 +73,19 @@ std::string as_string(const toml::node& n, const std::string& where) {
 const std::vector<Key>& schema() {
   static const std::vector<Key> keys = {
       {"environment", "temperature_K", "293.15", "gas and liquid temperature [K] (isothermal drying)",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.temperature_K = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.temperature_K = positive_ranged(n, w, 100.0, 2000.0, "K"); }},
       {"environment", "pressure_Pa", "101325.0", "total gas pressure P [Pa]",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.pressure_Pa = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.pressure_Pa = positive_ranged(n, w, 1.0, 1e9, "Pa"); }},
       {"environment", "relative_humidity", "0.0", "bulk air humidity p_v,inf / p_v*, in [0, 1)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.relative_humidity = as_number(n, w); }},
       {"liquid", "surface_tension_N_m", "0.0727", "surface tension gamma [N/m] (water at 20 C)",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.surface_tension_N_m = c.network.surface_tension_N_m = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.surface_tension_N_m = c.network.surface_tension_N_m = positive_ranged(n, w, 1e-12, 10.0, "N/m"); }},
       {"liquid", "density_kg_m3", "998.2", "liquid density rho_l [kg/m^3]",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.liquid_density_kg_m3 = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.liquid_density_kg_m3 = positive_ranged(n, w, 1e-3, 1e5, "kg/m^3"); }},
       {"liquid", "vapour_pressure_Pa", "", "saturation vapour pressure p_v* [Pa]; default: water at temperature_K (Buck 1996)",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.vapour_pressure_Pa = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.vapour_pressure_Pa = positive_ranged(n, w, 1e-12, 1e9, "Pa", " (leave the key out for water at temperature_K)"); }},
       {"vapour", "diffusivity_m2_s", "2.5e-5", "binary diffusion coefficient delta of vapour in air [m^2/s]",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.diffusivity_m2_s = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.diffusivity_m2_s = positive_ranged(n, w, 1e-15, 1.0, "m^2/s", "; water vapour in air is 2.5e-5"); }},
       {"vapour", "stefan", "true", "Stefan correction: solve for ln(P - p_v); false: linear Fick diffusion in p_v",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          auto v = n.is_boolean() ? n.value<bool>() : std::nullopt;
@@ -63,7 +93,7 @@ const std::vector<Key>& schema() {
          c.drying.stefan = *v;
        }},
       {"vapour", "molar_mass_kg_kmol", "18.015", "molar mass of the vapour [kg/kmol]",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.molar_mass_kg_kmol = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.molar_mass_kg_kmol = positive_ranged(n, w, 1.0, 1e4, "kg/kmol", "; water is 18.015"); }},
       {"boundary_layer", "model", "\"grid\"", "\"grid\": lateral grid of gas nodes up to the thickness; \"column\": one resistance per surface pore",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          auto s = as_string(n, w);
@@ -72,9 +102,9 @@ const std::vector<Key>& schema() {
          else throw Error(fmt::format("{} = \"{}\": use \"grid\" or \"column\"", w, s));
        }},
       {"boundary_layer", "thickness_m", "1.0e-3", "boundary-layer thickness s_BL above the top face [m]",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.boundary_layer_thickness_m = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.boundary_layer_thickness_m = positive_ranged(n, w, 1e-12, 100.0, "m"); }},
       {"boundary_layer", "cell_size_m", "", "lateral grid spacing [m]; default: twice the mean pore-to-pore distance",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.boundary_layer_cell_size_m = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.boundary_layer_cell_size_m = positive_ranged(n, w, 1e-12, 100.0, "m", " (leave the key out for the default)"); }},
       {"network", "entry_radius", "\"inscribed\"", "throat entry radius: \"inscribed\" (P_e = 2 gamma / r) or \"msp\" (P_e = gamma / r)",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          auto s = as_string(n, w);
@@ -91,14 +121,12 @@ const std::vector<Key>& schema() {
          else throw Error(fmt::format("{} = \"{}\": use \"exact\", \"reference\", \"batched\" or \"local\"", w, s));
        }},
       {"solver", "local_hops", "4", "mode = \"local\": gas pores within this many throats of an emptied pore are re-solved",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.local_hops = static_cast<int>(whole(n, w, 1)); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.local_hops = static_cast<int>(whole(n, w, 1, 1000)); }},
       {"solver", "full_solve_every", "10", "mode = \"local\": the whole vapour field is solved every this many jumps",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solve_every = static_cast<int>(whole(n, w, 1)); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solve_every = whole_int(n, w, 1); }},
       {"solver", "jumps_per_solve", "1", "Haines jumps per vapour solve (> 1 only with mode = \"batched\")",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
-         auto v = n.value<std::int64_t>();
-         if (!v) throw Error(fmt::format("{}: expected a whole number", w));
-         c.drying.jumps_per_solve = static_cast<int>(*v);
+         c.drying.jumps_per_solve = whole_int(n, w, 1);
        }},
       {"physics", "model", "\"paper\"", "\"paper\": the paper's assumptions, kelvin and gravity as set below; \"auto\": "
        "each on exactly when `poredry scene` says it matters (leave kelvin and gravity out)",
@@ -113,11 +141,11 @@ const std::vector<Key>& schema() {
       {"physics", "gravity", "false", "gravity: hydrostatic liquid pressure rho g (z_top - z) in the invasion thresholds and pore pressures",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.gravity = as_bool(n, w); }},
       {"physics", "gravity_m_s2", "9.81", "gravitational acceleration along -z [m/s^2] (used when gravity is on)",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.gravity_m_s2 = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.gravity_m_s2 = ranged(n, w, 0.0, 1e4, "m/s^2"); }},
       {"coupling", "fix_id", "\"capillary\"", "ID of the script's `fix ID all external pf/callback 1 1`",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.fix_id = as_string(n, w); }},
       {"coupling", "jumps_per_event", "10", "Haines jumps between two force updates (coupling events)",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.jumps_per_event = static_cast<int>(whole(n, w, 1)); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.jumps_per_event = whole_int(n, w, 1); }},
       {"coupling", "mode", "\"two-way\"", "\"two-way\": the network is rebuilt from the moving particles and the liquid carried over; \"one-way\": the network of the start throughout (the paper's scheme)",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          const std::string m = as_string(n, w);
@@ -125,15 +153,15 @@ const std::vector<Key>& schema() {
          c.coupling.two_way = m == "two-way";
        }},
       {"coupling", "relax_chunk_steps", "200", "quasi-static events: DEM steps between two kinetic-energy checks",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_chunk_steps = whole(n, w, 1); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_chunk_steps = whole_int(n, w, 1); }},
       {"coupling", "relax_max_steps", "200000", "quasi-static events: the most DEM steps one relaxation may take (reported when hit)",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_max_steps = whole(n, w, 1); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_max_steps = whole_int(n, w, 1); }},
       {"coupling", "relax_kinetic_energy_J", "0.0", "an event's relaxation ends when the kinetic energy [J] is below this at two checks in a row (0: the packing's threshold, the script's variable ke_threshold)",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_kinetic_energy_J = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_kinetic_energy_J = ranged(n, w, 0.0, 1.0, "J", " (0: the packing's threshold)"); }},
       {"coupling", "rebuild_displacement", "0.05", "two-way: rebuild the network when a particle that carries a capillary force has moved this fraction of the smallest radius since the last build",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.rebuild_displacement = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.rebuild_displacement = positive_ranged(n, w, 1e-9, 10.0, "smallest radii"); }},
       {"coupling", "force_ramp_steps", "400", "quasi-static loading: every change of the capillary forces (an event, a rebuild) is ramped in linearly over this many DEM steps",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.force_ramp_steps = whole(n, w, 0); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.force_ramp_steps = whole_int(n, w, 0); }},
       {"coupling", "max_rebuilds_per_event", "100", "two-way: at most this many network rebuilds during one event's relaxation (then its forces stay until the packing is at rest)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.max_rebuilds_per_event = whole(n, w, 0); }},
       {"coupling", "dem_steps_per_event", "", "replaced by the quasi-static relaxation (relax_chunk_steps, relax_max_steps): refused",
@@ -142,11 +170,11 @@ const std::vector<Key>& schema() {
                                  "or set relax_chunk_steps and relax_max_steps", w));
        }},
       {"coupling", "output_every", "1", "save the state, forces and VTK every K-th event",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.output_every = static_cast<int>(whole(n, w, 1)); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.output_every = whole_int(n, w, 1); }},
       {"coupling", "end_saturation", "0.0", "stop when the saturation falls to this value",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.end_saturation = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.end_saturation = ranged(n, w, 0.0, 1.0, "", "(a fraction of the pore volume)"); }},
       {"coupling", "end_time_s", "0.0", "stop after this drying time [s] (0: no limit)",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.end_time_s = as_number(n, w); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.end_time_s = ranged(n, w, 0.0, 1e15, "s", " (0: no limit)"); }},
       {"coupling", "checkpoint_every", "0", "write a checkpoint (LIGGGHTS restart + drying state) every K events for --resume (0: only on Ctrl-C)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.checkpoint_every = whole(n, w, 0); }},
       {"coupling", "max_events", "0", "stop after this many coupling events (0: no limit)",
@@ -197,6 +225,8 @@ RunConfig parse_config(const std::string& text, const std::string& source) {
   for (auto&& [tname, tnode] : root) {
     std::string t(tname.str());
     int line = tnode.source().begin.line;
+    if (tnode.is_array_of_tables())
+      throw Error(fmt::format("{}:{}: [[{}]] is an array of tables: write the table once, as [{}]", source, line, t, t));
     if (!tnode.is_table()) {
       auto home = std::find_if(schema().begin(), schema().end(), [&](const Key& k) { return k.name == t; });
       throw Error(fmt::format("{}:{}: '{}' is outside any table: every key belongs to one{}", source, line, t,
@@ -240,6 +270,7 @@ RunConfig parse_config(const std::string& text, const std::string& source) {
 }
 
 RunConfig load_config(const std::string& path) {
+  require_regular_file(path, "config file");
   std::ifstream in(path);
   if (!in) throw Error(fmt::format("{}: cannot open the config file", path));
   std::stringstream ss;

@@ -5,10 +5,12 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 
 #include <fmt/format.h>
 
 #include "poredry/error.hpp"
+#include "poredry/files.hpp"
 #include "poredry/io.hpp"
 
 namespace poredry::io {
@@ -114,35 +116,94 @@ struct Reader {
     return d;
   }
 
-  // Reads dataset `name` of shape (rows) or (rows, cols) converted to the memory type.
+  // Reads dataset `name` of shape (rows) or (rows, cols) through HDF5's conversion into T
+  // (double or int64). What does not convert honestly is refused by its class: doubles take
+  // floating-point or integer data; integers take integer data, or, with `flags`, an enum
+  // with an integer base (h5py's booleans), decoded at the base's own width.
   template <class T>
-  std::vector<T> read(const std::string& name, hid_t memtype, std::size_t cols, std::size_t* rows) const {
+  std::vector<T> read(const std::string& name, std::size_t cols, std::size_t* rows, bool flags = false) const {
+    static_assert(std::is_same_v<T, double> || std::is_same_v<T, std::int64_t>);
     if (!has(name))
       throw Error(fmt::format("{}: dataset '{}' is missing (a network file needs the datasets of DESIGN.md section 7)",
                               path, name));
     H5Handle set(H5Dopen2(file, name.c_str(), H5P_DEFAULT), H5Dclose);
+    if (set < 0) throw Error(fmt::format("{}: '{}' is not a dataset", path, name));
     auto d = dims(set);
     std::size_t want_nd = cols == 1 ? 1 : 2;
     bool ok = d.size() == want_nd || (cols == 1 && d.size() == 2 && d[1] == 1);
     if (!ok || (cols > 1 && d[1] != cols))
-      throw Error(fmt::format("{}: dataset '{}' has shape {}, expected (n{})", path, name,
-                              fmt::join(d, "x"), cols > 1 ? fmt::format(", {}", cols) : std::string()));
+      throw Error(fmt::format("{}: dataset '{}' has shape ({}), expected (n{})", path, name, fmt::join(d, ", "),
+                              cols > 1 ? fmt::format(", {}", cols) : std::string()));
     *rows = d.empty() ? 0 : d[0];
+    H5Handle ftype(H5Dget_type(set), H5Tclose);
+    const H5T_class_t cls = H5Tget_class(ftype);
+    constexpr bool real = std::is_same_v<T, double>;
+    auto refuse = [&](const char* stored) {
+      return Error(fmt::format("{}: dataset '{}' is stored as {}; expected {}", path, name, stored,
+                               real    ? "floating-point numbers"
+                               : flags ? "integers or booleans (0/1)"
+                                       : "integers"));
+    };
+    const char* stored = cls == H5T_FLOAT     ? "floating-point numbers"
+                         : cls == H5T_INTEGER ? "integers"
+                         : cls == H5T_ENUM    ? "an enum"
+                         : cls == H5T_STRING  ? "strings"
+                                              : "a compound or other non-numeric type";
+    const bool convertible = cls == H5T_INTEGER || (real && cls == H5T_FLOAT) || (!real && flags && cls == H5T_ENUM);
+    if (!convertible) throw refuse(stored);
+    if (*rows > (std::size_t{1} << 36) / cols)
+      throw Error(fmt::format("{}: dataset '{}' claims {} rows: more than any network poredry reads", path, name, *rows));
     std::vector<T> out(*rows * cols);
-    if (!out.empty()) {
-      H5Handle ftype(H5Dget_type(set), H5Tclose);
-      hid_t mt = memtype;
-      H5Handle native(H5Tget_class(ftype) == H5T_ENUM ? H5Tget_native_type(ftype, H5T_DIR_ASCEND) : -1, H5Tclose);
-      if (native >= 0) mt = native;  // booleans stored as enums (h5py): read the raw 0/1 bytes
-      check(H5Dread(set, mt, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()),
-            fmt::format("{}: cannot read dataset '{}' as numbers", path, name));
+    if (out.empty()) return out;
+    if (cls != H5T_ENUM) {
+      check(H5Dread(set, real ? H5T_NATIVE_DOUBLE : H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()),
+            fmt::format("{}: cannot read dataset '{}' (damaged file?)", path, name));
+      return out;
+    }
+    H5Handle base(H5Tget_super(ftype), H5Tclose);
+    if (base < 0 || H5Tget_class(base) != H5T_INTEGER) throw refuse("an enum without an integer base");
+    H5Handle mem(H5Tget_native_type(ftype, H5T_DIR_ASCEND), H5Tclose);
+    const std::size_t width = H5Tget_size(mem);
+    if (mem < 0 || (width != 1 && width != 2 && width != 4 && width != 8)) throw refuse("an enum of unusual width");
+    const bool sign = H5Tget_sign(base) == H5T_SGN_2;
+    std::vector<unsigned char> raw(out.size() * width);
+    check(H5Dread(set, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, raw.data()),
+          fmt::format("{}: cannot read dataset '{}' (damaged file?)", path, name));
+    for (std::size_t i = 0; i < out.size(); ++i) {
+      const unsigned char* b = raw.data() + i * width;
+      auto get = [&](auto s, auto u) -> std::int64_t {
+        decltype(s) vs;
+        decltype(u) vu;
+        std::memcpy(&vs, b, sizeof vs);
+        std::memcpy(&vu, b, sizeof vu);
+        return sign ? static_cast<std::int64_t>(vs) : static_cast<std::int64_t>(vu);
+      };
+      out[i] = width == 1   ? get(std::int8_t{}, std::uint8_t{})
+               : width == 2 ? get(std::int16_t{}, std::uint16_t{})
+               : width == 4 ? get(std::int32_t{}, std::uint32_t{})
+                            : get(std::int64_t{}, std::uint64_t{});
+    }
+    return out;
+  }
+
+  // 0/1 flags or small masks (< limit), refused with the row otherwise
+  std::vector<std::uint8_t> small(const std::string& name, std::size_t rows_expected, std::int64_t limit,
+                                  const char* meaning) const {
+    std::size_t rows;
+    auto v = read<std::int64_t>(name, 1, &rows, true);
+    expect_rows(name, rows, rows_expected);
+    std::vector<std::uint8_t> out(v.size());
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      if (v[i] < 0 || v[i] >= limit)
+        throw Error(fmt::format("{}: dataset '{}' row {} = {}: must be {}", path, name, i, v[i], meaning));
+      out[i] = static_cast<std::uint8_t>(v[i]);
     }
     return out;
   }
 
   std::vector<double> doubles(const std::string& name, std::size_t rows_expected) const {
     std::size_t rows;
-    auto v = read<double>(name, H5T_NATIVE_DOUBLE, 1, &rows);
+    auto v = read<double>(name, 1, &rows);
     expect_rows(name, rows, rows_expected);
     return v;
   }
@@ -150,22 +211,31 @@ struct Reader {
     if (rows != want) throw Error(fmt::format("{}: dataset '{}' has {} rows, expected {}", path, name, rows, want));
   }
 
-  double attr_double(const std::string& name, double fallback) const {
-    if (H5Aexists(file, name.c_str()) <= 0) return fallback;
-    H5Handle a(H5Aopen(file, name.c_str(), H5P_DEFAULT), H5Aclose);
+  // A numeric scalar attribute, or `fallback` when absent; present but not one number: refused.
+  double attr_double(const std::string& name, double fallback, hid_t obj = -1) const {
+    if (obj < 0) obj = file;
+    if (H5Aexists(obj, name.c_str()) <= 0) return fallback;
+    H5Handle a(H5Aopen(obj, name.c_str(), H5P_DEFAULT), H5Aclose);
     H5Handle space(H5Aget_space(a), H5Sclose);
-    std::vector<double> v(std::max<hssize_t>(1, H5Sget_simple_extent_npoints(space)));
-    if (H5Aread(a, H5T_NATIVE_DOUBLE, v.data()) < 0) return fallback;
-    return v[0];
+    H5Handle type(H5Aget_type(a), H5Tclose);
+    const H5T_class_t cls = H5Tget_class(type);
+    double v = 0;
+    if ((cls != H5T_FLOAT && cls != H5T_INTEGER) || H5Sget_simple_extent_npoints(space) != 1 ||
+        H5Aread(a, H5T_NATIVE_DOUBLE, &v) < 0)
+      throw Error(fmt::format("{}: attribute '{}' must be one number", path, name));
+    return v;
   }
   Vec3 attr_vec3(const std::string& name) const {
     Vec3 out{0, 0, 0};
-    if (H5Aexists(file, name.c_str()) <= 0) return out;
+    if (H5Aexists(file, name.c_str()) <= 0)
+      throw Error(fmt::format("{}: attribute '{}' is missing (the sample box, DESIGN.md section 7)", path, name));
     H5Handle a(H5Aopen(file, name.c_str(), H5P_DEFAULT), H5Aclose);
     H5Handle space(H5Aget_space(a), H5Sclose);
-    if (H5Sget_simple_extent_npoints(space) != 3)
+    H5Handle type(H5Aget_type(a), H5Tclose);
+    const H5T_class_t cls = H5Tget_class(type);
+    if ((cls != H5T_FLOAT && cls != H5T_INTEGER) || H5Sget_simple_extent_npoints(space) != 3 ||
+        H5Aread(a, H5T_NATIVE_DOUBLE, out.data()) < 0)
       throw Error(fmt::format("{}: attribute '{}' must hold 3 numbers", path, name));
-    H5Aread(a, H5T_NATIVE_DOUBLE, out.data());
     return out;
   }
 };
@@ -209,7 +279,7 @@ void write_network_h5(const std::string& path, const Network& net) {
 
 Network read_network_h5(const std::string& path) {
   QuietHdf5 quiet;
-
+  require_regular_file(path, "network file");
   if (H5Fis_hdf5(path.c_str()) <= 0)
     throw Error(fmt::format("{}: not an HDF5 file (or it does not exist); expected a network file from `poredry network`", path));
   H5Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
@@ -218,46 +288,42 @@ Network read_network_h5(const std::string& path) {
 
   Network net;
   std::size_t np, nt, rows;
-  net.pore_volume = rd.read<double>("pore.volume", H5T_NATIVE_DOUBLE, 1, &np);
-  auto centre = rd.read<double>("pore.centre", H5T_NATIVE_DOUBLE, 3, &rows);
+  net.pore_volume = rd.read<double>("pore.volume", 1, &np);
+  auto centre = rd.read<double>("pore.centre", 3, &rows);
   rd.expect_rows("pore.centre", rows, np);
   net.pore_centre.resize(np);
   std::memcpy(net.pore_centre.data(), centre.data(), centre.size() * sizeof(double));
   net.pore_spheres.assign(np, {-1, -1, -1, -1});
   if (rd.has("pore.spheres")) {
-    auto sp = rd.read<std::int64_t>("pore.spheres", H5T_NATIVE_INT64, 4, &rows);
+    auto sp = rd.read<std::int64_t>("pore.spheres", 4, &rows);
     rd.expect_rows("pore.spheres", rows, np);
     std::memcpy(net.pore_spheres.data(), sp.data(), sp.size() * sizeof(std::int64_t));
   }
-  auto surface = rd.read<std::uint8_t>("pore.surface", H5T_NATIVE_UINT8, 1, &rows);
-  rd.expect_rows("pore.surface", rows, np);
-  net.pore_surface.assign(surface.begin(), surface.end());
-  for (auto& s : net.pore_surface) s = s ? 1 : 0;
-  if (rd.has("pore.walls")) {
-    auto w = rd.read<std::uint8_t>("pore.walls", H5T_NATIVE_UINT8, 1, &rows);
-    rd.expect_rows("pore.walls", rows, np);
-    net.pore_walls.assign(w.begin(), w.end());
-  }
+  net.pore_surface = rd.small("pore.surface", np, 2, "0 or 1 (false or true)");
+  if (rd.has("pore.walls")) net.pore_walls = rd.small("pore.walls", np, 64, "a 6-bit mask of box faces (0 to 63)");
   net.pore_surface_area = rd.doubles("pore.surface_area", np);
   net.pore_surface_distance = rd.doubles("pore.surface_distance", np);
   net.pore_surface_entry_pressure = rd.doubles("pore.surface_entry_pressure", np);
 
-  auto conns = rd.read<std::int64_t>("throat.conns", H5T_NATIVE_INT64, 2, &nt);
+  auto conns = rd.read<std::int64_t>("throat.conns", 2, &nt);
   net.throat_conns.resize(nt);
   std::memcpy(net.throat_conns.data(), conns.data(), conns.size() * sizeof(std::int64_t));
   net.throat_area = rd.doubles("throat.area", nt);
   if (rd.has("throat.facet_void_area")) net.throat_facet_void_area = rd.doubles("throat.facet_void_area", nt);
-  net.throat_radius = rd.has("throat.radius") ? rd.doubles("throat.radius", nt)
-                                              : std::vector<double>(nt, std::numeric_limits<double>::quiet_NaN());
+  net.throat_radius = rd.doubles("throat.radius", nt);
   net.throat_length = rd.doubles("throat.length", nt);
   net.throat_entry_pressure = rd.doubles("throat.entry_pressure", nt);
 
+  // the void volume is the sum of the pores; a stored attribute must agree (validate)
   double sum = 0;
   for (double v : net.pore_volume) sum += v;
   net.void_volume = rd.attr_double("void_volume", sum);
   net.hull_volume = rd.attr_double("hull_volume", std::numeric_limits<double>::quiet_NaN());
   net.solid_volume = rd.attr_double("solid_volume", std::numeric_limits<double>::quiet_NaN());
-  net.hidden_spheres = static_cast<std::int64_t>(rd.attr_double("hidden_spheres", 0));
+  const double hidden = rd.attr_double("hidden_spheres", 0);
+  if (!(hidden >= 0 && hidden <= 1e15 && hidden == std::floor(hidden)))
+    throw Error(fmt::format("{}: attribute hidden_spheres = {}: must be a count >= 0", path, hidden));
+  net.hidden_spheres = static_cast<std::int64_t>(hidden);
   net.box_lo = rd.attr_vec3("box_lo");
   net.box_hi = rd.attr_vec3("box_hi");
   net.validate(path);
@@ -354,23 +420,37 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
 
 DryingCheckpoint read_checkpoint_h5(const std::string& path) {
   QuietHdf5 quiet;
+  require_regular_file(path, "checkpoint file");
   H5Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   if (file < 0) throw Error(fmt::format("{}: no checkpoint to resume from (run with --checkpoint-every K first)", path));
   Reader rd{file, path};
   auto need = [&](const char* name) {
     if (H5Aexists(file, name) <= 0) throw Error(fmt::format("{}: attribute '{}' missing: not a poredry checkpoint", path, name));
-    return rd.attr_double(name, 0.0);
+    const double v = rd.attr_double(name, 0.0);
+    if (!std::isfinite(v)) throw Error(fmt::format("{}: attribute '{}' = {}: must be finite", path, name, v));
+    return v;
+  };
+  auto amount = [&](const char* name) {  // a time, mass or volume: >= 0
+    const double v = need(name);
+    if (v < 0) throw Error(fmt::format("{}: attribute '{}' = {}: must be >= 0", path, name, v));
+    return v;
+  };
+  auto count = [&](const char* name) {
+    const double v = need(name);
+    if (!(v >= 0 && v <= 1e15 && v == std::floor(v)))
+      throw Error(fmt::format("{}: attribute '{}' = {}: must be a whole number >= 0", path, name, v));
+    return static_cast<std::int64_t>(v);
   };
   DryingCheckpoint c;
-  c.step = static_cast<std::int64_t>(need("step"));
-  c.peak_clusters = static_cast<std::int64_t>(need("peak_clusters"));
-  c.n_pores = static_cast<std::int64_t>(need("n_pores"));
-  c.pore_volume_sum = need("pore_volume_sum");
-  c.state.time_s = need("time_s");
-  c.state.evaporated_kg = need("evaporated_kg");
+  c.step = count("step");
+  c.peak_clusters = count("peak_clusters");
+  c.n_pores = count("n_pores");
+  c.pore_volume_sum = amount("pore_volume_sum");
+  c.state.time_s = amount("time_s");
+  c.state.evaporated_kg = amount("evaporated_kg");
   c.state.evaporated_compensation_kg = need("evaporated_compensation_kg");
-  c.state.liquid_total_m3 = need("liquid_total_m3");
-  c.state.jumps_since_solve = static_cast<std::int64_t>(need("jumps_since_solve"));
+  c.state.liquid_total_m3 = amount("liquid_total_m3");
+  c.state.jumps_since_solve = count("jumps_since_solve");
   {
     H5Handle a(H5Aopen(file, "options", H5P_DEFAULT), H5Aclose);
     if (a < 0) throw Error(fmt::format("{}: attribute 'options' missing: not a poredry checkpoint", path));
@@ -382,31 +462,49 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
     c.options_json = text;
     H5free_memory(text);
   }
-  std::size_t rows = 0;
-  c.state.liquid_volume = rd.read<double>("pore.liquid_volume", H5T_NATIVE_DOUBLE, 1, &rows);
-  c.state.u = rd.read<double>("vapour.u", H5T_NATIVE_DOUBLE, 1, &rows);
-  c.state.gas = rd.read<std::uint8_t>("vapour.gas", H5T_NATIVE_UINT8, 1, &rows);
-  c.state.changed = rd.read<std::int64_t>("local.changed", H5T_NATIVE_INT64, 1, &rows);
+  // shapes and value ranges here; whether they fit the network is Drying::restore's check
+  std::size_t rows = 0, nodes = 0;
+  c.state.liquid_volume = rd.read<double>("pore.liquid_volume", 1, &rows);
+  for (std::size_t p = 0; p < rows; ++p)
+    if (!(c.state.liquid_volume[p] >= 0) || !std::isfinite(c.state.liquid_volume[p]))
+      throw Error(fmt::format("{}: pore.liquid_volume[{}] = {}: must be finite and >= 0", path, p,
+                              c.state.liquid_volume[p]));
+  c.state.u = rd.read<double>("vapour.u", 1, &nodes);
+  for (std::size_t i = 0; i < nodes; ++i)
+    if (!std::isfinite(c.state.u[i]))
+      throw Error(fmt::format("{}: vapour.u[{}] = {}: must be finite", path, i, c.state.u[i]));
+  c.state.gas = rd.small("vapour.gas", nodes, 2, "0 or 1");
+  c.state.changed = rd.read<std::int64_t>("local.changed", 1, &rows);
+  for (std::size_t k = 0; k < rows; ++k)
+    if (c.state.changed[k] < 0 || static_cast<std::size_t>(c.state.changed[k]) >= nodes)
+      throw Error(fmt::format("{}: local.changed[{}] = {} names no node of vapour.u ({} nodes)", path, k,
+                              c.state.changed[k], nodes));
   if (H5Aexists(file, "event") > 0) {
-    c.event = static_cast<std::int64_t>(need("event"));
-    c.dem_step = static_cast<std::int64_t>(need("dem_step"));
-    c.rebuilds = static_cast<std::int64_t>(need("rebuilds"));
-    c.expelled_kg = need("expelled_kg");
-    c.initial_mass_kg = need("initial_mass_kg");
-    c.initial_bulk_volume_m3 = need("initial_bulk_volume_m3");
+    c.event = count("event");
+    c.dem_step = count("dem_step");
+    c.rebuilds = count("rebuilds");
+    c.expelled_kg = amount("expelled_kg");
+    c.initial_mass_kg = amount("initial_mass_kg");
+    c.initial_bulk_volume_m3 = amount("initial_bulk_volume_m3");
     auto particles = [&](const std::string& prefix, ParticleSet& ps) {
       if (H5Aexists(file, (prefix + "box_lo").c_str()) <= 0)
         throw Error(fmt::format("{}: attribute '{}box_lo' missing: not a coupled checkpoint of this version", path, prefix));
       ps.box_lo = rd.attr_vec3((prefix + "box_lo").c_str());
       ps.box_hi = rd.attr_vec3((prefix + "box_hi").c_str());
       std::size_t n = 0;
-      ps.id = rd.read<std::int64_t>(prefix + "id", H5T_NATIVE_INT64, 1, &n);
-      ps.type = rd.read<int>(prefix + "type", H5T_NATIVE_INT, 1, &rows);
-      auto pos = rd.read<double>(prefix + "position", H5T_NATIVE_DOUBLE, 3, &rows);
-      ps.radius = rd.read<double>(prefix + "radius", H5T_NATIVE_DOUBLE, 1, &rows);
-      if (ps.type.size() != n || pos.size() != 3 * n || ps.radius.size() != n)
-        throw Error(fmt::format("{}: the {}* datasets have different lengths", path, prefix));
-      for (std::size_t i = 0; i < n; ++i) ps.centre.push_back({pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]});
+      ps.id = rd.read<std::int64_t>(prefix + "id", 1, &n);
+      auto type = rd.read<std::int64_t>(prefix + "type", 1, &rows);
+      rd.expect_rows(prefix + "type", rows, n);
+      auto pos = rd.read<double>(prefix + "position", 3, &rows);
+      rd.expect_rows(prefix + "position", rows, n);
+      ps.radius = rd.doubles(prefix + "radius", n);
+      for (std::size_t i = 0; i < n; ++i) {
+        if (type[i] < 0 || type[i] > std::numeric_limits<int>::max())
+          throw Error(fmt::format("{}: {}type[{}] = {}: not an atom type", path, prefix, i, type[i]));
+        ps.type.push_back(static_cast<int>(type[i]));
+        ps.centre.push_back({pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]});
+      }
+      validate(ps, path + " (" + prefix + "*)");
     };
     particles("initial.", c.initial);
     particles("network.", c.network_particles);

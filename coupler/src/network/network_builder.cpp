@@ -32,36 +32,6 @@ double entry_pressure(EntryRadius m, double radius, double gamma) {
   return (m == EntryRadius::inscribed ? 2.0 : 1.0) * gamma / radius;
 }
 
-void Network::validate(const std::string& source) const {
-  const std::size_t np = n_pores(), nt = n_throats();
-  auto check = [&](std::size_t n, std::size_t want, const char* name) {
-    if (n != want) throw Error(fmt::format("{}: {} has {} rows, expected {}", source, name, n, want));
-  };
-  check(pore_centre.size(), np, "pore.centre");
-  check(pore_spheres.size(), np, "pore.spheres");
-  check(pore_surface.size(), np, "pore.surface");
-  check(pore_surface_area.size(), np, "pore.surface_area");
-  check(pore_surface_distance.size(), np, "pore.surface_distance");
-  check(pore_surface_entry_pressure.size(), np, "pore.surface_entry_pressure");
-  check(throat_area.size(), nt, "throat.area");
-  check(throat_radius.size(), nt, "throat.radius");
-  check(throat_length.size(), nt, "throat.length");
-  check(throat_entry_pressure.size(), nt, "throat.entry_pressure");
-  if (!pore_walls.empty()) check(pore_walls.size(), np, "pore.walls");
-  if (!throat_facet_void_area.empty()) check(throat_facet_void_area.size(), nt, "throat.facet_void_area");
-  for (std::size_t t = 0; t < nt; ++t)
-    for (auto p : throat_conns[t])
-      if (p < 0 || static_cast<std::size_t>(p) >= np)
-        throw Error(fmt::format("{}: throat.conns row {} names pore {}, but there are {} pores", source, t, p, np));
-  for (std::size_t p = 0; p < np; ++p)
-    if (!(pore_volume[p] >= 0) || !std::isfinite(pore_volume[p]))
-      throw Error(fmt::format("{}: pore.volume[{}] = {} (volumes must be finite and >= 0)", source, p, pore_volume[p]));
-  for (std::size_t t = 0; t < nt; ++t)
-    if (!(throat_length[t] > 0) || !(throat_area[t] >= 0))
-      throw Error(fmt::format("{}: throat {} has length {} and area {} (need length > 0, area >= 0)", source, t,
-                              throat_length[t], throat_area[t]));
-}
-
 namespace {
 
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
@@ -173,6 +143,7 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
   rep.particles = static_cast<std::int64_t>(ps.size());
   if (ps.size() < 1) throw Error("a pore network needs particles; the packing is empty");
   if (!(opt.surface_tension_N_m > 0)) throw Error("surface tension must be positive");
+  validate(ps, "the packing");
   const Box box{ps.box_lo, ps.box_hi};
   double diag = 0;
   for (int d = 0; d < 3; ++d) {
@@ -447,6 +418,13 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
   net.attributes["boundary"] =
       "six fictitious wall spheres on the box faces; cells with the top wall are surface pores open to the air, "
       "the other faces are zero-flux";
+  // a backstop behind the particle checks: what comes out must be a porous solid
+  const double porosity = net.void_volume / net.hull_volume;
+  if (!(porosity > 0 && porosity < 1) || !(net.solid_volume > 0) || !std::isfinite(net.hull_volume))
+    throw Error(fmt::format("the network of the packing is not a porous solid (porosity {}, solid volume {} m^3, hull "
+                            "{} m^3): are the particles inside the box, and the box larger than a particle?",
+                            porosity, net.solid_volume, net.hull_volume));
+  net.validate("the network built from the packing");
   if (report_out) *report_out = rep;
   return net;
 }

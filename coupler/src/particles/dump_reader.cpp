@@ -12,6 +12,7 @@
 #include <fmt/format.h>
 
 #include "poredry/error.hpp"
+#include "poredry/files.hpp"
 #include "poredry/particles.hpp"
 
 namespace poredry {
@@ -100,6 +101,7 @@ std::vector<FrameStart> index_frames(std::ifstream& in) {
 }
 
 std::ifstream open_dump(const std::string& path) {
+  require_regular_file(path, "dump file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(fmt::format("{}: cannot open the dump file (does it exist and is it readable?)", path));
   return in;
@@ -152,9 +154,19 @@ ParticleSet read_dump(const std::string& path, int frame) {
   auto header = split(item.substr(std::string_view("ITEM: ATOMS").size()));
   std::unordered_map<std::string, int> col;
   const long header_line = rd.line();
-  for (int i = 0; i < static_cast<int>(header.size()); ++i)
-    if (!col.emplace(std::string(header[i]), i).second)
-      rd.fail(header_line, fmt::format("column '{}' appears twice in the ATOMS header", header[i]));
+  // A repeated column (the LIGGGHTS packing tutorial dumps `id type type x y z ...`) is
+  // harmless unless poredry reads it and the copies differ: those are compared row by row.
+  static const std::unordered_set<std::string_view> read_columns = {
+      "id", "type", "radius", "diameter", "x", "y", "z", "xu", "yu", "zu", "xs", "ys", "zs"};
+  struct Copy {
+    int first, repeat;
+    std::string name;  // owned: the header line's buffer is reused for the atom lines
+  };
+  std::vector<Copy> copies;  // of the columns poredry reads
+  for (int i = 0; i < static_cast<int>(header.size()); ++i) {
+    auto [it, fresh] = col.emplace(std::string(header[i]), i);
+    if (!fresh && read_columns.count(header[i])) copies.push_back({it->second, i, std::string(header[i])});
+  }
   auto need = [&](std::initializer_list<const char*> names) -> int {
     for (const char* nm : names)
       if (auto it = col.find(nm); it != col.end()) return it->second;
@@ -207,6 +219,11 @@ ParticleSet read_dump(const std::string& path, int frame) {
     auto tok = split(line);
     if (tok.size() != ncol)
       rd.fail(rd.line(), fmt::format("{} fields, the ATOMS header has {} columns", tok.size(), ncol));
+    for (const auto& [first, repeat, name] : copies)
+      if (tok[first] != tok[repeat])
+        rd.fail(rd.line(), fmt::format("column '{}' appears twice in the ATOMS header and its copies differ ('{}' and "
+                                       "'{}'): poredry cannot tell which one to read",
+                                       name, tok[first], tok[repeat]));
     ps.id[i] = rd.integer(tok[c_id], "id");
     if (!seen.insert(ps.id[i]).second) rd.fail(rd.line(), fmt::format("duplicate atom id {}", ps.id[i]));
     if (c_type >= 0) {
@@ -223,6 +240,7 @@ ParticleSet read_dump(const std::string& path, int frame) {
     ps.radius[i] = r;
   }
   if (n == 0) throw Error(fmt::format("{}:{}: the snapshot has no atoms", path, header_line));
+  validate(ps, path);
   return ps;
 }
 

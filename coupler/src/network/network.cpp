@@ -1,0 +1,94 @@
+// What a network must satisfy before anything dries on it: every array its length, every
+// index in range, every number finite and in its physical range. A network file is checked
+// like a dump; a network the builder made is checked before it is written.
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "poredry/error.hpp"
+#include "poredry/network.hpp"
+
+namespace poredry {
+
+void Network::validate(const std::string& source) const {
+  const std::size_t np = n_pores(), nt = n_throats();
+  auto rows = [&](std::size_t n, std::size_t want, const char* name) {
+    if (n != want) throw Error(fmt::format("{}: {} has {} rows, expected {}", source, name, n, want));
+  };
+  rows(pore_centre.size(), np, "pore.centre");
+  rows(pore_spheres.size(), np, "pore.spheres");
+  rows(pore_surface.size(), np, "pore.surface");
+  rows(pore_surface_area.size(), np, "pore.surface_area");
+  rows(pore_surface_distance.size(), np, "pore.surface_distance");
+  rows(pore_surface_entry_pressure.size(), np, "pore.surface_entry_pressure");
+  rows(throat_area.size(), nt, "throat.area");
+  rows(throat_radius.size(), nt, "throat.radius");
+  rows(throat_length.size(), nt, "throat.length");
+  rows(throat_entry_pressure.size(), nt, "throat.entry_pressure");
+  if (!pore_walls.empty()) rows(pore_walls.size(), np, "pore.walls");
+  if (!throat_facet_void_area.empty()) rows(throat_facet_void_area.size(), nt, "throat.facet_void_area");
+
+  auto bad = [&](const char* name, std::size_t i, double v, const char* need) {
+    return Error(fmt::format("{}: {}[{}] = {}: must be {}", source, name, i, v, need));
+  };
+  // a pressure threshold: positive, +inf for a closed face; NaN and negatives are errors
+  auto threshold = [](double v) { return v > 0; };
+  for (int a = 0; a < 3; ++a)
+    if (!(std::isfinite(box_lo[a]) && std::isfinite(box_hi[a]) && box_hi[a] > box_lo[a]))
+      throw Error(fmt::format("{}: the box (attributes box_lo, box_hi) is empty or not finite along {}: lo {}, hi {}",
+                              source, "xyz"[a], box_lo[a], box_hi[a]));
+
+  double volume = 0;
+  for (std::size_t p = 0; p < np; ++p) {
+    if (!(pore_volume[p] >= 0) || !std::isfinite(pore_volume[p]))
+      throw bad("pore.volume", p, pore_volume[p], "finite and >= 0 (m^3)");
+    volume += pore_volume[p];
+    for (int a = 0; a < 3; ++a)
+      if (!std::isfinite(pore_centre[p][a])) throw bad("pore.centre", p, pore_centre[p][a], "finite (m)");
+    if (pore_surface[p] > 1) throw bad("pore.surface", p, pore_surface[p], "0 or 1");
+    if (!(pore_surface_area[p] >= 0) || !std::isfinite(pore_surface_area[p]))
+      throw bad("pore.surface_area", p, pore_surface_area[p], "finite and >= 0 (m^2)");
+    if (!(pore_surface_distance[p] >= 0) || !std::isfinite(pore_surface_distance[p]) ||
+        (pore_surface[p] && !(pore_surface_distance[p] > 0)))
+      throw bad("pore.surface_distance", p, pore_surface_distance[p], "finite, and > 0 for a surface pore (m)");
+    if (!threshold(pore_surface_entry_pressure[p]))
+      throw bad("pore.surface_entry_pressure", p, pore_surface_entry_pressure[p], "> 0 (Pa; inf for no open face)");
+    if (!pore_walls.empty() && pore_walls[p] >= 64) throw bad("pore.walls", p, pore_walls[p], "a 6-bit mask of box faces");
+  }
+  if (np > 0 && !(volume > 0))
+    throw Error(fmt::format("{}: every pore.volume is 0: the network holds no liquid", source));
+  if (!(std::abs(void_volume - volume) <= 1e-9 * volume))
+    throw Error(fmt::format("{}: attribute void_volume = {} disagrees with the sum of pore.volume = {} (relative {:.2g}): "
+                            "the file was edited or is damaged",
+                            source, void_volume, volume, volume > 0 ? std::abs(void_volume / volume - 1) : 0.0));
+  if (hidden_spheres < 0) throw Error(fmt::format("{}: attribute hidden_spheres = {}: must be >= 0", source, hidden_spheres));
+
+  std::vector<std::pair<std::array<std::int64_t, 2>, std::size_t>> pairs(nt);
+  for (std::size_t t = 0; t < nt; ++t) {
+    const auto [a, b] = throat_conns[t];
+    for (auto p : {a, b})
+      if (p < 0 || static_cast<std::size_t>(p) >= np)
+        throw Error(fmt::format("{}: throat.conns row {} names pore {}, but there are {} pores", source, t, p, np));
+    if (a == b) throw Error(fmt::format("{}: throat.conns row {} joins pore {} to itself", source, t, a));
+    pairs[t] = {{std::min(a, b), std::max(a, b)}, t};
+    if (!(throat_length[t] > 0) || !std::isfinite(throat_length[t]))
+      throw bad("throat.length", t, throat_length[t], "finite and > 0 (m)");
+    if (!(throat_area[t] >= 0) || !std::isfinite(throat_area[t]))
+      throw bad("throat.area", t, throat_area[t], "finite and >= 0 (m^2)");
+    if (!(throat_radius[t] >= 0) || !std::isfinite(throat_radius[t]))
+      throw bad("throat.radius", t, throat_radius[t], "finite and >= 0 (m)");
+    if (!threshold(throat_entry_pressure[t]))
+      throw bad("throat.entry_pressure", t, throat_entry_pressure[t], "> 0 (Pa; inf for a closed throat)");
+    if (!throat_facet_void_area.empty() && !std::isfinite(throat_facet_void_area[t]))
+      throw bad("throat.facet_void_area", t, throat_facet_void_area[t], "finite (m^2)");
+  }
+  std::sort(pairs.begin(), pairs.end());
+  for (std::size_t k = 1; k < pairs.size(); ++k)
+    if (pairs[k].first == pairs[k - 1].first)
+      throw Error(fmt::format("{}: throat.conns rows {} and {} both join pores {} and {}: a pair of pores shares one "
+                              "throat",
+                              source, pairs[k - 1].second, pairs[k].second, pairs[k].first[0], pairs[k].first[1]));
+}
+
+}  // namespace poredry
