@@ -4,6 +4,7 @@
 // reader and the config parser (tests/cpp/CMakeLists.txt), so an out-of-bounds read or an
 // overflow on the way to the error fails it as well. The good fixtures are read too, so the
 // readers' normal paths run under the sanitizers.
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -13,6 +14,7 @@
 
 #include "poredry/config.hpp"
 #include "poredry/error.hpp"
+#include "poredry/io.hpp"
 #include "poredry/particles.hpp"
 
 using namespace poredry;
@@ -62,4 +64,34 @@ TEST(BadInputs, GoodFilesStillRead) {
   }
   RunConfig c = parse_config(default_config_toml(), "defaults");
   EXPECT_EQ(c.drying.temperature_K, 293.15);
+}
+
+// The bad-network corpus of tests/bad_inputs/make_bad_networks.py, written by
+// tests/python/test_bad_networks.py into the folder named by POREDRY_BAD_NETWORKS: "read"
+// cases end in an Error naming the file, every other case reads.
+TEST(BadNetworks, EveryFileIsRefusedOrReads) {
+  const char* dir = std::getenv("POREDRY_BAD_NETWORKS");
+  if (!dir) GTEST_SKIP() << "POREDRY_BAD_NETWORKS not set (tests/python/test_bad_networks.py sets it)";
+  std::ifstream in(std::string(dir) + "/expected.tsv");
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string name, stage, fragment;
+    std::getline(ss, name, '\t');
+    std::getline(ss, stage, '\t');
+    std::getline(ss, fragment);
+    const std::string path = std::string(dir) + "/" + name;
+    ++n;
+    try {
+      io::read_network_h5(path);
+      EXPECT_NE(stage, "read") << path << ": accepted";
+    } catch (const Error& e) {
+      const std::string msg = e.what();
+      EXPECT_EQ(stage, "read") << path << ": " << msg;
+      EXPECT_EQ(msg.rfind(path, 0), 0u) << msg;
+      EXPECT_NE(msg.find(fragment), std::string::npos) << msg;
+    }
+  }
+  EXPECT_GE(n, 30);
 }

@@ -14,6 +14,10 @@ namespace poredry::io {
 void write_text_atomic(const std::string& path, const std::string& content);
 void write_json_atomic(const std::string& path, const nlohmann::json& j);
 
+// HDF5 prints its error stack on every failed call; poredry checks every call and says what
+// failed in one line, so the stacks are turned off for the whole program (call once, early).
+void silence_hdf5_error_stacks();
+
 // Calls write(tmp_path), then renames tmp_path to path; removes tmp_path if write throws.
 template <class F>
 void write_atomic(const std::string& path, F&& write);

@@ -74,8 +74,11 @@ struct Network {
 
   std::size_t n_pores() const { return pore_volume.size(); }
   std::size_t n_throats() const { return throat_conns.size(); }
-  // Checks array lengths and index ranges; throws poredry::Error naming `source`.
+  // Checks array lengths, index ranges and value ranges; throws poredry::Error naming `source`.
   void validate(const std::string& source) const;
+  // 64-bit FNV-1a of every pore and throat array and the box, as 16 hex digits: a resume
+  // compares it, so a network edited in any value is another network.
+  std::string fingerprint() const;
 };
 
 // Builds the network. The sample is the packing's box: each of its six faces enters the

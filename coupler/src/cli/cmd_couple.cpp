@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -17,15 +18,13 @@
 #include "poredry/liggghts.hpp"
 #include "poredry/drying.hpp"
 #include "poredry/error.hpp"
+#include "poredry/files.hpp"
 #include "poredry/forces.hpp"
 #include "poredry/io.hpp"
 #include "poredry/network.hpp"
 
 namespace poredry::cli {
 namespace {
-
-volatile std::sig_atomic_t g_stop = 0;
-void on_interrupt(int) { g_stop = 1; }
 
 struct CoupleArgs {
   std::string script, config, out = "couple";
@@ -38,18 +37,16 @@ const char* kCsvHeader =
     "kinetic_energy_J,max_displacement_m,displacement_since_build_m,rebuilds_in_event,n_rebuilds,n_pores,height_m,"
     "bulk_volume_m3,volumetric_strain,coordination,mean_contact_force_N,evaporated_kg,expelled_kg,mass_balance_error\n";
 
-void write_row(std::FILE* csv, const EventRecord& r) {
+void write_row(CheckedFile& csv, const EventRecord& r) {
   const auto& m = r.mechanics;
-  std::fprintf(csv,
-               "%lld,%lld,%.17g,%.17g,%lld,%lld,%.9g,%.3g,%ld,%d,%.6g,%.9g,%.9g,%lld,%lld,%lld,%.12g,%.12g,%.9g,%.6g,%.6g,"
-               "%.9g,%.9g,%.3g\n",
-               static_cast<long long>(r.event), static_cast<long long>(r.dem_step), r.time_s, r.saturation,
-               static_cast<long long>(r.n_jumps), static_cast<long long>(r.n_clusters), r.max_force_N, r.net_force_N,
-               r.relax_steps, r.relax_capped ? 1 : 0, r.kinetic_energy_J, r.max_displacement_m,
-               r.displacement_since_build_m, static_cast<long long>(r.rebuilds_in_event), static_cast<long long>(r.n_rebuilds),
-               static_cast<long long>(r.n_pores), m.height_m, m.bulk_volume_m3, r.volumetric_strain, m.coordination,
-               m.mean_contact_force_N, r.evaporated_kg, r.expelled_kg, r.mass_balance_error);
-  if (std::fflush(csv) != 0 || std::ferror(csv)) throw Error("coupling.csv: write failed (disk full?)");
+  csv.write(fmt::format("{},{},{:.17g},{:.17g},{},{},{:.9g},{:.3g},{},{},{:.6g},{:.9g},{:.9g},{},{},{},{:.12g},{:.12g},"
+                        "{:.9g},{:.6g},{:.6g},{:.9g},{:.9g},{:.3g}\n",
+                        r.event, r.dem_step, r.time_s, r.saturation, r.n_jumps, r.n_clusters, r.max_force_N,
+                        r.net_force_N, r.relax_steps, r.relax_capped ? 1 : 0, r.kinetic_energy_J, r.max_displacement_m,
+                        r.displacement_since_build_m, r.rebuilds_in_event, r.n_rebuilds, r.n_pores, m.height_m,
+                        m.bulk_volume_m3, r.volumetric_strain, m.coordination, m.mean_contact_force_N, r.evaporated_kg,
+                        r.expelled_kg, r.mass_balance_error));
+  csv.flush();  // a run that stops keeps every event it finished
 }
 
 // A coupled run's state and its checkpoint file's record, one field for one field.
@@ -102,20 +99,34 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   }
   if (!cfg_error.empty()) throw Error(cfg_error);
   const CouplingOptions& co = cfg.coupling;
+  // rank 0's checks of the folder, inside the collective error handling: an error there
+  // must stop every rank, not leave the others waiting in LIGGGHTS for a partner
+  std::unique_ptr<OutputFolder> folder;
+  std::string setup_error;
   if (root) {
-    std::error_code ec;
-    std::filesystem::create_directories(a.out + "/vtk", ec);
-    if (ec) throw Error(fmt::format("{}: cannot create the output folder: {}", a.out, ec.message()));
-    if (a.resume) {
-      for (const auto& f : {ckpt_h5, ckpt_restart})
-        if (!std::filesystem::exists(f))
-          throw Error(fmt::format("{}: no checkpoint to resume from (set [coupling] checkpoint_every, or stop a run "
-                                  "with Ctrl-C)",
-                                  f));
-    } else {  // the events and checkpoint of an earlier run in this folder are not ours
-      for (const auto& f : {a.out + "/events.h5", ckpt_h5, ckpt_restart}) std::filesystem::remove(f, ec);
+    try {
+      std::vector<std::string> inputs{a.script, a.config};
+      for (std::size_t i = 1; i < a.vars.size(); i += 2) inputs.push_back(a.vars[i]);  // e.g. the pack folder
+      require_regular_file(a.script, "LIGGGHTS input script");
+      folder = std::make_unique<OutputFolder>(a.out, inputs);
+      std::error_code ec;
+      std::filesystem::create_directories(a.out + "/vtk", ec);
+      if (ec) throw Error(fmt::format("{}/vtk: cannot create the folder: {}", a.out, ec.message()));
+      if (a.resume) {
+        for (const auto& f : {ckpt_h5, ckpt_restart})
+          if (!std::filesystem::is_regular_file(f))
+            throw Error(fmt::format("{}: no checkpoint to resume from (set [coupling] checkpoint_every, or stop a "
+                                    "run with Ctrl-C)",
+                                    f));
+      } else {  // the events and checkpoint of an earlier run in this folder are not ours
+        for (const auto& f : {a.out + "/events.h5", ckpt_h5, ckpt_restart}) std::filesystem::remove(f, ec);
+      }
+    } catch (const std::exception& e) {
+      setup_error = e.what();
+      if (setup_error.empty()) setup_error = "setting up the output folder failed";
     }
   }
+  throw_on_any_rank(comm, setup_error);
   MPI_Barrier(comm);
   LiggghtsSession dem(comm, a.script, co.fix_id, a.out + "/log.liggghts", a.liggghts_screen, before);
 
@@ -127,7 +138,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   if (std::isfinite(ke)) par.kinetic_energy_threshold_J = ke;
   CoupledDrying run(dem, co, cfg.network, cfg.drying, par);
 
-  std::FILE* csv = nullptr;
+  std::unique_ptr<CheckedFile> csv;
   nlohmann::json options;  // what summary.json records and a resume must match
   auto record_options = [&] {
     options = drying_options_json(cfg, run.drying().options());
@@ -163,16 +174,15 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   }
   dem.on_root([&] {
     record_options();
-    csv = std::fopen((a.out + "/coupling.csv.tmp.new").c_str(), "w");
-    if (!csv) throw Error(fmt::format("{}/coupling.csv.tmp: cannot write", a.out));
-    std::fputs(kCsvHeader, csv);
+    csv = std::make_unique<CheckedFile>(a.out + "/coupling.csv.tmp.new");
+    csv->write(kCsvHeader);
     if (a.resume) {
-      keep_rows_until(a.out + "/coupling.csv", ck.event, csv);
+      keep_rows_until(a.out + "/coupling.csv", ck.event, csv->get());
       spdlog::info("resuming after event {} (DEM step {}, drying time {:.4g} s, saturation {:.4f})", ck.event,
                    dem.timestep(), run.drying().time(), run.drying().saturation());
     }
-    std::fflush(csv);
-    std::filesystem::rename(a.out + "/coupling.csv.tmp.new", a.out + "/coupling.csv.tmp");
+    csv->flush();
+    rename_file(a.out + "/coupling.csv.tmp.new", a.out + "/coupling.csv.tmp");
     spdlog::info("{} coupling of {} particles, {} pores: {} jumps per event, quasi-static DEM (kinetic energy below "
                  "{:.3g} J, chunks of {} steps, cap {}){}",
                  co.two_way ? "two-way" : "one-way", run.particles().size(), run.network().n_pores(),
@@ -186,16 +196,15 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     io::append_snapshots_h5(a.out + "/events.h5", saved);
     saved.clear();
   };
-  g_stop = 0;
-  auto old = std::signal(SIGINT, on_interrupt);
+  catch_stop_signals();
   EventRecord rec;
   long capped = 0;
   for (bool more = true; more;) {
-    if (g_stop) run.request_stop("interrupted");
+    if (stop_signal()) run.request_stop("interrupted");
     more = run.advance(rec);
     dem.on_root([&] {
       const bool save = rec.event % co.output_every == 0 || !more;
-      write_row(csv, rec);
+      write_row(*csv, rec);
       capped += rec.relax_capped;
       if (save) {
         // the event's forces, and the state after it on the current network (after a rebuild,
@@ -229,7 +238,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
       // at an event boundary: the DEM state by LIGGGHTS itself (collective), then the drying
       dem.command(fmt::format("write_restart {}.tmp", ckpt_restart));
       dem.on_root([&] {
-        std::filesystem::rename(ckpt_restart + ".tmp", ckpt_restart);
+        rename_file(ckpt_restart + ".tmp", ckpt_restart);
         save_events();
         ck = checkpoint(run.state());
         ck.dem_step = dem.timestep();
@@ -239,11 +248,12 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
       });
     }
   }
-  std::signal(SIGINT, old);
+  restore_stop_signals();
   const std::string reason = run.stop_reason();
+  const int signal = dem.broadcast(stop_signal());
   dem.on_root([&] {
-    std::fclose(csv);
-    std::filesystem::rename(a.out + "/coupling.csv.tmp", a.out + "/coupling.csv");
+    csv->close();
+    rename_file(a.out + "/coupling.csv.tmp", a.out + "/coupling.csv");
     save_events();
     const auto& t = run.timing();
     const Drying& d = run.drying();
@@ -288,7 +298,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
                    capped, rec.event + 1, co.relax_max_steps, run.relax_threshold_J());
     spdlog::info("wrote {0}/coupling.csv, {0}/events.h5 (state and forces), {0}/vtk/particles_*.vtp", a.out);
   });
-  return reason == "interrupted" ? 130 : 0;
+  return reason == "interrupted" ? 128 + (signal ? signal : SIGINT) : 0;
 }
 
 }  // namespace

@@ -24,9 +24,6 @@
 namespace poredry::cli {
 namespace {
 
-volatile std::sig_atomic_t g_interrupted = 0;
-void on_interrupt(int) { g_interrupted = 1; }
-
 struct DryArgs {
   std::string dump, network, config, out = "dry";
   int snapshot_every = 0;
@@ -43,8 +40,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   RunConfig cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
   namespace fs = std::filesystem;
   std::error_code ec;
-  fs::create_directories(a.out, ec);
-  if (ec) throw Error(fmt::format("{}: cannot create the output folder: {}", a.out, ec.message()));
+  const OutputFolder folder(a.out, {a.dump, a.network, a.config});
   auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
 
@@ -72,7 +68,8 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     fs::remove(ckpt_path, ec);
     fs::remove(snaps_path, ec);
   }
-  const nlohmann::json options = drying_options_json(cfg, dry.options());
+  nlohmann::json options = drying_options_json(cfg, dry.options());
+  options["network_fingerprint"] = net.fingerprint();
   if (a.resume) {
     io::DryingCheckpoint c = io::read_checkpoint_h5(ckpt_path);
     if (c.n_pores != dry.n_pores() || std::abs(c.pore_volume_sum - volume_sum) > 1e-12 * volume_sum)
@@ -86,14 +83,14 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     spdlog::info("resuming at jump {} (drying time {:.4g} s, saturation {:.4f}) from {}", c.step, dry.time(),
                  dry.saturation(), ckpt_path);
   }
-  std::FILE* csv = std::fopen((csv_tmp + ".new").c_str(), "w");
-  if (!csv) throw Error(fmt::format("{}: cannot write", csv_tmp));
-  std::fprintf(csv, "step,time_s,saturation,evaporation_rate_kg_s,normalised_rate,n_clusters,emptied_pore,n_emptied\n");
-  if (a.resume) keep_rows_until(csv_path, rec.step, csv);
-  std::fflush(csv);
-  fs::rename(csv_tmp + ".new", csv_tmp);
+  // the curve grows under drying.csv.tmp and takes its name only when the run has ended
+  CheckedFile csv(csv_tmp + ".new");
+  csv.write("step,time_s,saturation,evaporation_rate_kg_s,normalised_rate,n_clusters,emptied_pore,n_emptied\n");
+  if (a.resume) keep_rows_until(csv_path, rec.step, csv.get());
+  csv.flush();
+  rename_file(csv_tmp + ".new", csv_tmp);
   auto checkpoint = [&] {
-    std::fflush(csv);
+    csv.flush();
     io::write_checkpoint_h5(ckpt_path, {rec.step, peak_clusters, dry.n_pores(), volume_sum, options.dump(),
                                         dry.state()});
   };
@@ -123,15 +120,13 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     snaps.clear();
   };
 
-  g_interrupted = 0;
-  auto old_handler = std::signal(SIGINT, on_interrupt);
+  catch_stop_signals();
   double last_report = 0;
-  while (!g_interrupted && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
+  while (!stop_signal() && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
     peak_clusters = std::max(peak_clusters, rec.n_clusters);
-    std::fprintf(csv, "%lld,%.17g,%.17g,%.17g,%.17g,%lld,%lld,%lld\n", static_cast<long long>(rec.step), rec.time_s,
-                 rec.saturation, rec.evaporation_rate_kg_s, rec.evaporation_rate_kg_s / e0,
-                 static_cast<long long>(rec.n_clusters), static_cast<long long>(rec.emptied_pore),
-                 static_cast<long long>(rec.n_emptied));
+    csv.write(fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{}\n", rec.step, rec.time_s, rec.saturation,
+                          rec.evaporation_rate_kg_s, rec.evaporation_rate_kg_s / e0, rec.n_clusters, rec.emptied_pore,
+                          rec.n_emptied));
     if (a.snapshot_every > 0 && rec.step % a.snapshot_every == 0) snapshot(rec.step);
     if (a.checkpoint_every > 0 && rec.step % a.checkpoint_every == 0) {
       save_snapshots();  // the states so far are on disk with the checkpoint
@@ -146,11 +141,12 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
                    done > 0 ? now * (1 - done) / done : 0.0);
     }
   }
-  std::signal(SIGINT, old_handler);
-  const bool interrupted = g_interrupted != 0;
+  restore_stop_signals();
+  const int signal = stop_signal();
+  const bool interrupted = signal != 0;
   if (interrupted || a.checkpoint_every > 0) checkpoint();  // --resume continues from here
-  std::fclose(csv);
-  fs::rename(csv_tmp, csv_path);
+  csv.close();
+  rename_file(csv_tmp, csv_path);
   if (a.snapshot_every > 0) {
     if (last_snapshot != rec.step) snapshot(rec.step);
     save_snapshots();
@@ -182,7 +178,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
                elapsed(), rec.step / std::max(elapsed(), 1e-9));
   spdlog::info("drying curve: {}; summary: {}/summary.json{}", csv_path, a.out,
                a.snapshot_every > 0 ? fmt::format("; snapshots: {}/snapshots.h5", a.out) : "");
-  return interrupted ? 130 : 0;
+  return interrupted ? 128 + signal : 0;
 }
 
 struct SceneArgs {

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -36,5 +37,49 @@ void check_same_options(const std::string& checkpoint, const std::string& then_j
 // Copies the rows of an earlier session's CSV (its .tmp if that session was killed) whose
 // first column is <= last into `out`, without the header.
 void keep_rows_until(const std::string& csv_path, long long last, std::FILE* out);
+
+// The output folder of a run: created; refused when it holds one of the inputs (an output
+// of the same name would replace it, e.g. a pack's own summary.json); locked for the run so
+// that a second run into it stops at once instead of mixing its files with this one's.
+class OutputFolder {
+ public:
+  OutputFolder(const std::string& out, const std::vector<std::string>& inputs);
+  ~OutputFolder();
+  OutputFolder(const OutputFolder&) = delete;
+  OutputFolder& operator=(const OutputFolder&) = delete;
+
+ private:
+  int lock_fd_ = -1;
+};
+
+// A text file written line by line whose every write is checked: a full disk ends the run
+// with an error, never with a file cut short under its final name.
+class CheckedFile {
+ public:
+  explicit CheckedFile(std::string path);  // creates (truncates) path
+  ~CheckedFile();
+  void write(const std::string& text);
+  void flush();
+  void close();  // flushes, closes, checks; idempotent
+  std::FILE* get() { return f_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  std::FILE* f_ = nullptr;
+};
+
+// Renames, throwing with both names on failure.
+void rename_file(const std::string& from, const std::string& to);
+
+// Rank 0's error message (empty: none) thrown as poredry::Error on every rank, so that a
+// check only rank 0 can make stops all ranks together.
+void throw_on_any_rank(MPI_Comm comm, const std::string& root_error);
+
+// SIGINT and SIGTERM (what `timeout`, batch schedulers and mpirun send) both ask the run to
+// stop at the next step with its results saved; the signal number, or 0.
+void catch_stop_signals();
+void restore_stop_signals();
+int stop_signal();
 
 }  // namespace poredry::cli

@@ -9,6 +9,7 @@
 
 #include "commands.hpp"
 #include "poredry/error.hpp"
+#include "poredry/io.hpp"
 
 namespace poredry::cli {
 bool is_root(MPI_Comm comm) {
@@ -23,6 +24,7 @@ int main(int argc, char** argv) {
   MPI_Comm comm = MPI_COMM_WORLD;
   const bool root = poredry::cli::is_root(comm);
   spdlog::set_pattern("[poredry] %v");
+  poredry::io::silence_hdf5_error_stacks();
   if (!root) spdlog::set_level(spdlog::level::warn);
 
   CLI::App app{"poredry: pore-scale drying of dense particle aggregates and the capillary forces it puts on "

@@ -1,5 +1,13 @@
 // What `poredry dry` and `poredry couple` share about their runs: the options a summary
 // records and a resume must match, and the rows of a curve kept when a run resumes.
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <charconv>
+#include <csignal>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -28,6 +36,8 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
           {"surface_tension_N_m", o.surface_tension_N_m},
           {"density_kg_m3", o.liquid_density_kg_m3},
           {"diffusivity_m2_s", o.diffusivity_m2_s},
+          {"molar_mass_kg_kmol", o.molar_mass_kg_kmol},
+          {"gas_constant_J_kmol_K", o.gas_constant_J_kmol_K},
           {"stefan", o.stefan},
           {"boundary_layer", o.boundary_layer == BoundaryLayerModel::grid ? "grid" : "column"},
           {"boundary_layer_thickness_m", o.boundary_layer_thickness_m},
@@ -44,11 +54,22 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
 }
 
 void check_same_options(const std::string& checkpoint, const std::string& then_json, const nlohmann::json& now) {
-  const auto then = nlohmann::json::parse(then_json);
+  const auto then = nlohmann::json::parse(then_json, nullptr, false);
+  if (then.is_discarded() || !then.is_object())
+    throw Error(fmt::format("{}: attribute 'options' is not the JSON object poredry writes (damaged checkpoint)", checkpoint));
   for (auto it = then.begin(); it != then.end(); ++it)
-    if (!now.contains(it.key()) || now[it.key()] != it.value())
-      throw Error(fmt::format("{}: the run used {} = {}, this config has {}: resume with the same --config", checkpoint,
-                              it.key(), it.value().dump(), now.contains(it.key()) ? now[it.key()].dump() : "nothing"));
+    if (!now.contains(it.key()) || now[it.key()] != it.value()) {
+      const bool network = it.key() == "network_fingerprint";
+      throw Error(fmt::format("{}: the run used {} = {}, this {} has {}: resume with the same {}", checkpoint, it.key(),
+                              it.value().dump(), network ? "network" : "config",
+                              now.contains(it.key()) ? now[it.key()].dump() : "nothing",
+                              network ? "DUMP or --network" : "--config"));
+    }
+  for (auto it = now.begin(); it != now.end(); ++it)
+    if (!then.contains(it.key()))
+      throw Error(fmt::format("{}: the checkpoint does not record {} (written by another version of poredry): start "
+                              "the run again without --resume",
+                              checkpoint, it.key()));
 }
 
 void keep_rows_until(const std::string& csv_path, long long last, std::FILE* out) {
@@ -57,12 +78,121 @@ void keep_rows_until(const std::string& csv_path, long long last, std::FILE* out
   if (!in) throw Error(fmt::format("{}: the curve of the run to resume is missing", csv_path));
   std::string line;
   std::getline(in, line);  // header: written anew
+  long long kept = 0, row = 1;
   while (std::getline(in, line)) {
+    ++row;
     const auto comma = line.find(',');
     if (comma == std::string::npos) break;  // a row cut short by a kill
-    if (std::stoll(line.substr(0, comma)) > last) break;
-    std::fprintf(out, "%s\n", line.c_str());
+    long long step = 0;
+    const auto [end, ec] = std::from_chars(line.data(), line.data() + comma, step);
+    if (ec != std::errc() || end != line.data() + comma)
+      throw Error(fmt::format("{}:{}: '{}' is not a step number: the curve of the run to resume is damaged", src, row,
+                              line.substr(0, comma)));
+    if (step > last) break;
+    kept = step;
+    if (std::fprintf(out, "%s\n", line.c_str()) < 0) throw Error(fmt::format("{}: write failed (disk full?)", csv_path));
+  }
+  if (kept < last)
+    throw Error(fmt::format("{}: the curve ends at step {}, the checkpoint is at step {}: they are not of one run "
+                            "(start again without --resume)",
+                            src, kept, last));
+}
+
+namespace fs = std::filesystem;
+
+OutputFolder::OutputFolder(const std::string& out, const std::vector<std::string>& inputs) {
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) throw Error(fmt::format("{}: cannot create the output folder: {}", out, ec.message()));
+  for (const auto& in : inputs) {
+    if (in.empty() || !fs::exists(in, ec)) continue;
+    const fs::path folder = fs::is_directory(in, ec) ? fs::path(in) : fs::absolute(in).parent_path();
+    if (fs::equivalent(folder, out, ec))
+      throw Error(fmt::format("--out {}: holds the input {}; the run's outputs (summary.json, drying.csv, ...) would "
+                              "sit among its inputs and could replace them: choose another --out",
+                              out, in));
+  }
+  const std::string lock = out + "/.poredry.lock";
+  lock_fd_ = ::open(lock.c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0644);
+  if (lock_fd_ < 0) throw Error(fmt::format("{}: cannot create the lock file: {}", lock, std::strerror(errno)));
+  if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    ::close(lock_fd_);
+    lock_fd_ = -1;
+    throw Error(fmt::format("--out {}: another poredry run is writing into this folder; wait for it to end or "
+                            "choose another --out",
+                            out));
   }
 }
+
+OutputFolder::~OutputFolder() {
+  if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the lock; the empty file stays (removing it would race)
+}
+
+CheckedFile::CheckedFile(std::string path) : path_(std::move(path)) {
+  f_ = std::fopen(path_.c_str(), "w");
+  if (!f_) throw Error(fmt::format("{}: cannot create the file: {}", path_, std::strerror(errno)));
+}
+
+CheckedFile::~CheckedFile() {
+  if (f_) std::fclose(f_);
+}
+
+void CheckedFile::write(const std::string& text) {
+  if (!f_) throw Error(fmt::format("{}: written after it was closed", path_));
+  if (std::fwrite(text.data(), 1, text.size(), f_) != text.size() || std::ferror(f_))
+    throw Error(fmt::format("{}: write failed: {} (disk full?)", path_, std::strerror(errno)));
+}
+
+void CheckedFile::flush() {
+  if (f_ && std::fflush(f_) != 0)
+    throw Error(fmt::format("{}: write failed: {} (disk full?)", path_, std::strerror(errno)));
+}
+
+void CheckedFile::close() {
+  if (!f_) return;
+  std::FILE* f = f_;
+  f_ = nullptr;
+  const bool bad = std::fflush(f) != 0 || std::ferror(f);
+  if (std::fclose(f) != 0 || bad)
+    throw Error(fmt::format("{}: write failed: {} (disk full?)", path_, std::strerror(errno)));
+}
+
+void rename_file(const std::string& from, const std::string& to) {
+  std::error_code ec;
+  fs::rename(from, to, ec);
+  if (ec) throw Error(fmt::format("cannot rename {} to {}: {}", from, to, ec.message()));
+}
+
+void throw_on_any_rank(MPI_Comm comm, const std::string& root_error) {
+  long long n = static_cast<long long>(root_error.size());
+  MPI_Bcast(&n, 1, MPI_LONG_LONG, 0, comm);
+  if (n == 0) return;
+  std::string msg = root_error;
+  msg.resize(static_cast<std::size_t>(n));
+  MPI_Bcast(msg.data(), static_cast<int>(n), MPI_CHAR, 0, comm);
+  throw Error(msg);
+}
+
+namespace {
+volatile std::sig_atomic_t g_stop_signal = 0;
+void on_stop_signal(int sig) { g_stop_signal = sig; }
+struct sigaction g_old_int {}, g_old_term {};
+}  // namespace
+
+void catch_stop_signals() {
+  g_stop_signal = 0;
+  struct sigaction sa {};
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, &g_old_int);
+  sigaction(SIGTERM, &sa, &g_old_term);
+}
+
+void restore_stop_signals() {
+  sigaction(SIGINT, &g_old_int, nullptr);
+  sigaction(SIGTERM, &g_old_term, nullptr);
+}
+
+int stop_signal() { return g_stop_signal; }
 
 }  // namespace poredry::cli

@@ -594,6 +594,26 @@ void Drying::restore(const DryingState& st) {
     if (!(st.liquid_volume[p] >= 0 && st.liquid_volume[p] <= net_.pore_volume[p]))
       throw Error(fmt::format("checkpoint: pore {} holds {} m^3 of liquid, its volume is {} m^3 (another network?)", p,
                               st.liquid_volume[p], net_.pore_volume[p]));
+  // a damaged or edited checkpoint must fail here, not index outside the network later
+  double total = 0;
+  for (std::int64_t p = 0; p < m.np; ++p) {
+    total += st.liquid_volume[p];
+    if (st.gas[p] > 1 || (st.gas[p] == 1 && st.liquid_volume[p] > 0))
+      throw Error(fmt::format("checkpoint: pore {} is marked gas but holds {} m^3 of liquid", p, st.liquid_volume[p]));
+  }
+  for (std::size_t i = static_cast<std::size_t>(m.np); i < st.gas.size(); ++i)
+    if (st.gas[i] != 1) throw Error(fmt::format("checkpoint: boundary-layer node {} is not marked gas", i));
+  for (std::size_t i = 0; i < st.u.size(); ++i)
+    if (!std::isfinite(st.u[i])) throw Error(fmt::format("checkpoint: vapour.u[{}] = {} is not finite", i, st.u[i]));
+  for (auto k : st.changed)
+    if (k < 0 || static_cast<std::size_t>(k) >= st.u.size())
+      throw Error(fmt::format("checkpoint: local.changed names node {}, the vapour graph has {}", k, st.u.size()));
+  if (!(std::abs(st.liquid_total_m3 - total) <= 1e-9 * net_.void_volume))
+    throw Error(fmt::format("checkpoint: liquid_total_m3 = {} but the pores hold {} m^3", st.liquid_total_m3, total));
+  if (!(st.time_s >= 0 && std::isfinite(st.time_s) && st.evaporated_kg >= 0 && std::isfinite(st.evaporated_kg) &&
+        std::isfinite(st.evaporated_compensation_kg)))
+    throw Error(fmt::format("checkpoint: time {} s, evaporated {} kg: must be finite and >= 0", st.time_s,
+                            st.evaporated_kg));
   liquid_ = st.liquid_volume;
   m.u = st.u;
   m.gas = st.gas;

@@ -242,6 +242,8 @@ struct Reader {
 
 }  // namespace
 
+void silence_hdf5_error_stacks() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
+
 void write_network_h5(const std::string& path, const Network& net) {
   net.validate(path);
   write_atomic(path, [&](const std::string& tmp) {
@@ -283,7 +285,7 @@ Network read_network_h5(const std::string& path) {
   if (H5Fis_hdf5(path.c_str()) <= 0)
     throw Error(fmt::format("{}: not an HDF5 file (or it does not exist); expected a network file from `poredry network`", path));
   H5Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
-  if (file < 0) throw Error(fmt::format("{}: cannot open the HDF5 file", path));
+  if (file < 0) throw Error(fmt::format("{}: cannot open the HDF5 file (damaged or truncated?)", path));
   Reader rd{file, path};
 
   Network net;

@@ -91,4 +91,41 @@ void Network::validate(const std::string& source) const {
                               source, pairs[k - 1].second, pairs[k].second, pairs[k].first[0], pairs[k].first[1]));
 }
 
+namespace {
+struct Fnv1a {
+  std::uint64_t h = 1469598103934665603ull;
+  void bytes(const void* p, std::size_t n) {
+    const auto* b = static_cast<const unsigned char*>(p);
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
+  }
+  template <class V>
+  void array(const V& v) {
+    const std::uint64_t n = v.size();
+    bytes(&n, sizeof n);  // the length too: [a][b] and [ab] differ
+    if (n) bytes(v.data(), n * sizeof(v[0]));
+  }
+};
+}  // namespace
+
+std::string Network::fingerprint() const {
+  Fnv1a f;
+  f.array(pore_volume);
+  f.array(pore_centre);
+  f.array(pore_spheres);
+  f.array(pore_surface);
+  f.array(pore_surface_area);
+  f.array(pore_surface_distance);
+  f.array(pore_surface_entry_pressure);
+  f.array(pore_walls);
+  f.array(throat_conns);
+  f.array(throat_area);
+  f.array(throat_facet_void_area);
+  f.array(throat_radius);
+  f.array(throat_length);
+  f.array(throat_entry_pressure);
+  f.bytes(box_lo.data(), sizeof box_lo);
+  f.bytes(box_hi.data(), sizeof box_hi);
+  return fmt::format("{:016x}", f.h);
+}
+
 }  // namespace poredry
