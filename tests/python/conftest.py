@@ -10,13 +10,13 @@ BIN = Path(os.environ.get("POREDRY_BIN", ROOT / "build" / "poredry"))
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1"}
 
 
-def run(args, ranks=None, check=True, **kw):
+def run(args, ranks=None, check=True, timeout=600, **kw):
     """Runs poredry (under mpirun when ranks is given) and returns the CompletedProcess."""
     cmd = [str(BIN), *map(str, args)]
     env = dict(os.environ, **MPI_ENV)
     if ranks:
         cmd = ["mpirun", "-np", str(ranks), *cmd]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600, **kw)
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout, **kw)
     if check and proc.returncode != 0:
         raise AssertionError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
     return proc

@@ -104,15 +104,18 @@ def test_config_defaults_and_errors(tmp_path):
     assert not (tmp_path / "o" / "summary.json").exists()
 
 
-def test_interrupt_keeps_the_results_so_far(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupt_keeps_the_results_so_far(tmp_path, sig):
+    """Ctrl-C, and SIGTERM (what timeout and batch schedulers send), stop at the next jump with
+    the curve, a checkpoint and the summary on disk; exit 128 + signal."""
     cfg = tmp_path / "slow.toml"
     cfg.write_text('[solver]\nmode = "reference"\n')  # slow on purpose: time to interrupt
     proc = subprocess.Popen([str(BIN), "dry", str(FIXTURE), "--config", str(cfg), "--out", str(tmp_path / "o")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(2.5)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, out + err
+    assert proc.returncode == 128 + sig, out + err
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert s["stop_reason"] == "interrupted"
     r = rows(tmp_path / "o" / "drying.csv")

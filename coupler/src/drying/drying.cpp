@@ -20,6 +20,8 @@ namespace poredry {
 // in cell_size_m or in the box, not a model choice.
 constexpr double kMaxBoundaryLayerNodes = 2e7;
 
+constexpr double kBuckLowestTemperature_K = 233.15;
+
 double water_saturation_pressure(double T) {
   // Buck (1996) over liquid water: 2338.4 Pa at 20 C, 101.31 kPa at 100 C
   double c = T - 273.15;
@@ -27,7 +29,7 @@ double water_saturation_pressure(double T) {
 }
 
 double water_boiling_temperature(double P) {
-  double lo = 200.0, hi = 500.0;
+  double lo = kBuckLowestTemperature_K, hi = 700.0;
   for (int i = 0; i < 200; ++i) {
     double m = 0.5 * (lo + hi);
     (water_saturation_pressure(m) < P ? lo : hi) = m;
@@ -57,16 +59,26 @@ void DryingOptions::validate() const {
     throw Error(fmt::format("[environment] relative_humidity = {}: must be in [0, 1) (a fraction, not percent; "
                             "at 1 nothing evaporates)",
                             relative_humidity));
-  if (vapour_pressure_Pa < 0) throw Error(fmt::format("[liquid] vapour_pressure_Pa = {}: must be positive", vapour_pressure_Pa));
+  if (!(vapour_pressure_Pa >= 0) || !std::isfinite(vapour_pressure_Pa))
+    throw Error(fmt::format("[liquid] vapour_pressure_Pa = {}: must be positive", vapour_pressure_Pa));
+  // Buck's formula is fitted over liquid water from -40 C up; below, p_v* is an extrapolation
+  if (vapour_pressure_Pa == 0 && temperature_K < kBuckLowestTemperature_K)
+    throw Error(fmt::format("[environment] temperature_K = {}: water's saturation pressure (Buck 1996, over liquid) "
+                            "holds from {} K (-40 C) up; give [liquid] vapour_pressure_Pa for a colder liquid",
+                            temperature_K, kBuckLowestTemperature_K));
   double pv = saturation_pressure();
   if (!(pv < pressure_Pa)) {
     if (vapour_pressure_Pa > 0)
       throw Error(fmt::format("[liquid] vapour_pressure_Pa = {} is not below [environment] pressure_Pa = {}: the liquid "
                               "boils; lower the vapour pressure or raise the pressure",
                               vapour_pressure_Pa, pressure_Pa));
-    throw Error(fmt::format("[environment] temperature_K = {}: water boils at {:.2f} K under pressure_Pa = {} "
+    const double tb = water_boiling_temperature(pressure_Pa);
+    throw Error(fmt::format("[environment] temperature_K = {}: water boils {} under pressure_Pa = {} "
                             "(p_v* = {:.0f} Pa >= P); choose a temperature below boiling or a higher pressure",
-                            temperature_K, water_boiling_temperature(pressure_Pa), pressure_Pa, pv));
+                            temperature_K,
+                            tb <= kBuckLowestTemperature_K + 1e-6 ? fmt::format("below {} K", kBuckLowestTemperature_K)
+                                                                  : fmt::format("at {:.2f} K", tb),
+                            pressure_Pa, pv));
   }
   if (gravity && !(gravity_m_s2 >= 0 && std::isfinite(gravity_m_s2)))
     throw Error(fmt::format("[physics] gravity_m_s2 = {}: must be a finite number >= 0 (it acts along -z)", gravity_m_s2));

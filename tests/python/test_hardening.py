@@ -1,0 +1,181 @@
+"""Inputs that are not files, outputs that would replace inputs, two runs into one folder,
+damaged checkpoints, resumes of another run, and dumps as real LIGGGHTS scripts write them:
+each refused with one clear error (exit 2), nothing lost, nothing hung."""
+import fcntl
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import BIN, ROOT, run
+
+FIXTURE = ROOT / "tests" / "fixtures" / "mono500.dump"
+
+
+def error_line(p):
+    errors = [l for l in p.stderr.splitlines() if l.startswith("poredry: error: ")]
+    assert p.returncode == 2 and len(errors) == 1, (p.returncode, p.stderr)
+    return errors[0]
+
+
+@pytest.mark.parametrize("option", ["config", "network", "dump"])
+def test_a_fifo_is_refused_not_read(tmp_path, option):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    args = {"config": ["dry", FIXTURE, "--config", fifo], "network": ["dry", "--network", fifo],
+            "dump": ["network", fifo]}[option]
+    p = run([*args, "--out", tmp_path / "o"], check=False, timeout=60)  # a hang fails by the timeout
+    assert "is a FIFO (named pipe), not a" in error_line(p)
+
+
+def test_a_folder_as_config_is_refused(tmp_path):
+    p = run(["config", "--check", tmp_path], check=False)
+    assert f"{tmp_path}: is a folder, not a config file" in error_line(p)
+
+
+def test_a_device_as_dump_is_refused(tmp_path):
+    p = run(["network", "/dev/zero", "--out", tmp_path / "n.h5"], check=False, timeout=60)
+    assert "/dev/zero: is a device" in error_line(p)
+
+
+def test_an_out_folder_holding_an_input_is_refused(tmp_path):
+    pack = tmp_path / "pack"
+    pack.mkdir()
+    shutil.copy(FIXTURE, pack / "packing.dump")
+    (pack / "summary.json").write_text('{"the pack": "summary"}\n')
+    p = run(["dry", pack / "packing.dump", "--out", pack], check=False)
+    assert "holds the input" in error_line(p)
+    assert json.loads((pack / "summary.json").read_text()) == {"the pack": "summary"}  # untouched
+    o = tmp_path / "o"
+    run(["dry", FIXTURE, "--out", o, "--snapshot-every", 100, "--max-jumps", 100, "--quiet"])
+    before = (o / "snapshots.h5").read_bytes()
+    p = run(["dry", "--network", o / "snapshots.h5", "--out", o], check=False)
+    assert "holds the input" in error_line(p)
+    assert (o / "snapshots.h5").read_bytes() == before
+
+
+def test_two_runs_into_one_folder_do_not_mix(tmp_path):
+    o = tmp_path / "o"
+    o.mkdir()
+    with open(o / ".poredry.lock", "w") as held:  # another run holds the folder
+        fcntl.flock(held, fcntl.LOCK_EX)
+        p = run(["dry", FIXTURE, "--out", o, "--max-jumps", 10], check=False)
+        assert "another poredry run is writing into this folder" in error_line(p)
+    assert sorted(x.name for x in o.iterdir()) == [".poredry.lock"]
+    run(["dry", FIXTURE, "--out", o, "--max-jumps", 10, "--quiet"])  # free again
+
+
+def test_tutorial_dump_with_a_repeated_column_reads(tmp_path):
+    """LIGGGHTS' packing tutorial dumps `id type type x y z ix iy iz vx vy vz fx fy fz omegax
+    omegay omegaz radius`: the repeated, identical `type` is accepted; the network is the one
+    of the plain dump."""
+    lines = FIXTURE.read_text().splitlines()
+    head = next(i for i, l in enumerate(lines) if l.startswith("ITEM: ATOMS"))
+    cols = lines[head].split()[2:]
+    want = "id type type x y z ix iy iz vx vy vz fx fy fz omegax omegay omegaz radius".split()
+    out = lines[:head] + ["ITEM: ATOMS " + " ".join(want)]
+    for l in lines[head + 1:]:
+        v = dict(zip(cols, l.split()))
+        out.append(" ".join(v.get(c, "1" if c == "type" else "0") for c in want))
+    tut = tmp_path / "tutorial.dump"
+    tut.write_text("\n".join(out) + "\n")
+    run(["network", tut, "--out", tmp_path / "a.h5"])
+    run(["network", FIXTURE, "--out", tmp_path / "b.h5"])
+    with h5py.File(tmp_path / "a.h5") as a, h5py.File(tmp_path / "b.h5") as b:
+        assert np.array_equal(a["throat.conns"][()], b["throat.conns"][()])
+        assert np.array_equal(a["pore.volume"][()], b["pore.volume"][()])
+    # a repeated column that poredry reads, with copies that differ, is refused
+    bad = tmp_path / "bad.dump"
+    bad.write_text("\n".join(out[:head] + ["ITEM: ATOMS id x y z radius x"] +
+                             [f"{l} 0.5" for l in (" ".join(r.split()[k] for k in (0, 3, 4, 5, 18))
+                                                   for r in out[head + 1:])]) + "\n")
+    p = run(["network", bad, "--out", tmp_path / "c.h5"], check=False)
+    assert "column 'x' appears twice in the ATOMS header and its copies differ" in error_line(p)
+
+
+# ---- checkpoints and resumes ------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def stopped_run(tmp_path_factory):
+    """A run stopped after 300 jumps with a checkpoint, to be damaged case by case."""
+    d = tmp_path_factory.mktemp("stopped")
+    run(["network", FIXTURE, "--out", d / "net.h5"])
+    run(["dry", "--network", d / "net.h5", "--out", d / "run", "--max-jumps", 300, "--checkpoint-every", 100,
+         "--quiet"])
+    return d
+
+
+def damaged(stopped_run, tmp_path, edit):
+    shutil.copytree(stopped_run / "run", tmp_path / "run")
+    with h5py.File(tmp_path / "run" / "checkpoint.h5", "r+") as f:
+        edit(f)
+    return tmp_path / "run"
+
+
+def replace(name, data):
+    def edit(f):
+        del f[name]
+        f[name] = data
+    return edit
+
+
+CHECKPOINT_CASES = {
+    "changed_out_of_range": (replace("local.changed", np.array([10 ** 9])), "local.changed[0] = 1000000000 names no node"),
+    "nan_u": (lambda f: replace("vapour.u", np.where(np.arange(f["vapour.u"].shape[0]) == 3, np.nan,
+                                                     f["vapour.u"][()]))(f), "vapour.u[3] = nan"),
+    "gas_short": (lambda f: replace("vapour.gas", f["vapour.gas"][()][:-1])(f), "dataset 'vapour.gas' has"),
+    "liquid_short": (lambda f: replace("pore.liquid_volume", f["pore.liquid_volume"][()][:-1])(f),
+                     "pores and"),
+    "negative_liquid": (lambda f: replace("pore.liquid_volume", -f["pore.liquid_volume"][()])(f),
+                        "pore.liquid_volume[0] = -"),
+    "liquid_in_gas_pore": (lambda f: replace("vapour.gas", np.ones(f["vapour.gas"].shape, np.uint8))(f),
+                           "is marked gas but holds"),
+    "negative_step": (lambda f: f.attrs.__setitem__("step", -5), "attribute 'step' = -5: must be a whole number"),
+    "huge_step": (lambda f: f.attrs.__setitem__("step", 1e300), "attribute 'step' = 1e+300"),
+    "options_not_json": (lambda f: f.attrs.__setitem__("options", "{not json"), "is not the JSON object"),
+    "missing_time": (lambda f: f.attrs.__delitem__("time_s"), "attribute 'time_s' missing"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CHECKPOINT_CASES))
+def test_a_damaged_checkpoint_is_refused(stopped_run, tmp_path, case):
+    edit, fragment = CHECKPOINT_CASES[case]
+    out = damaged(stopped_run, tmp_path, edit)
+    before = (out / "drying.csv").read_bytes()
+    p = run(["dry", "--network", stopped_run / "net.h5", "--out", out, "--resume", "--quiet"], check=False)
+    assert fragment in error_line(p)
+    assert (out / "drying.csv").read_bytes() == before  # the run's results are not lost
+
+
+def test_resume_refuses_another_network(stopped_run, tmp_path):
+    net = tmp_path / "halved.h5"
+    shutil.copy(stopped_run / "net.h5", net)
+    with h5py.File(net, "r+") as f:
+        a = f["throat.area"][()]
+        del f["throat.area"]
+        f["throat.area"] = a / 2
+    shutil.copytree(stopped_run / "run", tmp_path / "run")
+    p = run(["dry", "--network", net, "--out", tmp_path / "run", "--resume"], check=False)
+    assert "the run used network_fingerprint" in error_line(p) and "same DUMP or --network" in p.stderr
+
+
+def test_resume_refuses_another_molar_mass(stopped_run, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[vapour]\nmolar_mass_kg_kmol = 28.0\n")
+    shutil.copytree(stopped_run / "run", tmp_path / "run")
+    p = run(["dry", "--network", stopped_run / "net.h5", "--config", cfg, "--out", tmp_path / "run", "--resume"],
+            check=False)
+    assert "the run used molar_mass_kg_kmol = 18.015, this config has 28.0" in error_line(p)
+
+
+def test_resume_refuses_a_curve_shorter_than_its_checkpoint(stopped_run, tmp_path):
+    shutil.copytree(stopped_run / "run", tmp_path / "run")
+    csv = tmp_path / "run" / "drying.csv"
+    csv.write_text("\n".join(csv.read_text().splitlines()[:101]) + "\n")  # 100 of 300 rows
+    p = run(["dry", "--network", stopped_run / "net.h5", "--out", tmp_path / "run", "--resume"], check=False)
+    assert "the curve ends at step 100, the checkpoint is at step 300" in error_line(p)
