@@ -9,7 +9,7 @@ normalised drying-rate curve (max |d(E/E0)| at equal saturation). `msp` against 
 another model, not an approximation: its distance is reported the same way. Coupled runs
 (a 500-particle poly packing, two-way coupling) vary jumps_per_event and rebuild_displacement
 and report the force field's relative RMS difference over the particles at S = 0.9, 0.5,
-0.2 against 10 jumps per event (the network particles of the two runs matched by id). Writes benchmarks/results/tradeoff.csv and tradeoff.png
+0.2 and the largest difference in volumetric strain at equal saturation against 10 jumps per event (the network particles of the two runs matched by id). Writes benchmarks/results/tradeoff.csv and tradeoff.png
 (speed-up vs error, log axes).
 """
 import argparse
@@ -94,6 +94,12 @@ def drying_rows(args, work, preset):
     return rows
 
 
+def curve_of(out):
+    """(saturation, volumetric strain) per event of a coupled run."""
+    c = np.genfromtxt(out / "coupling.csv", delimiter=",", names=True)
+    return c["saturation"], c["volumetric_strain"]
+
+
 def couple_rows(args, work):
     pack = work / "couple-poly500"
     if not (pack / "packing.restart").exists():
@@ -105,8 +111,9 @@ def couple_rows(args, work):
         f = work / "couple.toml"
         f.write_text(f"[coupling]\njumps_per_event = {jpe}\nrebuild_displacement = {tol}\noutput_every = 1\n")
         out = work / f"couple-{jpe}-{tol}"
-        run([args.bin, "couple", "--in", ROOT / "liggghts_inputs" / "couple.in", "--config", f, "--out", out, "--var",
-             "pack", pack, "--quiet"])
+        if not (args.reuse and (out / "summary.json").exists()):
+            run([args.bin, "couple", "--in", ROOT / "liggghts_inputs" / "couple.in", "--config", f, "--out", out,
+                 "--var", "pack", pack, "--quiet"])
         r = poredry.load_run(out)
         wall = r["summary"]["wall_time_s"]
         if ref is None:
@@ -118,12 +125,18 @@ def couple_rows(args, work):
             common, ia, ib = np.intersect1d(a["particle.id"], b["particle.id"], return_indices=True)
             fa, fb = a["particle.capillary_force"][ia], b["particle.capillary_force"][ib]
             errs.append(np.sqrt(np.mean(np.sum((fa - fb) ** 2, axis=1)) / np.mean(np.sum(fb ** 2, axis=1))))
+        # the mechanical result: volumetric strain at equal saturation, against the reference
+        mine, theirs = curve_of(out), curve_of(work / f"couple-{variants[0][0]}-{variants[0][1]}")
+        grid = np.linspace(max(mine[0].min(), theirs[0].min()), min(mine[0].max(), theirs[0].max()), 200)
+        strain = lambda c: np.interp(grid, c[0][::-1], c[1][::-1])  # saturation falls along the run
+        err_strain = float(np.max(np.abs(strain(mine) - strain(theirs))))
         rows.append({"packing": "poly500 coupled", "option": f"jumps_per_event={jpe} rebuild_displacement={tol}",
                      "pores": r["summary"]["n_pores"], "wall_s": round(wall, 3), "speedup": round(ref_wall / wall, 2),
                      "drying_time_s": r["summary"]["total_drying_time_s"],
                      "err_drying_time": f"{abs(r['summary']['total_drying_time_s'] / ref['summary']['total_drying_time_s'] - 1):.3g}",
                      "err_saturation_curve": "", "err_rate_curve": "",
-                     "err_force_rms": "/".join(f"{e:.3g}" for e in errs)})
+                     "err_force_rms": "/".join(f"{e:.3g}" for e in errs),
+                     "err_strain": f"{err_strain:.3g}"})
         print_row(rows[-1])
     return rows
 
@@ -168,6 +181,7 @@ def main():
     ap.add_argument("--presets", nargs="+", default=["poly", "mono"])
     ap.add_argument("--no-couple", action="store_true")
     ap.add_argument("--only-couple", action="store_true", help="re-run the coupled rows, keep the others from the CSV")
+    ap.add_argument("--reuse", action="store_true", help="coupled runs already finished in --work are not run again")
     ap.add_argument("--work", default="/tmp/poredry-tradeoff")
     ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "tradeoff.csv"))
