@@ -284,3 +284,53 @@ def test_coupled_resume_from_an_event_checkpoint(packed, tmp_path, ranks):
         for g in fa:
             np.testing.assert_allclose(fa[g]["particle.capillary_force"][:], fb[g]["particle.capillary_force"][:],
                                        rtol=1e-8, atol=1e-12 * np.abs(fb[g]["particle.capillary_force"][:]).max())
+
+
+@pytest.mark.parametrize("how", ["STOP file", "SIGTERM to the ranks"])
+def test_a_two_rank_run_stops_with_its_results_saved(packed, tmp_path, how):
+    """Under mpirun: a STOP file in --out (the documented way; mpirun's own Ctrl-C ends the job
+    before the ranks can save), or SIGTERM to every rank (what batch schedulers send), stops
+    the run at the next event with coupling.csv, summary.json and a checkpoint on disk."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    from conftest import BIN, MPI_ENV
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[coupling]\nmode = "one-way"\njumps_per_event = 20\noutput_every = 5\n')
+    out = tmp_path / "o"
+    proc = subprocess.Popen(["mpirun", "-np", "2", str(BIN), "couple", "--in", str(SCRIPT), "--config", str(cfg),
+                             "--out", str(out), "--var", "pack", str(packed), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, **MPI_ENV))
+    deadline = time.time() + 120
+    while not (out / "coupling.csv.tmp").exists() or len((out / "coupling.csv.tmp").read_text().splitlines()) < 4:
+        assert time.time() < deadline and proc.poll() is None, proc.communicate()
+        time.sleep(0.5)
+    if how == "STOP file":
+        (out / "STOP").touch()
+    else:
+        pids = subprocess.run(["pgrep", "-f", f"^{BIN} couple .*{out}"], capture_output=True, text=True).stdout.split()
+        assert len(pids) == 2, pids
+        for pid in pids:
+            os.kill(int(pid), signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["stop_reason"] == "interrupted", err
+    assert (out / "checkpoint.h5").exists() and (out / "checkpoint.restart").exists()
+    rows = list(csv.DictReader(open(out / "coupling.csv")))
+    assert len(rows) == s["events"] and 0 < s["final_saturation"] < 1
+    assert not (out / "STOP").exists()
+
+
+def test_a_truncated_packing_restart_stops_both_ranks(packed, tmp_path):
+    """LIGGGHTS reads a restart without checking it, and a truncated one makes both ranks spin:
+    the pack's summary.json records the restart's fingerprint, compared first."""
+    import shutil
+    bad = tmp_path / "pack"
+    shutil.copytree(packed, bad)
+    data = (bad / "packing.restart").read_bytes()
+    (bad / "packing.restart").write_bytes(data[: len(data) // 2])
+    p = run(["couple", "--in", SCRIPT, "--out", tmp_path / "o", "--var", "pack", bad], ranks=2, check=False,
+            timeout=120)
+    assert p.returncode != 0 and "packing.restart: its content is not the one" in p.stderr

@@ -9,4 +9,9 @@ namespace poredry {
 // path passes: the reader says so in its own words.
 void require_regular_file(const std::string& path, const char* what);
 
+// 64-bit FNV-1a of a file's bytes, as 16 hex digits: a file another program reads blindly
+// (a LIGGGHTS restart: a truncated one makes every MPI rank spin) is compared with the
+// fingerprint recorded when it was written, before it is handed over.
+std::string file_fingerprint(const std::string& path);
+
 }  // namespace poredry

@@ -94,6 +94,7 @@ struct DryingCheckpoint {
   std::int64_t event = -1, dem_step = -1, rebuilds = 0;
   double expelled_kg = 0, initial_mass_kg = 0, initial_bulk_volume_m3 = 0;
   ParticleSet initial, network_particles;
+  std::string dem_restart_fingerprint;  // of the LIGGGHTS restart written with it (file_fingerprint)
 };
 void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c);
 DryingCheckpoint read_checkpoint_h5(const std::string& path);

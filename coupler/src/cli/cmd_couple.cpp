@@ -110,17 +110,38 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
       require_regular_file(a.script, "LIGGGHTS input script");
       folder = std::make_unique<OutputFolder>(a.out, inputs);
       std::error_code ec;
-      std::filesystem::create_directories(a.out + "/vtk", ec);
-      if (ec) throw Error(fmt::format("{}/vtk: cannot create the folder: {}", a.out, ec.message()));
+      // LIGGGHTS reads a restart blindly (a truncated one makes every rank spin): each is
+      // compared with the fingerprint recorded when poredry wrote it
+      auto same_restart = [](const std::string& restart, const std::string& recorded, const std::string& where) {
+        if (recorded.empty()) return;
+        if (file_fingerprint(restart) != recorded)
+          throw Error(fmt::format("{}: its content is not the one {} recorded (truncated, damaged or replaced): "
+                                  "pack again, or resume from a checkpoint of this run",
+                                  restart, where));
+      };
+      for (std::size_t i = 0; i + 1 < a.vars.size(); i += 2)
+        if (a.vars[i] == "pack" && !a.resume) {
+          const std::string summary = a.vars[i + 1] + "/summary.json", restart = a.vars[i + 1] + "/packing.restart";
+          if (std::filesystem::is_regular_file(summary)) {
+            std::ifstream in(summary);
+            const auto j = nlohmann::json::parse(in, nullptr, false);
+            if (!j.is_discarded() && j.is_object() && j.contains("restart_fingerprint") &&
+                j["restart_fingerprint"].is_string())
+              same_restart(restart, j["restart_fingerprint"].get<std::string>(), summary);
+          }
+        }
       if (a.resume) {
         for (const auto& f : {ckpt_h5, ckpt_restart})
           if (!std::filesystem::is_regular_file(f))
             throw Error(fmt::format("{}: no checkpoint to resume from (set [coupling] checkpoint_every, or stop a "
                                     "run with Ctrl-C)",
                                     f));
+        same_restart(ckpt_restart, io::read_checkpoint_h5(ckpt_h5).dem_restart_fingerprint, ckpt_h5);
       } else {  // the events and checkpoint of an earlier run in this folder are not ours
         for (const auto& f : {a.out + "/events.h5", ckpt_h5, ckpt_restart}) std::filesystem::remove(f, ec);
       }
+      std::filesystem::create_directories(a.out + "/vtk", ec);
+      if (ec) throw Error(fmt::format("{}/vtk: cannot create the folder: {}", a.out, ec.message()));
     } catch (const std::exception& e) {
       setup_error = e.what();
       if (setup_error.empty()) setup_error = "setting up the output folder failed";
@@ -200,7 +221,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   EventRecord rec;
   long capped = 0;
   for (bool more = true; more;) {
-    if (stop_signal()) run.request_stop("interrupted");
+    if (stop_signal() || (root && stop_file_seen(a.out))) run.request_stop("interrupted");  // rank 0 decides
     more = run.advance(rec);
     dem.on_root([&] {
       const bool save = rec.event % co.output_every == 0 || !more;
@@ -244,6 +265,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
         ck.dem_step = dem.timestep();
         ck.n_pores = run.drying().n_pores();
         ck.options_json = options.dump();
+        ck.dem_restart_fingerprint = file_fingerprint(ckpt_restart);
         io::write_checkpoint_h5(ckpt_h5, ck);
       });
     }

@@ -122,7 +122,8 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
 
   catch_stop_signals();
   double last_report = 0;
-  while (!stop_signal() && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
+  bool stop_file = false;
+  while (!stop_signal() && !stop_file && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
     peak_clusters = std::max(peak_clusters, rec.n_clusters);
     csv.write(fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{}\n", rec.step, rec.time_s, rec.saturation,
                           rec.evaporation_rate_kg_s, rec.evaporation_rate_kg_s / e0, rec.n_clusters, rec.emptied_pore,
@@ -133,6 +134,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
       checkpoint();
     }
     double now = elapsed();
+    if (rec.step % 100 == 0) stop_file = stop_file_seen(a.out);
     if (!a.quiet && now - last_report > 2.0) {
       last_report = now;
       double done = 1.0 - rec.saturation;
@@ -142,7 +144,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     }
   }
   restore_stop_signals();
-  const int signal = stop_signal();
+  const int signal = stop_signal() ? stop_signal() : stop_file ? SIGINT : 0;
   const bool interrupted = signal != 0;
   if (interrupted || a.checkpoint_every > 0) checkpoint();  // --resume continues from here
   csv.close();

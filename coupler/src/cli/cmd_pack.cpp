@@ -10,6 +10,7 @@
 
 #include "commands.hpp"
 #include "poredry/error.hpp"
+#include "poredry/files.hpp"
 #include "poredry/io.hpp"
 #include "poredry/liggghts.hpp"
 #include "poredry/particles.hpp"
@@ -108,6 +109,8 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   j["wall_time_s"] = wall;
   j["dump"] = std::filesystem::path(res.dump_path).filename().string();
   j["restart"] = std::filesystem::path(res.restart_path).filename().string();
+  // `poredry couple` compares it before LIGGGHTS reads the restart (a damaged one hangs MPI ranks)
+  j["restart_fingerprint"] = file_fingerprint(res.restart_path);
   io::write_json_atomic(a.out + "/summary.json", j);
 
   spdlog::info("packed {} particles in {:.1f} s: compacted to {:.4g} Pa with {:.2f} contacts/particle, box {:.5g} m; "

@@ -81,5 +81,8 @@ void throw_on_any_rank(MPI_Comm comm, const std::string& root_error);
 void catch_stop_signals();
 void restore_stop_signals();
 int stop_signal();
+// A file named STOP in the output folder asks the same (removed when seen): the way to stop a
+// run under mpirun, whose Ctrl-C ends the job before the ranks can save.
+bool stop_file_seen(const std::string& out);
 
 }  // namespace poredry::cli

@@ -183,6 +183,7 @@ void catch_stop_signals() {
   g_stop_signal = 0;
   struct sigaction sa {};
   sa.sa_handler = on_stop_signal;
+  sa.sa_flags = SA_RESTART;  // as std::signal: a system call inside MPI or LIGGGHTS resumes, not fails with EINTR
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, &g_old_int);
   sigaction(SIGTERM, &sa, &g_old_term);
@@ -194,5 +195,12 @@ void restore_stop_signals() {
 }
 
 int stop_signal() { return g_stop_signal; }
+
+bool stop_file_seen(const std::string& out) {
+  std::error_code ec;
+  if (!fs::exists(out + "/STOP", ec)) return false;
+  fs::remove(out + "/STOP", ec);
+  return true;
+}
 
 }  // namespace poredry::cli

@@ -415,10 +415,34 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
       };
       particles("initial.", c.initial);
       particles("network.", c.network_particles);
+      if (!c.dem_restart_fingerprint.empty()) write_attr(file, "dem_restart_fingerprint", c.dem_restart_fingerprint);
     }
     if (H5Fflush(file, H5F_SCOPE_GLOBAL) < 0) throw Error(fmt::format("{}: flush failed (disk full?)", tmp));
   });
 }
+
+namespace {
+// A variable-length string attribute; absent: "" unless `required`.
+std::string read_text_attr(hid_t file, const std::string& path, const char* name, bool required) {
+  if (H5Aexists(file, name) <= 0) {
+    if (required) throw Error(fmt::format("{}: attribute '{}' missing: not a poredry checkpoint", path, name));
+    return {};
+  }
+  H5Handle a(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
+  H5Handle ftype(H5Aget_type(a), H5Tclose);
+  H5Handle space(H5Aget_space(a), H5Sclose);
+  if (H5Tget_class(ftype) != H5T_STRING || !H5Tis_variable_str(ftype) || H5Sget_simple_extent_npoints(space) != 1)
+    throw Error(fmt::format("{}: attribute '{}' must be one text string", path, name));
+  H5Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_size(type, H5T_VARIABLE);
+  H5Tset_cset(type, H5T_CSET_UTF8);
+  char* text = nullptr;
+  if (H5Aread(a, type, &text) < 0 || !text) throw Error(fmt::format("{}: cannot read attribute '{}'", path, name));
+  std::string out = text;
+  H5free_memory(text);
+  return out;
+}
+}  // namespace
 
 DryingCheckpoint read_checkpoint_h5(const std::string& path) {
   QuietHdf5 quiet;
@@ -453,17 +477,7 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
   c.state.evaporated_compensation_kg = need("evaporated_compensation_kg");
   c.state.liquid_total_m3 = amount("liquid_total_m3");
   c.state.jumps_since_solve = count("jumps_since_solve");
-  {
-    H5Handle a(H5Aopen(file, "options", H5P_DEFAULT), H5Aclose);
-    if (a < 0) throw Error(fmt::format("{}: attribute 'options' missing: not a poredry checkpoint", path));
-    H5Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
-    H5Tset_size(type, H5T_VARIABLE);
-    H5Tset_cset(type, H5T_CSET_UTF8);
-    char* text = nullptr;
-    if (H5Aread(a, type, &text) < 0 || !text) throw Error(fmt::format("{}: cannot read attribute 'options'", path));
-    c.options_json = text;
-    H5free_memory(text);
-  }
+  c.options_json = read_text_attr(file, path, "options", true);
   // shapes and value ranges here; whether they fit the network is Drying::restore's check
   std::size_t rows = 0, nodes = 0;
   c.state.liquid_volume = rd.read<double>("pore.liquid_volume", 1, &rows);
@@ -510,6 +524,7 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
     };
     particles("initial.", c.initial);
     particles("network.", c.network_particles);
+    c.dem_restart_fingerprint = read_text_attr(file, path, "dem_restart_fingerprint", false);
   }
   return c;
 }
