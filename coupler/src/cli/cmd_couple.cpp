@@ -203,7 +203,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
                    dem.timestep(), run.drying().time(), run.drying().saturation());
     }
     csv->flush();
-    rename_file(a.out + "/coupling.csv.tmp.new", a.out + "/coupling.csv.tmp");
+    csv->rename(a.out + "/coupling.csv.tmp");
     spdlog::info("{} coupling of {} particles, {} pores: {} jumps per event, quasi-static DEM (kinetic energy below "
                  "{:.3g} J, chunks of {} steps, cap {}){}",
                  co.two_way ? "two-way" : "one-way", run.particles().size(), run.network().n_pores(),

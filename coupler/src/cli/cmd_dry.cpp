@@ -88,7 +88,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   csv.write("step,time_s,saturation,evaporation_rate_kg_s,normalised_rate,n_clusters,emptied_pore,n_emptied\n");
   if (a.resume) keep_rows_until(csv_path, rec.step, csv.get());
   csv.flush();
-  rename_file(csv_tmp + ".new", csv_tmp);
+  csv.rename(csv_tmp);
   auto checkpoint = [&] {
     csv.flush();
     io::write_checkpoint_h5(ckpt_path, {rec.step, peak_clusters, dry.n_pores(), volume_sum, options.dump(),

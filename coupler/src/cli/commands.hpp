@@ -61,6 +61,7 @@ class CheckedFile {
   void write(const std::string& text);
   void flush();
   void close();  // flushes, closes, checks; idempotent
+  void rename(const std::string& to);  // the open file takes another name (messages follow it)
   std::FILE* get() { return f_; }
   const std::string& path() const { return path_; }
 

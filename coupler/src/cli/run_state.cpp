@@ -157,6 +157,11 @@ void CheckedFile::close() {
     throw Error(fmt::format("{}: write failed: {} (disk full?)", path_, std::strerror(errno)));
 }
 
+void CheckedFile::rename(const std::string& to) {
+  rename_file(path_, to);
+  path_ = to;
+}
+
 void rename_file(const std::string& from, const std::string& to) {
   std::error_code ec;
   fs::rename(from, to, ec);

@@ -47,10 +47,10 @@ void write_dataset(hid_t file, const std::string& path, const std::string& name,
                    std::vector<hsize_t> dims) {
   H5Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
   H5Handle set(H5Dcreate2(file, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
-  if (set < 0) throw Error(fmt::format("{}: cannot create dataset '{}'", path, name));
+  if (set < 0) throw Error(fmt::format("{}: cannot create dataset '{}' (disk full?)", path, name));
   std::size_t n = 1;
   for (auto d : dims) n *= d;
-  if (n > 0) check(H5Dwrite(set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), fmt::format("{}: cannot write '{}'", path, name));
+  if (n > 0) check(H5Dwrite(set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), fmt::format("{}: cannot write '{}' (disk full?)", path, name));
 }
 
 void write_attr(hid_t obj, const std::string& name, double v) {
