@@ -69,10 +69,12 @@ TEST(BadInputs, GoodFilesStillRead) {
 // The bad-network corpus of tests/bad_inputs/make_bad_networks.py, written by
 // tests/python/test_bad_networks.py into the folder named by POREDRY_BAD_NETWORKS: "read"
 // cases end in an Error naming the file, every other case reads.
-TEST(BadNetworks, EveryFileIsRefusedOrReads) {
-  const char* dir = std::getenv("POREDRY_BAD_NETWORKS");
-  if (!dir) GTEST_SKIP() << "POREDRY_BAD_NETWORKS not set (tests/python/test_bad_networks.py sets it)";
-  std::ifstream in(std::string(dir) + "/expected.tsv");
+namespace {
+// Reads every file of dir/expected.tsv (name, stage, fragment) with `read`: stage "read" must
+// end in an Error starting with the path and holding the fragment, any other stage must read.
+template <class Read>
+int read_corpus(const std::string& dir, Read read) {
+  std::ifstream in(dir + "/expected.tsv");
   std::string line;
   int n = 0;
   while (std::getline(in, line)) {
@@ -84,7 +86,7 @@ TEST(BadNetworks, EveryFileIsRefusedOrReads) {
     const std::string path = std::string(dir) + "/" + name;
     ++n;
     try {
-      io::read_network_h5(path);
+      read(path);
       EXPECT_NE(stage, "read") << path << ": accepted";
     } catch (const Error& e) {
       const std::string msg = e.what();
@@ -93,5 +95,19 @@ TEST(BadNetworks, EveryFileIsRefusedOrReads) {
       EXPECT_NE(msg.find(fragment), std::string::npos) << msg;
     }
   }
-  EXPECT_GE(n, 30);
+  return n;
+}
+}  // namespace
+
+TEST(BadNetworks, EveryFileIsRefusedOrReads) {
+  const char* dir = std::getenv("POREDRY_BAD_NETWORKS");
+  if (!dir) GTEST_SKIP() << "POREDRY_BAD_NETWORKS not set (tests/python/test_bad_networks.py sets it)";
+  EXPECT_GE(read_corpus(dir, [](const std::string& p) { io::read_network_h5(p); }), 30);
+}
+
+// The damaged checkpoints of tests/python/test_hardening.py (POREDRY_BAD_CHECKPOINTS).
+TEST(BadCheckpoints, EveryFileIsRefusedOrReads) {
+  const char* dir = std::getenv("POREDRY_BAD_CHECKPOINTS");
+  if (!dir) GTEST_SKIP() << "POREDRY_BAD_CHECKPOINTS not set (tests/python/test_hardening.py sets it)";
+  EXPECT_GE(read_corpus(dir, [](const std::string& p) { io::read_checkpoint_h5(p); }), 10);
 }

@@ -286,7 +286,9 @@ def test_coupled_resume_from_an_event_checkpoint(packed, tmp_path, ranks):
                                        rtol=1e-8, atol=1e-12 * np.abs(fb[g]["particle.capillary_force"][:]).max())
 
 
-@pytest.mark.parametrize("how", ["STOP file", "SIGTERM to the ranks"])
+# SIGTERM to every rank takes the same path (tested by hand, and serially for `dry`); one
+# 2-rank case keeps the suite's time
+@pytest.mark.parametrize("how", ["STOP file"])
 def test_a_two_rank_run_stops_with_its_results_saved(packed, tmp_path, how):
     """Under mpirun: a STOP file in --out (the documented way; mpirun's own Ctrl-C ends the job
     before the ranks can save), or SIGTERM to every rank (what batch schedulers send), stops

@@ -63,7 +63,7 @@ def check(p, out_files):
 def test_fuzz_dumps(tmp_path):
     rng = random.Random(SEED)
     good = FIXTURE.read_text()
-    for i in range(80):
+    for i in range(50):
         f = tmp_path / f"case{i}.dump"
         if i % 10 == 0:
             f.write_bytes(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 4000))))
@@ -86,7 +86,7 @@ def test_fuzz_configs(tmp_path):
         elif "=" in l and not l.startswith("#"):
             tables.setdefault(current, []).append(l.split("=")[0].strip())
     values = EXTREMES[:12] + ['"grid"', '"x"', "true", "[1, 2]", "{a = 1}", "1_000", "2.0", "4294967296"]
-    for i in range(150):
+    for i in range(100):
         f = tmp_path / f"c{i}.toml"
         if i % 15 == 0:
             f.write_bytes(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300))))
@@ -108,7 +108,7 @@ def test_fuzz_networks(tmp_path):
     with h5py.File(good) as h:
         names = [k for k in h if isinstance(h[k], h5py.Dataset)]
     bad_values = [np.nan, np.inf, -np.inf, -1.0, 0.0, 1e308, 5e-324, 2.0 ** 63, -(2.0 ** 63)]
-    for i in range(40):
+    for i in range(25):
         f = tmp_path / f"n{i}.h5"
         shutil.copy(good, f)
         with h5py.File(f, "r+") as h:

@@ -179,3 +179,45 @@ def test_resume_refuses_a_curve_shorter_than_its_checkpoint(stopped_run, tmp_pat
     csv.write_text("\n".join(csv.read_text().splitlines()[:101]) + "\n")  # 100 of 300 rows
     p = run(["dry", "--network", stopped_run / "net.h5", "--out", tmp_path / "run", "--resume"], check=False)
     assert "the curve ends at step 100, the checkpoint is at step 300" in error_line(p)
+
+
+def test_network_out_cannot_replace_its_dump(tmp_path):
+    dump = tmp_path / "p.dump"
+    shutil.copy(FIXTURE, dump)
+    p = run(["network", dump, "--out", dump], check=False)
+    assert "is the dump itself" in error_line(p)
+    assert dump.read_bytes() == FIXTURE.read_bytes()
+
+
+def test_a_boundary_layer_grid_too_fine_is_refused_before_allocating(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[boundary_layer]\ncell_size_m = 1e-9\n")
+    p = run(["dry", FIXTURE, "--config", cfg, "--out", tmp_path / "o"], check=False, timeout=60)
+    assert "more than the limit 2e+07: raise cell_size_m" in error_line(p)
+
+
+READER_CASES = {"changed_out_of_range", "nan_u", "gas_short", "negative_liquid", "negative_step", "huge_step",
+                "missing_time"}  # the others are refused when the state meets the network (Drying::restore)
+
+
+def test_sanitized_reader_reads_every_damaged_checkpoint(stopped_run, tmp_path):
+    """The damaged checkpoints under AddressSanitizer + UndefinedBehaviorSanitizer: the reader's
+    cases end in their error, the others read (and are refused later, as above)."""
+    from test_bad_networks import SANITIZED
+    if not SANITIZED.exists():
+        pytest.skip(f"{SANITIZED} not built")
+    d = tmp_path / "checkpoints"
+    d.mkdir()
+    rows = []
+    for case, (edit, fragment) in sorted(CHECKPOINT_CASES.items()):
+        f = d / f"{case}.h5"
+        shutil.copy(stopped_run / "run" / "checkpoint.h5", f)
+        with h5py.File(f, "r+") as h:
+            edit(h)
+        rows.append(f"{f.name}\t{'read' if case in READER_CASES else 'later'}\t{fragment}")
+    (d / "expected.tsv").write_text("\n".join(rows) + "\n")
+    env = dict(os.environ, POREDRY_BAD_CHECKPOINTS=str(d), ASAN_OPTIONS="detect_leaks=1:abort_on_error=1",
+               UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1")
+    p = subprocess.run([SANITIZED, "--gtest_filter=BadCheckpoints.*"], capture_output=True, text=True, env=env,
+                       timeout=600)
+    assert p.returncode == 0 and "[  PASSED  ] 1 test" in p.stdout, p.stdout[-4000:] + p.stderr[-4000:]

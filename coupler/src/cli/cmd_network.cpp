@@ -2,6 +2,7 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <filesystem>
 #include <cmath>
 
 #include <fmt/format.h>
@@ -34,6 +35,9 @@ struct NetworkArgs {
 
 int run_network(const NetworkArgs& a, MPI_Comm comm) {
   if (!is_root(comm)) return 0;  // serial stage: rank 0 does it, the others wait
+  std::error_code ec;
+  if (std::filesystem::equivalent(a.dump, a.out, ec))
+    throw Error(fmt::format("--out {}: is the dump itself; the network would replace it: choose another --out", a.out));
   auto t0 = std::chrono::steady_clock::now();
   ParticleSet ps = read_dump(a.dump, a.frame);
   double t_read = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
