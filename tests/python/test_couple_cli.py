@@ -116,12 +116,29 @@ def test_quasi_static_result_does_not_depend_on_the_relaxation_settings(packed, 
         assert d.mean() <= 0.05, (k, sa[k], sb[j], d.mean())
 
 
-def test_one_way_serial_equals_two_ranks(packed, tmp_path):
-    """One-way (the paper's scheme: the network of the start): the drying is that of the fixed
-    network whatever LIGGGHTS does, so serial and 2 ranks agree to the last digit."""
-    extra = 'mode = "one-way"\nmax_events = 8\n'
-    a = couple(tmp_path, packed, extra=extra, name="one1")
-    b = couple(tmp_path, packed, ranks=2, extra=extra, name="one2")
+ONE_WAY = '[coupling]\nmode = "one-way"\njumps_per_event = 100\noutput_every = 2\n'
+ONE_WAY_EVENTS = 10
+
+
+@pytest.fixture(scope="module")
+def one_way(packed, tmp_path_factory):
+    """The first events of the one-way coupling (the paper's scheme), serially and on 2 ranks:
+    {ranks: out folder}."""
+    tmp = tmp_path_factory.mktemp("one_way")
+    cfg = tmp / "c.toml"
+    cfg.write_text(ONE_WAY + f"max_events = {ONE_WAY_EVENTS}\n")
+    out = {}
+    for ranks in (1, 2):
+        out[ranks] = tmp / f"ranks{ranks}"
+        run(["couple", "--in", SCRIPT, "--config", cfg, "--out", out[ranks], "--var", "pack", packed, "--quiet"],
+            ranks=ranks if ranks > 1 else None)
+    return out
+
+
+def test_one_way_serial_equals_two_ranks(one_way):
+    """One-way: the drying is that of the fixed network whatever LIGGGHTS does, so serial and
+    2 ranks agree to the last digit."""
+    a, b = one_way[1], one_way[2]
     sa, sb = (json.loads((p / "summary.json").read_text()) for p in (a, b))
     assert sa["mpi_ranks"] == 1 and sb["mpi_ranks"] == 2 and sa["options"]["coupling"] == "one-way"
     assert sa["n_jumps"] == sb["n_jumps"] and sa["total_drying_time_s"] == sb["total_drying_time_s"]
@@ -250,36 +267,35 @@ def test_loader_and_force_field_plot_of_a_coupled_run(packed, two_way, tmp_path)
     assert (tmp_path / "fig" / "shrinkage.png").stat().st_size > 5000
 
 
-@pytest.mark.parametrize("ranks", [None, 2])
-def test_coupled_resume_from_an_event_checkpoint(packed, tmp_path, ranks):
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_coupled_resume_from_an_event_checkpoint(packed, one_way, tmp_path, ranks):
     """A coupled run stopped at an event boundary and resumed (LIGGGHTS restart + drying
     state) has the uninterrupted run's drying: the same events, jumps, times and forces,
     serially and on 2 ranks (write_restart is collective). One-way, whose drying does not
     depend on the DEM's round-off; the two-way state's export and import is tested in C++."""
-    cfg = tmp_path / "c.toml"
-    common = '[coupling]\nmode = "one-way"\njumps_per_event = 100\noutput_every = 2\n'
-    cfg.write_text(common)
-    args = ["--in", SCRIPT, "--config", cfg, "--var", "pack", packed, "--quiet"]
-    run(["couple", "--out", tmp_path / "full", *args], ranks=ranks)
+    mpi = ranks if ranks > 1 else None
+    args = ["--in", SCRIPT, "--var", "pack", packed, "--quiet"]
     part_cfg = tmp_path / "p.toml"
-    part_cfg.write_text(common + "checkpoint_every = 4\nmax_events = 9\n")
-    run(["couple", "--in", SCRIPT, "--config", part_cfg, "--var", "pack", packed, "--quiet", "--out", tmp_path / "part"], ranks=ranks)
+    part_cfg.write_text(ONE_WAY + "checkpoint_every = 4\nmax_events = 5\n")  # stops at 5, checkpoint of 4
+    run(["couple", *args, "--config", part_cfg, "--out", tmp_path / "part"], ranks=mpi)
     assert (tmp_path / "part" / "checkpoint.restart").exists()
     other = tmp_path / "o.toml"
-    other.write_text(common.replace("jumps_per_event = 100", "jumps_per_event = 50"))
-    p = run(["couple", "--in", SCRIPT, "--config", other, "--var", "pack", packed, "--out", tmp_path / "part",
-             "--resume"], check=False, ranks=ranks)
+    other.write_text(ONE_WAY.replace("jumps_per_event = 100", "jumps_per_event = 50"))
+    p = run(["couple", *args, "--config", other, "--out", tmp_path / "part", "--resume"], check=False, ranks=mpi)
     assert p.returncode == 2 and "resume with the same --config" in p.stderr
-    # the stop conditions may change (here: no max_events); the physics and the coupling may not
-    run(["couple", "--out", tmp_path / "part", "--resume", *args], ranks=ranks)
+    # the stop conditions may change (here: max_events); the physics and the coupling may not
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(ONE_WAY + f"max_events = {ONE_WAY_EVENTS}\n")
+    run(["couple", *args, "--config", cfg, "--out", tmp_path / "part", "--resume"], ranks=mpi)
+    full = one_way[ranks]
     a = list(csv.DictReader(open(tmp_path / "part" / "coupling.csv")))
-    b = list(csv.DictReader(open(tmp_path / "full" / "coupling.csv")))
-    assert len(a) == len(b) and [r["event"] for r in a] == [r["event"] for r in b]
+    b = list(csv.DictReader(open(full / "coupling.csv")))
+    assert len(a) == len(b) == ONE_WAY_EVENTS and [r["event"] for r in a] == [r["event"] for r in b]
     for x, y in zip(a, b):
         assert x["n_jumps"] == y["n_jumps"] and x["n_clusters"] == y["n_clusters"]
         assert float(x["time_s"]) == pytest.approx(float(y["time_s"]), rel=1e-11)
         assert float(x["max_force_N"]) == pytest.approx(float(y["max_force_N"]), rel=1e-9)
-    with h5py.File(tmp_path / "part" / "events.h5") as fa, h5py.File(tmp_path / "full" / "events.h5") as fb:
+    with h5py.File(tmp_path / "part" / "events.h5") as fa, h5py.File(full / "events.h5") as fb:
         assert sorted(fa) == sorted(fb)
         for g in fa:
             np.testing.assert_allclose(fa[g]["particle.capillary_force"][:], fb[g]["particle.capillary_force"][:],

@@ -112,7 +112,12 @@ def test_interrupt_keeps_the_results_so_far(tmp_path, sig):
     cfg.write_text('[solver]\nmode = "reference"\n')  # slow on purpose: time to interrupt
     proc = subprocess.Popen([str(BIN), "dry", str(FIXTURE), "--config", str(cfg), "--out", str(tmp_path / "o")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(2.5)
+    # once the curve has begun (the network is built: drying is under way), not after a fixed
+    # time that a busy machine might not give it
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "o" / "drying.csv.tmp").exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + sig, out + err
@@ -124,10 +129,13 @@ def test_interrupt_keeps_the_results_so_far(tmp_path, sig):
     # Ctrl-C leaves a checkpoint: --resume needs the same config, then runs to the end
     p = run(["dry", FIXTURE, "--out", tmp_path / "o", "--resume", "--quiet"], check=False)
     assert p.returncode == 2 and 'the run used solver_mode = "reference", this config has "exact"' in p.stderr
-    run(["dry", FIXTURE, "--config", cfg, "--out", tmp_path / "o", "--resume", "--quiet"])
+    # (a few hundred jumps more: reference mode to the end would take half a minute)
+    stop = s["n_jumps"] + 300
+    run(["dry", FIXTURE, "--config", cfg, "--out", tmp_path / "o", "--resume", "--max-jumps", stop, "--quiet"])
     full = tmp_path / "full"
-    run(["dry", FIXTURE, "--out", full, "--quiet"])  # exact: the same sequence as reference
+    run(["dry", FIXTURE, "--out", full, "--max-jumps", stop, "--quiet"])  # exact: the same sequence as reference
     a, b = rows(tmp_path / "o" / "drying.csv"), rows(full / "drying.csv")
+    assert len(a) == len(b) == stop
     assert [x["emptied_pore"] for x in a] == [x["emptied_pore"] for x in b]
     assert all(abs(float(x["time_s"]) / float(y["time_s"]) - 1) < 1e-9 for x, y in zip(a, b))
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["resumed"] is True

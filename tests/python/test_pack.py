@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from conftest import read_dump, run
+from conftest import ROOT, read_dump, run
 
 
 def pack(tmp_path, preset, particles=500, seed=1, ranks=None):
@@ -25,7 +25,9 @@ def test_preset_counts_sizes_and_fractions(tmp_path, preset):
     box_volume = math.prod(hi - lo for lo, hi in box)
     # the summary's solid fraction is the dump's, to the dump's 6 printed digits of the box
     assert s["solid_fraction"] == pytest.approx(volume / box_volume, rel=1e-5)
-    assert s["relaxed"], s
+    # at rest by itself, or stopped at a creep plateau with the coupling damping (never by running out of checks)
+    plateau = "coupling damping after a creep plateau at check " + s["settled_by"].split()[-1]
+    assert s["relaxed"] and s["settled_by"] in ("light damping", plateau), s
     # every preset has the same mean particle volume (4/3 pi r_v^3), so the same box
     r_v = s["radius"]["volume_equivalent"]
     assert volume / 500 == pytest.approx(4 / 3 * math.pi * r_v**3, rel=0.03)  # class counts are whole numbers
@@ -64,6 +66,25 @@ def test_same_seed_same_packing(tmp_path):
     da, db, dc = (read_dump(p / "packing.dump")[0] for p in (a, b, c))
     assert da == db  # to the last printed digit (17 significant)
     assert da["x"] != dc["x"]
+
+
+def test_a_creep_plateau_is_stopped_with_the_coupling_damping(tmp_path):
+    """A packing whose kinetic energy stays near the threshold (a large one creeps there for
+    hours; here forced by a script without the energy test of the light-damped settle) is
+    brought to rest with the damping and two-check test of the coupled runs' relaxations."""
+    script = (ROOT / "liggghts_inputs" / "pack.in").read_text()
+    at = script.index("label     release\n")
+    test = 'if "${ke_now} < ${ke_threshold}" then "jump SELF released"'
+    assert test in script[at:]
+    (tmp_path / "pack.in").write_text(script[:at] + script[at:].replace(test, "# (no energy test)", 1))
+    out = tmp_path / "p"
+    run(["pack", "--preset", "poly", "--particles", 200, "--seed", 3, "--out", out, "--script", tmp_path / "pack.in",
+         "--quiet"])
+    s = json.loads((out / "summary.json").read_text())
+    assert s["settled_by"].startswith("coupling damping after a creep plateau at check "), s["settled_by"]
+    assert s["relaxed"] and s["final_kinetic_energy_J"] < s["kinetic_energy_threshold_J"]
+    log = (out / "log.liggghts").read_text()
+    assert "creep plateau at check" in log and "stopping it with the coupled runs' damping" in log
 
 
 def test_packing_under_mpi(tmp_path):

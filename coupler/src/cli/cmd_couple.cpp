@@ -102,6 +102,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   // rank 0's checks of the folder, inside the collective error handling: an error there
   // must stop every rank, not leave the others waiting in LIGGGHTS for a partner
   std::unique_ptr<OutputFolder> folder;
+  io::DryingCheckpoint ck;  // read once, on rank 0, before LIGGGHTS reads the restart it names
   std::string setup_error;
   if (root) {
     try {
@@ -136,7 +137,9 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
             throw Error(fmt::format("{}: no checkpoint to resume from (set [coupling] checkpoint_every, or stop a "
                                     "run with Ctrl-C)",
                                     f));
-        same_restart(ckpt_restart, io::read_checkpoint_h5(ckpt_h5).dem_restart_fingerprint, ckpt_h5);
+        ck = io::read_checkpoint_h5(ckpt_h5);
+        if (ck.event < 0) throw Error(fmt::format("{}: a checkpoint of `poredry dry`, not of a coupled run", ckpt_h5));
+        same_restart(ckpt_restart, ck.dem_restart_fingerprint, ckpt_h5);
       } else {  // the events and checkpoint of an earlier run in this folder are not ours
         for (const auto& f : {a.out + "/events.h5", ckpt_h5, ckpt_restart}) std::filesystem::remove(f, ec);
       }
@@ -171,12 +174,9 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     options["rebuild_displacement"] = co.rebuild_displacement;
     options["output_every"] = co.output_every;
   };
-  io::DryingCheckpoint ck;
   if (a.resume) {
     CouplingState st;
     dem.on_root([&] {
-      ck = io::read_checkpoint_h5(ckpt_h5);
-      if (ck.event < 0) throw Error(fmt::format("{}: a checkpoint of `poredry dry`, not of a coupled run", ckpt_h5));
       if (ck.dem_step != dem.timestep())
         throw Error(fmt::format("{}: DEM step {} but {} is at step {} (written while stopping?): the two files do "
                                 "not belong together",

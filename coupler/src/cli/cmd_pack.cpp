@@ -102,6 +102,7 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   j["final_kinetic_energy_J"] = res.kinetic_energy;
   j["kinetic_energy_threshold_J"] = res.ke_threshold;
   j["relaxed"] = res.kinetic_energy < res.ke_threshold;
+  j["settled_by"] = res.settled_by;
   j["steps"] = res.steps;
   j["seed"] = a.seed;
   j["mpi_ranks"] = nranks;
@@ -115,11 +116,11 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
 
   spdlog::info("packed {} particles in {:.1f} s: compacted to {:.4g} Pa with {:.2f} contacts/particle, box {:.5g} m; "
                "settled under gravity without lid: solid fraction {:.4f} (interior {:.4f}), pressure {:.3g} Pa, {:.2f} "
-               "contacts/particle, mean overlap {:.3f} %, kinetic energy {:.3g} J (threshold {:.3g} J){}",
+               "contacts/particle, mean overlap {:.3f} %, kinetic energy {:.3g} J (threshold {:.3g} J, {}){}",
                st.particles, wall, res.compacted_pressure_Pa, res.compacted_contacts_per_particle,
                ps.box_hi[0] - ps.box_lo[0], st.solid_fraction, st.interior_solid_fraction, res.pressure_Pa,
                st.contacts_per_particle, 100 * st.mean_overlap, res.kinetic_energy, res.ke_threshold,
-               res.kinetic_energy < res.ke_threshold ? "" : " NOT RELAXED: raise max_checks");
+               res.settled_by, res.kinetic_energy < res.ke_threshold ? "" : " NOT RELAXED: raise max_checks");
   if (!jammed)
     spdlog::warn("the packing is not jammed: the compaction stopped at {:.3g} Pa, below the target {} Pa (the "
                  "increments ran out; raise max_increments in the script or start from a higher --solid-fraction)",

@@ -159,6 +159,11 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
     return v;
   };
   out.kinetic_energy = constant("ke_final");
+  // how the lid-free settle ended: 0 by itself, k > 0 a creep plateau at check k, -1 every check used
+  const double plateau = constant("plateau_final");
+  out.settled_by = !std::isfinite(plateau) ? "" : plateau == 0 ? "light damping"
+                   : plateau > 0 ? fmt::format("coupling damping after a creep plateau at check {:.0f}", plateau)
+                                 : "coupling damping after every check of light damping";
   out.pressure_Pa = constant("p_final");
   out.contacts_per_particle = constant("z_final");
   out.compacted_pressure_Pa = constant("p_compacted");
