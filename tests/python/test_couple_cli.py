@@ -197,13 +197,21 @@ def test_missing_fix_is_reported(packed, tmp_path):
     assert p.returncode == 2 and "defines no fix 'nope'" in p.stderr
 
 
-def test_a_liggghts_error_ends_the_run_with_its_message(tmp_path):
+@pytest.mark.parametrize("line, error, screen", [
+    # Error::all: exit(), written to the log
+    ("bogus_command 1 2", "ERROR: Unknown command: bogus_command 1 2", False),
+    # Error::one: MPI_Abort, written to LIGGGHTS' screen only (a file beside the log unless
+    # --liggghts-screen), flushed before the abort
+    ('print "${no_such_variable}"', "ERROR on proc 0: Substitution for illegal variable", False),
+    ('print "${no_such_variable}"', "ERROR on proc 0: Substitution for illegal variable", True),
+])
+def test_a_liggghts_error_ends_the_run_with_its_message(tmp_path, line, error, screen):
     bad = tmp_path / "bad.in"
-    bad.write_text(f"include {ROOT / 'tests' / 'fixtures' / 'free_particles.in'}\nbogus_command 1 2\n")
-    p = run(["couple", "--in", bad, "--out", tmp_path / "o"], check=False)
+    bad.write_text(f"include {ROOT / 'tests' / 'fixtures' / 'free_particles.in'}\n{line}\n")
+    p = run(["couple", "--in", bad, "--out", tmp_path / "o", *(["--liggghts-screen"] if screen else [])], check=False)
     assert p.returncode != 0
-    assert "LIGGGHTS stopped: ERROR: Unknown command: bogus_command 1 2" in p.stderr
-    assert str(tmp_path / "o" / "log.liggghts") in p.stderr
+    assert "LIGGGHTS stopped: " in p.stderr and str(tmp_path / "o" / "log.liggghts") in p.stderr
+    assert error in (p.stdout if screen else p.stderr), (p.stdout, p.stderr)
 
 
 def test_an_atom_style_without_radius_is_refused(tmp_path):

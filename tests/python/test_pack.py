@@ -20,6 +20,7 @@ def test_preset_counts_sizes_and_fractions(tmp_path, preset):
     atoms, box = read_dump(out / "packing.dump")
     assert s["particles"] == 500 == len(atoms["id"])
     assert (out / "packing.restart").stat().st_size > 0
+    assert not (out / "log.liggghts.screen").exists()  # kept only when LIGGGHTS aborted
     radii = atoms["radius"]
     volume = sum(4 / 3 * math.pi * r**3 for r in radii)
     box_volume = math.prod(hi - lo for lo, hi in box)

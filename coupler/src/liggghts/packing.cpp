@@ -113,8 +113,10 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   void* lmp = liggghts_detail::open(comm, out.log_path, run.screen);
   struct Closer {
     void* p;
-    ~Closer() { lammps_close(p); }
-  } closer{lmp};
+    MPI_Comm comm;
+    std::string log;
+    ~Closer() { liggghts_detail::close(p, comm, log); }
+  } closer{lmp, comm, out.log_path};
 
   std::map<std::string, std::string> vars = {
       {"out", run.out_dir},

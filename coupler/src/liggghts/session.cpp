@@ -26,6 +26,7 @@ namespace poredry {
 
 struct LiggghtsSession::Impl {
   MPI_Comm comm;
+  std::string log_path;
   void* handle = nullptr;
   LAMMPS_NS::LAMMPS* lmp = nullptr;
   // force per atom tag, identical on every rank (tags index it directly)
@@ -69,6 +70,7 @@ LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const
     : impl_(std::make_unique<Impl>()) {
   if (!std::filesystem::exists(script)) throw Error(fmt::format("{}: the LIGGGHTS input script does not exist", script));
   impl_->comm = comm;
+  impl_->log_path = log_path;
   impl_->handle = liggghts_detail::open(comm, log_path, screen);
   impl_->lmp = static_cast<LAMMPS_NS::LAMMPS*>(impl_->handle);
   std::string s = script;
@@ -77,8 +79,7 @@ LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const
   lammps_file(impl_->handle, s.data());
   int ifix = impl_->lmp->modify->find_fix(fix_id.c_str());
   auto fail = [&](const std::string& msg) {  // the destructor does not run for a throwing constructor
-    liggghts_detail::unwatch_log();
-    lammps_close(impl_->handle);
+    liggghts_detail::close(impl_->handle, comm, log_path);
     impl_->handle = nullptr;
     throw Error(msg);
   };
@@ -98,8 +99,7 @@ LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const
 }
 
 LiggghtsSession::~LiggghtsSession() {
-  liggghts_detail::unwatch_log();
-  if (impl_ && impl_->handle) lammps_close(impl_->handle);
+  if (impl_ && impl_->handle) liggghts_detail::close(impl_->handle, impl_->comm, impl_->log_path);
 }
 
 namespace {
