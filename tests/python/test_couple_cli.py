@@ -310,13 +310,16 @@ def test_coupled_resume_from_an_event_checkpoint(packed, one_way, tmp_path, rank
                                        rtol=1e-8, atol=1e-12 * np.abs(fb[g]["particle.capillary_force"][:]).max())
 
 
-# SIGTERM to every rank takes the same path (tested by hand, and serially for `dry`); one
-# 2-rank case keeps the suite's time
-@pytest.mark.parametrize("how", ["STOP file"])
+# SIGTERM to every rank directly (what a batch scheduler may send) takes the SIGUSR1 path
+# (tested by hand, and serially for `dry`)
+@pytest.mark.parametrize("how", ["STOP file", "SIGUSR1 to mpirun", "Ctrl-C of mpirun"])
 def test_a_two_rank_run_stops_with_its_results_saved(packed, tmp_path, how):
-    """Under mpirun: a STOP file in --out (the documented way; mpirun's own Ctrl-C ends the job
-    before the ranks can save), or SIGTERM to every rank (what batch schedulers send), stops
-    the run at the next event with coupling.csv, summary.json and a checkpoint on disk."""
+    """Under mpirun: a STOP file in --out, SIGUSR1 to mpirun (forwarded to every rank at
+    once), or Ctrl-C of mpirun (SIGINT: mpirun sends the ranks SIGCONT, then SIGTERM after
+    odls_base_sigkill_timeout and SIGKILL as long again after that, so it saves when that
+    timeout is longer than an event) stops the run at the next event with coupling.csv,
+    summary.json and a checkpoint on disk. The signals are blocked in the main thread: one that
+    interrupted MPI's system calls left the two ranks in different collectives forever."""
     import os
     import signal
     import subprocess
@@ -326,7 +329,8 @@ def test_a_two_rank_run_stops_with_its_results_saved(packed, tmp_path, how):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[coupling]\nmode = "one-way"\njumps_per_event = 20\noutput_every = 5\n')
     out = tmp_path / "o"
-    proc = subprocess.Popen(["mpirun", "-np", "2", str(BIN), "couple", "--in", str(SCRIPT), "--config", str(cfg),
+    mca = ["--mca", "odls_base_sigkill_timeout", "12"] if how == "Ctrl-C of mpirun" else []
+    proc = subprocess.Popen(["mpirun", *mca, "-np", "2", str(BIN), "couple", "--in", str(SCRIPT), "--config", str(cfg),
                              "--out", str(out), "--var", "pack", str(packed), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, **MPI_ENV))
     deadline = time.time() + 120
@@ -336,10 +340,7 @@ def test_a_two_rank_run_stops_with_its_results_saved(packed, tmp_path, how):
     if how == "STOP file":
         (out / "STOP").touch()
     else:
-        pids = subprocess.run(["pgrep", "-f", f"^{BIN} couple .*{out}"], capture_output=True, text=True).stdout.split()
-        assert len(pids) == 2, pids
-        for pid in pids:
-            os.kill(int(pid), signal.SIGTERM)
+        proc.send_signal(signal.SIGUSR1 if how == "SIGUSR1 to mpirun" else signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     s = json.loads((out / "summary.json").read_text())
     assert s["stop_reason"] == "interrupted", err

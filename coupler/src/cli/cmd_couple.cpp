@@ -2,6 +2,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -218,6 +219,16 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     saved.clear();
   };
   catch_stop_signals();
+  if (root && !a.quiet && std::getenv("OMPI_COMM_WORLD_SIZE") && std::atoi(std::getenv("OMPI_COMM_WORLD_SIZE")) > 1) {
+    // Open MPI's mpirun passes Ctrl-C on as SIGTERM only after odls_base_sigkill_timeout
+    // seconds, and kills the ranks as long again after that
+    const char* t = std::getenv("OMPI_MCA_odls_base_sigkill_timeout");
+    const int timeout = t ? std::atoi(t) : 1;
+    if (timeout < 60)
+      spdlog::info("to stop at the next event with the results saved: touch {}/STOP, or kill -USR1 the mpirun (Ctrl-C "
+                   "of mpirun saves only with mpirun --mca odls_base_sigkill_timeout longer than an event, e.g. 120)",
+                   a.out);
+  }
   EventRecord rec;
   long capped = 0;
   for (bool more = true; more;) {

@@ -1,7 +1,10 @@
 // What `poredry dry` and `poredry couple` share about their runs: the options a summary
 // records and a resume must match, and the rows of a curve kept when a run resumes.
 #include <fcntl.h>
+#include <pthread.h>
+#include <signal.h>
 #include <sys/file.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -181,25 +184,53 @@ void throw_on_any_rank(MPI_Comm comm, const std::string& root_error) {
 namespace {
 volatile std::sig_atomic_t g_stop_signal = 0;
 void on_stop_signal(int sig) { g_stop_signal = sig; }
-struct sigaction g_old_int {}, g_old_term {};
+// SIGUSR1 too: mpirun forwards it to every rank at once (it turns Ctrl-C into SIGTERM only
+// after odls_base_sigkill_timeout, and SIGKILL as long again after that), and batch
+// schedulers send it before a time limit
+constexpr int kStopSignals[] = {SIGINT, SIGTERM, SIGUSR1};
+struct sigaction g_old[3] {};
+sigset_t stop_set() {
+  sigset_t set;
+  sigemptyset(&set);
+  for (int sig : kStopSignals) sigaddset(&set, sig);
+  return set;
+}
+// a stop signal that waits, blocked, for this thread to look (zero timeout)
+void take_pending() {
+  const sigset_t set = stop_set();
+  const timespec now{0, 0};
+  siginfo_t info;
+  const int sig = sigtimedwait(&set, &info, &now);
+  if (sig > 0) g_stop_signal = sig;
+}
 }  // namespace
 
+// The signals are blocked in this (the main) thread: a handler that runs here interrupts
+// whatever system call MPI is in, and under mpirun that left two ranks in different
+// collectives (rank 0 sending a halo, rank 1 in an allreduce, both forever). Blocked, they
+// wait to be taken at the next check, or run the handler in one of MPI's own helper threads.
 void catch_stop_signals() {
   g_stop_signal = 0;
   struct sigaction sa {};
   sa.sa_handler = on_stop_signal;
-  sa.sa_flags = SA_RESTART;  // as std::signal: a system call inside MPI or LIGGGHTS resumes, not fails with EINTR
+  sa.sa_flags = SA_RESTART;
   sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, &g_old_int);
-  sigaction(SIGTERM, &sa, &g_old_term);
+  for (int k = 0; k < 3; ++k) sigaction(kStopSignals[k], &sa, &g_old[k]);
+  const sigset_t set = stop_set();
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
 }
 
 void restore_stop_signals() {
-  sigaction(SIGINT, &g_old_int, nullptr);
-  sigaction(SIGTERM, &g_old_term, nullptr);
+  take_pending();  // one that came after the last check is not lost to the default action
+  for (int k = 0; k < 3; ++k) sigaction(kStopSignals[k], &g_old[k], nullptr);
+  const sigset_t set = stop_set();
+  pthread_sigmask(SIG_UNBLOCK, &set, nullptr);
 }
 
-int stop_signal() { return g_stop_signal; }
+int stop_signal() {
+  if (!g_stop_signal) take_pending();
+  return g_stop_signal;
+}
 
 bool stop_file_seen(const std::string& out) {
   std::error_code ec;
