@@ -361,3 +361,17 @@ def test_a_truncated_packing_restart_stops_both_ranks(packed, tmp_path):
     p = run(["couple", "--in", SCRIPT, "--out", tmp_path / "o", "--var", "pack", bad], ranks=2, check=False,
             timeout=120)
     assert p.returncode != 0 and "packing.restart: its content is not the one" in p.stderr
+
+
+def test_a_failed_event_output_on_rank_0_stops_both_ranks(packed, tmp_path):
+    """Rank 0 cannot write an event's VTK file (a folder holds its name): the error reaches
+    rank 1 through the collective error handling instead of leaving it in a broadcast."""
+    out = tmp_path / "o"
+    (out / "vtk" / "particles_000000.vtp").mkdir(parents=True)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[coupling]\nmode = "one-way"\njumps_per_event = 20\noutput_every = 1\nmax_events = 3\n')
+    p = run(["couple", "--in", SCRIPT, "--config", cfg, "--out", out, "--var", "pack", packed, "--quiet"], ranks=2,
+            check=False, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert "particles_000000.vtp" in p.stderr and p.stderr.count("poredry: error:") == 1, p.stderr
+    assert not (out / "summary.json").exists()  # a run that failed writes no summary that looks complete
