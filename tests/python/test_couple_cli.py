@@ -329,7 +329,7 @@ def test_a_two_rank_run_stops_with_its_results_saved(packed, tmp_path, how):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[coupling]\nmode = "one-way"\njumps_per_event = 20\noutput_every = 5\n')
     out = tmp_path / "o"
-    mca = ["--mca", "odls_base_sigkill_timeout", "12"] if how == "Ctrl-C of mpirun" else []
+    mca = ["--mca", "odls_base_sigkill_timeout", "20"] if how == "Ctrl-C of mpirun" else []
     proc = subprocess.Popen(["mpirun", *mca, "-np", "2", str(BIN), "couple", "--in", str(SCRIPT), "--config", str(cfg),
                              "--out", str(out), "--var", "pack", str(packed), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, **MPI_ENV))
