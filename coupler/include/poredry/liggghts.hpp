@@ -37,8 +37,9 @@ struct PackingOutcome {
   std::string log_path;
   double kinetic_energy = 0;    // J, at the end
   double ke_threshold = 0;      // J
-  // light_damping, or heavy_damping_after_...: the creep a large packing is left with was
-  // stopped with the coupled runs' damping (see pack.in)
+  // how the lid-free settle ended: "light damping" (below the threshold by itself), or
+  // "coupling damping after a creep plateau at check K" / "... after every check of light
+  // damping" (the creep stopped with the coupled runs' damping, see pack.in)
   std::string settled_by;
   std::int64_t steps = 0;
   // at the end of the compaction (lid on) and at the end (lid off, settled under gravity)
