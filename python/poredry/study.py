@@ -161,11 +161,12 @@ def run_scene(scene, out, exe):
             dump = d / "pack" / "packing.dump"
         else:
             dump = scene["dump"]
-        row["network_wall_s"] = _run([exe, "network", dump, "--out", d / "network.h5"], log)
-        cmd = [exe, "dry", "--network", d / "network.h5", "--out", d / "dry", "--quiet"]
-        if "config" in scene:
-            cmd += ["--config", scene["config"]]
-        row["dry_wall_s"] = _run(cmd, log)
+        # the network and the drying read the same config: its entry-radius method and surface
+        # tension are the network's (a network file refuses a config that says otherwise)
+        config = ["--config", scene["config"]] if "config" in scene else []
+        row["network_wall_s"] = _run([exe, "network", dump, "--out", d / "network.h5", *config], log)
+        row["dry_wall_s"] = _run([exe, "dry", "--network", d / "network.h5", "--out", d / "dry", "--quiet", *config],
+                                 log)
         row.update(scene_figures(d))
         row["status"] = "ok"
     except Exception as e:  # a failed scene is a row of the table, not the end of the study

@@ -16,6 +16,8 @@ FIXTURES = ROOT / "tests" / "fixtures"
 
 
 def test_two_scenes_on_two_ranks_match_single_runs(tmp_path):
+    # poly500 with its own config: the network and the drying both take it (entry radius msp)
+    (tmp_path / "msp.toml").write_text('[network]\nentry_radius = "msp"\n')
     f = tmp_path / "s.toml"
     f.write_text(f"""
 [study]
@@ -26,6 +28,7 @@ dump = "{FIXTURES / 'mono500.dump'}"
 [[scene]]
 name = "poly500"
 dump = "{FIXTURES / 'poly500.dump'}"
+config = "msp.toml"
 [[scene]]
 name = "broken"
 dump = "{FIXTURES / 'free_particles.in'}"
@@ -42,8 +45,11 @@ dump = "{FIXTURES / 'free_particles.in'}"
     for r in rows[:2]:
         assert r["status"] == "ok"
         single = tmp_path / f"single_{r['scene']}"
-        run(["dry", FIXTURES / f"{r['scene']}.dump", "--out", single, "--quiet"])
+        config = ["--config", tmp_path / "msp.toml"] if r["scene"] == "poly500" else []
+        run(["dry", FIXTURES / f"{r['scene']}.dump", "--out", single, "--quiet", *config])
         s = poredry.load_run(single)["summary"]
+        scene = poredry.load_run(tmp_path / "study" / r["scene"] / "dry")["summary"]
+        assert scene["options"]["entry_radius"] == ("msp" if r["scene"] == "poly500" else "inscribed")
         # the same deterministic computation: equal to the digits the CSV carries (repr, 17)
         assert float(r["total_drying_time_s"]) == s["total_drying_time_s"]
         assert int(r["n_pores"]) == s["n_pores"] and int(r["n_jumps"]) == s["n_jumps"]

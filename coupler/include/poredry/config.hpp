@@ -2,6 +2,7 @@
 // The TOML run configuration (DESIGN.md section 7). Every key is documented in one table
 // (config.cpp); unknown keys and impossible values are errors naming the key, with a
 // suggestion.
+#include <map>
 #include <string>
 
 #include "poredry/coupling.hpp"
@@ -14,10 +15,25 @@ struct RunConfig {
   DryingOptions drying;
   NetworkOptions network;  // used when the network is built from a dump
   CouplingOptions coupling;
+  // "table.key" -> "file:line" of every key the file set (the others are at their defaults)
+  std::map<std::string, std::string> given;
+  // where the entry pressures of the drying come from: "config" (the network is built with
+  // cfg.network), "network file" (read, its recorded physics adopted) or "network file
+  // (not recorded)" (a file from another tool: its pressures, the method unknown)
+  std::string entry_pressures_from = "config";
 };
 
 RunConfig load_config(const std::string& path);
 RunConfig parse_config(const std::string& text, const std::string& source);
+// A network file holds its entry pressures and records the entry-radius method and the
+// surface tension they were computed with (attributes option.entry_radius and
+// option.surface_tension_N_m). The file is the truth for a network read back: its recorded
+// values replace the config's defaults (so the Kelvin effect and the forces use the same
+// surface tension as the entry pressures), and a config key that sets another value is
+// refused with both values named. A file that records nothing keeps the config's surface
+// tension for everything but its own entry pressures (a warning says so).
+void adopt_network_physics(RunConfig& cfg, const Network& net, const std::string& network_path);
+
 // A complete config with every key at its default and its documentation as comments.
 std::string default_config_toml();
 

@@ -50,6 +50,17 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   ParticleSet particles;
   if (!a.dump.empty()) particles = read_dump(a.dump);
   Network net = a.network.empty() ? build_network(particles, cfg.network) : io::read_network_h5(a.network);
+  if (!a.network.empty()) {
+    adopt_network_physics(cfg, net, a.network);
+    if (cfg.entry_pressures_from == "network file")
+      spdlog::info("entry pressures of {}: entry_radius \"{}\", surface tension {} N/m (recorded in the file)",
+                   a.network, to_string(cfg.network.entry_radius), cfg.drying.surface_tension_N_m);
+    else
+      spdlog::warn("{} does not record how its entry pressures were computed (attributes option.entry_radius, "
+                   "option.surface_tension_N_m): they are used as they are; the config's surface tension {} N/m "
+                   "only judges the Kelvin effect (scene analysis)",
+                   a.network, cfg.drying.surface_tension_N_m);
+  }
   Drying dry(net, cfg.drying);
   const double e0 = dry.free_surface_rate();
   spdlog::info("drying {} pores ({} boundary-layer nodes), initial liquid {:.4g} kg, solver {}, free-surface rate "

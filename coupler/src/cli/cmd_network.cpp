@@ -9,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include "commands.hpp"
+#include "poredry/config.hpp"
 #include "poredry/error.hpp"
 #include "poredry/io.hpp"
 #include "poredry/network.hpp"
@@ -29,23 +30,45 @@ struct NetworkArgs {
   std::string out = "network.h5";
   std::string vtk;
   int frame = -1;
-  std::string entry_radius = "inscribed";
-  double surface_tension = 0.0727;
+  std::string config;
+  std::string entry_radius;    // empty: the config's (default "inscribed")
+  double surface_tension = 0;  // 0: the config's (default 0.0727 N/m)
 };
+
+// The network options: the config's [network] table and [liquid] surface tension, with
+// the command-line flags on top; a flag that contradicts a key the config sets is refused
+// (one network, one value, named in its file).
+NetworkOptions network_options(const NetworkArgs& a) {
+  RunConfig cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
+  NetworkOptions opt = cfg.network;
+  if (!a.entry_radius.empty()) {
+    const EntryRadius m = parse_entry_radius(a.entry_radius);
+    if (cfg.given.count("network.entry_radius") && m != opt.entry_radius)
+      throw Error(fmt::format("--entry-radius {} contradicts {}: [network] entry_radius = \"{}\": give one of them",
+                              a.entry_radius, cfg.given.at("network.entry_radius"), to_string(opt.entry_radius)));
+    opt.entry_radius = m;
+  }
+  if (a.surface_tension != 0) {
+    if (!(a.surface_tension > 0) || !std::isfinite(a.surface_tension))
+      throw Error(fmt::format("--surface-tension {}: must be positive (N/m)", a.surface_tension));
+    if (cfg.given.count("liquid.surface_tension_N_m") && a.surface_tension != opt.surface_tension_N_m)
+      throw Error(fmt::format("--surface-tension {} contradicts {}: [liquid] surface_tension_N_m = {}: give one of them",
+                              a.surface_tension, cfg.given.at("liquid.surface_tension_N_m"), opt.surface_tension_N_m));
+    opt.surface_tension_N_m = a.surface_tension;
+  }
+  return opt;
+}
 
 int run_network(const NetworkArgs& a, MPI_Comm comm) {
   if (!is_root(comm)) return 0;  // serial stage: rank 0 does it, the others wait
   std::error_code ec;
   if (std::filesystem::equivalent(a.dump, a.out, ec))
     throw Error(fmt::format("--out {}: is the dump itself; the network would replace it: choose another --out", a.out));
+  const NetworkOptions opt = network_options(a);  // a bad config is refused before the dump is read
   auto t0 = std::chrono::steady_clock::now();
   ParticleSet ps = read_dump(a.dump, a.frame);
   double t_read = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   double mem_read = peak_rss_mib();
-  NetworkOptions opt;
-  opt.entry_radius = parse_entry_radius(a.entry_radius);
-  if (!(a.surface_tension > 0)) throw Error(fmt::format("--surface-tension {}: must be positive (N/m)", a.surface_tension));
-  opt.surface_tension_N_m = a.surface_tension;
   NetworkReport rep;
   Network net = build_network(ps, opt, &rep);
   double mem_network = peak_rss_mib();
@@ -61,6 +84,8 @@ int run_network(const NetworkArgs& a, MPI_Comm comm) {
                rep.hidden_spheres);
   spdlog::info("  {} pores, {} throats, {} surface pores ({} open facets, {} wall facets)", net.n_pores(),
                net.n_throats(), n_surface, rep.surface_facets, rep.wall_facets);
+  spdlog::info("  entry pressures: entry_radius \"{}\", surface tension {} N/m{}", to_string(opt.entry_radius),
+               opt.surface_tension_N_m, a.config.empty() ? "" : fmt::format(" (config {})", a.config));
   spdlog::info("  porosity of the network {:.4f} (void {:.4g} m^3, hull {:.4g} m^3, solid {:.4g} m^3)",
                net.void_volume / net.hull_volume, net.void_volume, net.hull_volume, net.solid_volume);
   spdlog::info("  corrected cells: {} lens add-back, {} sector past a face, {} clamped, {} flat; {} closed throats, "
@@ -85,10 +110,13 @@ Command add_network(CLI::App& app) {
   sub->add_option("--out", args->out, "network file (HDF5)")->capture_default_str();
   sub->add_option("--vtk", args->vtk, "also write VTK files for ParaView into this folder");
   sub->add_option("--frame", args->frame, "snapshot of the dump, 0-based; -1 = last")->capture_default_str();
-  sub->add_option("--entry-radius", args->entry_radius, "throat entry radius: inscribed | msp")
-      ->check(CLI::IsMember({"inscribed", "msp"}))
-      ->capture_default_str();
-  sub->add_option("--surface-tension", args->surface_tension, "for the entry pressures [N/m]")->capture_default_str();
+  sub->add_option("--config", args->config,
+                  "run config (TOML): its [network] table and [liquid] surface_tension_N_m, as `dry` uses them");
+  sub->add_option("--entry-radius", args->entry_radius,
+                  "throat entry radius: inscribed | msp (default: the config's, else inscribed)")
+      ->check(CLI::IsMember({"inscribed", "msp"}));
+  sub->add_option("--surface-tension", args->surface_tension,
+                  "for the entry pressures [N/m] (default: the config's, else 0.0727)");
   return [args](MPI_Comm comm) { return run_network(*args, comm); };
 }
 

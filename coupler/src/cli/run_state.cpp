@@ -49,7 +49,10 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
           {"jumps_per_solve", o.jumps_per_solve},
           {"local_hops", o.mode == SolverMode::local ? o.local_hops : 0},
           {"full_solve_every", o.mode == SolverMode::local ? o.full_solve_every : 0},
-          {"entry_radius", to_string(cfg.network.entry_radius)},
+          {"entry_radius", cfg.entry_pressures_from == "network file (not recorded)"
+                               ? std::string("not recorded")
+                               : to_string(cfg.network.entry_radius)},
+          {"entry_pressures_from", cfg.entry_pressures_from},
           {"physics_model", o.auto_physics ? "auto" : "paper"},
           {"kelvin", o.kelvin},
           {"gravity", o.gravity},

@@ -245,6 +245,7 @@ RunConfig parse_config(const std::string& text, const std::string& source) {
       auto it = std::find_if(schema().begin(), schema().end(), [&](const Key& k) { return k.table == t && k.name == key; });
       if (it == schema().end()) throw Error(fmt::format("{}: unknown key{}", where, suggestion(key, names)));
       it->set(knode, cfg, where);
+      cfg.given[t + "." + key] = fmt::format("{}:{}", source, knode.source().begin.line);
     }
   }
   if (cfg.drying.auto_physics)
@@ -276,6 +277,40 @@ RunConfig load_config(const std::string& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   return parse_config(ss.str(), path);
+}
+
+void adopt_network_physics(RunConfig& cfg, const Network& net, const std::string& network_path) {
+  const auto method = net.attributes.find("entry_radius");
+  const auto tension = net.attributes.find("surface_tension_N_m");
+  if (method == net.attributes.end() && tension == net.attributes.end()) {
+    cfg.entry_pressures_from = "network file (not recorded)";
+    return;
+  }
+  if (method == net.attributes.end() || tension == net.attributes.end())
+    throw Error(fmt::format("{}: records attribute option.{} but not option.{}: the entry pressures need both; build "
+                            "the network again",
+                            network_path, method == net.attributes.end() ? "surface_tension_N_m" : "entry_radius",
+                            method == net.attributes.end() ? "entry_radius" : "surface_tension_N_m"));
+  // both were checked when the file was read (read_network_h5)
+  const EntryRadius m = parse_entry_radius(method->second);
+  const double gamma = std::stod(tension->second);
+  auto refuse = [&](const std::string& key, const std::string& config_value, const std::string& file_value) {
+    const std::size_t dot = key.find('.');
+    throw Error(fmt::format("{}: [{}] {} = {} contradicts the network file {}, whose entry pressures were computed with {} "
+                            "(attribute option.{}): remove the key to dry with the file's value, or build the network "
+                            "again with this config",
+                            cfg.given.at(key), key.substr(0, dot), key.substr(dot + 1), config_value, network_path,
+                            file_value, key.substr(dot + 1)));
+  };
+  if (cfg.given.count("network.entry_radius") && cfg.network.entry_radius != m)
+    refuse("network.entry_radius", fmt::format("\"{}\"", to_string(cfg.network.entry_radius)),
+           fmt::format("\"{}\"", to_string(m)));
+  // the file holds the shortest text that reads back to the same double: equal, or another value
+  if (cfg.given.count("liquid.surface_tension_N_m") && cfg.drying.surface_tension_N_m != gamma)
+    refuse("liquid.surface_tension_N_m", fmt::format("{} N/m", cfg.drying.surface_tension_N_m), fmt::format("{} N/m", gamma));
+  cfg.network.entry_radius = m;
+  cfg.network.surface_tension_N_m = cfg.drying.surface_tension_N_m = gamma;
+  cfg.entry_pressures_from = "network file";
 }
 
 std::string default_config_toml() {

@@ -102,6 +102,36 @@ class QuietHdf5 {
   void* data_ = nullptr;
 };
 
+// A text attribute (variable- or fixed-length string, as h5py and other tools write them);
+// absent: "" unless `required`, when `missing` says what the file then is not.
+std::string read_text_attr(hid_t obj, const std::string& path, const char* name, bool required,
+                           const char* missing = "not a poredry checkpoint") {
+  if (H5Aexists(obj, name) <= 0) {
+    if (required) throw Error(fmt::format("{}: attribute '{}' missing: {}", path, name, missing));
+    return {};
+  }
+  H5Handle a(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose);
+  H5Handle ftype(H5Aget_type(a), H5Tclose);
+  H5Handle space(H5Aget_space(a), H5Sclose);
+  if (H5Tget_class(ftype) != H5T_STRING || H5Sget_simple_extent_npoints(space) != 1)
+    throw Error(fmt::format("{}: attribute '{}' must be one text string", path, name));
+  H5Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_cset(type, H5Tget_cset(ftype));
+  if (!H5Tis_variable_str(ftype)) {  // fixed length: up to the first NUL (+1: room for ours)
+    const std::size_t n = H5Tget_size(ftype) + 1;
+    std::string out(n, '\0');
+    H5Tset_size(type, n);
+    if (H5Aread(a, type, out.data()) < 0) throw Error(fmt::format("{}: cannot read attribute '{}'", path, name));
+    return out.substr(0, out.find('\0'));
+  }
+  H5Tset_size(type, H5T_VARIABLE);
+  char* text = nullptr;
+  if (H5Aread(a, type, &text) < 0 || !text) throw Error(fmt::format("{}: cannot read attribute '{}'", path, name));
+  std::string out = text;
+  H5free_memory(text);
+  return out;
+}
+
 struct Reader {
   hid_t file;
   std::string path;
@@ -279,6 +309,47 @@ void write_network_h5(const std::string& path, const Network& net) {
   });
 }
 
+namespace {
+// The entry-radius method and surface tension the entry pressures were computed with, where
+// the file records them; recorded, they must be what the pressures say (an edited radius or
+// pressure would otherwise dry as a network that does not exist).
+void read_entry_physics(const Reader& rd, Network& net) {
+  const std::string method = read_text_attr(rd.file, rd.path, "option.entry_radius", false);
+  const std::string tension = read_text_attr(rd.file, rd.path, "option.surface_tension_N_m", false);
+  if (method.empty() && tension.empty()) return;
+  EntryRadius m = EntryRadius::inscribed;
+  if (!method.empty()) {
+    try {
+      m = parse_entry_radius(method);
+    } catch (const Error& e) {
+      throw Error(fmt::format("{}: attribute option.entry_radius: {}", rd.path, e.what()));
+    }
+    net.attributes["entry_radius"] = method;
+  }
+  double gamma = 0;
+  if (!tension.empty()) {
+    char* end = nullptr;
+    gamma = std::strtod(tension.c_str(), &end);
+    if (end == tension.c_str() || *end != '\0' || !(gamma > 0) || !std::isfinite(gamma))
+      throw Error(fmt::format("{}: attribute option.surface_tension_N_m = '{}': must be a positive number (N/m)",
+                              rd.path, tension));
+    net.attributes["surface_tension_N_m"] = tension;
+  }
+  if (method.empty() || tension.empty()) return;  // one alone: refused by adopt_network_physics
+  auto check = [&](const char* name, const std::vector<double>& radius, const std::vector<double>& pressure) {
+    for (std::size_t i = 0; i < pressure.size(); ++i) {
+      const double want = entry_pressure(m, radius[i], gamma);
+      // 1e-12: the file's pressure is the same formula on the same doubles, rounded once
+      if (!(pressure[i] == want || std::abs(pressure[i] - want) <= 1e-12 * std::abs(want)))
+        throw Error(fmt::format("{}: {} row {} = {} Pa, but entry_radius = \"{}\" with surface tension {} N/m and "
+                                "radius {} m gives {} Pa: the file was edited; build it again",
+                                rd.path, name, i, pressure[i], method, gamma, radius[i], want));
+    }
+  };
+  check("throat.entry_pressure", net.throat_radius, net.throat_entry_pressure);
+}
+}  // namespace
+
 Network read_network_h5(const std::string& path) {
   QuietHdf5 quiet;
   require_regular_file(path, "network file");
@@ -328,7 +399,8 @@ Network read_network_h5(const std::string& path) {
   net.hidden_spheres = static_cast<std::int64_t>(hidden);
   net.box_lo = rd.attr_vec3("box_lo");
   net.box_hi = rd.attr_vec3("box_hi");
-  net.validate(path);
+  net.validate(path);  // finite, in range: then the pressures can be checked against the radii
+  read_entry_physics(rd, net);
   return net;
 }
 
@@ -421,28 +493,6 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
   });
 }
 
-namespace {
-// A variable-length string attribute; absent: "" unless `required`.
-std::string read_text_attr(hid_t file, const std::string& path, const char* name, bool required) {
-  if (H5Aexists(file, name) <= 0) {
-    if (required) throw Error(fmt::format("{}: attribute '{}' missing: not a poredry checkpoint", path, name));
-    return {};
-  }
-  H5Handle a(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
-  H5Handle ftype(H5Aget_type(a), H5Tclose);
-  H5Handle space(H5Aget_space(a), H5Sclose);
-  if (H5Tget_class(ftype) != H5T_STRING || !H5Tis_variable_str(ftype) || H5Sget_simple_extent_npoints(space) != 1)
-    throw Error(fmt::format("{}: attribute '{}' must be one text string", path, name));
-  H5Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
-  H5Tset_size(type, H5T_VARIABLE);
-  H5Tset_cset(type, H5T_CSET_UTF8);
-  char* text = nullptr;
-  if (H5Aread(a, type, &text) < 0 || !text) throw Error(fmt::format("{}: cannot read attribute '{}'", path, name));
-  std::string out = text;
-  H5free_memory(text);
-  return out;
-}
-}  // namespace
 
 DryingCheckpoint read_checkpoint_h5(const std::string& path) {
   QuietHdf5 quiet;
