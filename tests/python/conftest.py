@@ -1,11 +1,13 @@
 """Shared fixtures: the built `poredry` executable and small packings made once per session."""
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests" / "reference"))  # the frozen reference results (reference.py)
 BIN = Path(os.environ.get("POREDRY_BIN", ROOT / "build" / "poredry"))
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1"}
 

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, read_dump, run
+from reference import ONE_WAY, ONE_WAY_EVENTS
+import reference
 
 SCRIPT = ROOT / "liggghts_inputs" / "couple.in"
 
@@ -16,7 +18,7 @@ SCRIPT = ROOT / "liggghts_inputs" / "couple.in"
 @pytest.fixture(scope="module")
 def packed(tmp_path_factory):
     out = tmp_path_factory.mktemp("pack")
-    run(["pack", "--preset", "poly", "--particles", 300, "--seed", 2, "--out", out, "--quiet"])
+    run([*reference.COUPLE_PACK, "--out", out])  # the frozen coupled case's packing
     return out
 
 
@@ -116,8 +118,6 @@ def test_quasi_static_result_does_not_depend_on_the_relaxation_settings(packed, 
         assert d.mean() <= 0.05, (k, sa[k], sb[j], d.mean())
 
 
-ONE_WAY = '[coupling]\nmode = "one-way"\njumps_per_event = 100\noutput_every = 2\n'
-ONE_WAY_EVENTS = 10
 
 
 @pytest.fixture(scope="module")
@@ -133,6 +133,12 @@ def one_way(packed, tmp_path_factory):
         run(["couple", "--in", SCRIPT, "--config", cfg, "--out", out[ranks], "--var", "pack", packed, "--quiet"],
             ranks=ranks if ranks > 1 else None)
     return out
+
+
+def test_one_way_events_equal_the_frozen_reference(one_way):
+    """The serial one-way run is the frozen case couple_one_way_poly300 (tests/reference)."""
+    bad = reference.compare("couple_one_way_poly300", reference.couple_quantities(one_way[1]))
+    assert not bad, "\n".join(bad)
 
 
 def test_one_way_serial_equals_two_ranks(one_way):
