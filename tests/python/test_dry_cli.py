@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import BIN, ROOT, run
+import reference
 
 FIXTURE = ROOT / "tests" / "fixtures" / "mono500.dump"
 
@@ -85,6 +86,38 @@ def test_snapshots_hold_the_vapour_problem(dried):
         pore_gas = gas[gas < n]
         scale = np.abs(gcond).max() * np.abs(u).max()
         assert np.abs(net[pore_gas]).max() < 1e-9 * scale
+
+
+@pytest.mark.parametrize("step", ["step_000000", "step_000500", "step_001500"])
+def test_a_snapshot_is_re_solved_from_the_file_alone(dried, step):
+    """DESIGN.md section 7: the vapour problem in snapshots.h5 is complete. From the file's
+    conductances, bulk links, fixed values and transform only, scipy's sparse solve gives the
+    saved field to 1e-10 of p_v* (measured: 1e-10 Pa, 4e-14 of p_v*). The saved field is
+    that of the saved state (after the step's Haines jump), solved for the snapshot; the run
+    itself is the one without snapshots (its frozen reference, dry_mono500)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    with h5py.File(dried / "run" / "snapshots.h5") as f:
+        g = f[step]
+        conns, gc = g["vapour.conns"][:], g["vapour.conductance"][:]
+        gb, fixed, pv = g["vapour.bulk_conductance"][:], g["vapour.dirichlet"][:], g["vapour.pv"][:]
+        P, pinf = float(g.attrs["vapour.pressure_Pa"]), float(g.attrs["vapour.bulk_pv"])
+        assert g.attrs["vapour.u"].startswith("ln((P - p_v) / (P - p_v,inf))")
+    pstar = json.loads((dried / "run" / "summary.json").read_text())["options"]["vapour_pressure_Pa"]
+    n = pv.shape[0]
+    assert gb.shape == (n,) and (gb >= 0).all() and gb.max() > 0 and pinf == 0.0
+    u = np.log((P - pv) / (P - pinf))
+    # the Laplacian of the links, plus the bulk links on the diagonal (the bulk air at u = 0)
+    a = sp.coo_matrix((np.r_[-gc, -gc], (np.r_[conns[:, 0], conns[:, 1]], np.r_[conns[:, 1], conns[:, 0]])),
+                      shape=(n, n)).tocsr()
+    a = a + sp.diags(-np.asarray(a.sum(axis=1)).ravel() + gb)
+    free = np.where(~fixed)[0]
+    fix = np.where(fixed)[0]
+    u_free = spla.spsolve(a[free][:, free].tocsc(), -a[free][:, fix] @ u[fix])
+    pv_free = P - (P - pinf) * np.exp(u_free)
+    assert np.abs(pv_free - pv[free]).max() <= 1e-10 * pstar
+    bad = reference.compare("dry_mono500", reference.drying_quantities(dried / "run"))
+    assert not bad, "\n".join(bad)
 
 
 def test_config_defaults_and_errors(tmp_path):

@@ -92,11 +92,18 @@ struct JumpRecord {
 
 // The vapour problem as solved at one step: nodes are pores 0..N-1, then boundary-layer
 // nodes N..N+B-1.
+// The vapour problem as solved, complete (DESIGN.md section 7): with u = ln((P - p_v) /
+// (P - p_v,inf)) (stefan) or u = -(p_v - p_v,inf) / P (linear Fick), every solved node i has
+// sum_j g_ij (u_j - u_i) + g_bulk,i (0 - u_i) = 0, the bulk air above the layer at u = 0.
 struct VapourProblem {
   std::vector<std::array<std::int64_t, 2>> conns;
-  std::vector<double> conductance;   // kg/s per unit of u (u = ln(P - p_v), or -p_v/P; any offset)
+  std::vector<double> conductance;   // kg/s per unit of u
   std::vector<double> pv;            // Pa, per node
   std::vector<std::uint8_t> dirichlet;  // 1: fixed (wet pore at p_v*), 0: solved
+  std::vector<double> bulk_conductance;  // kg/s per unit of u, per node, to the bulk air (0: none)
+  double bulk_pv_Pa = 0;             // p_v,inf of the bulk air
+  double pressure_Pa = 0;            // total pressure P of the transform
+  bool stefan = true;                // which transform u(p_v)
 };
 
 // Everything a drying run needs to continue (a checkpoint): the clusters, thresholds and

@@ -720,6 +720,17 @@ double Drying::free_surface_rate() const {
 
 VapourProblem Drying::vapour_problem() const {
   const Impl& m = *impl_;
+  // The run's field was solved before the last Haines jump (the next step solves again, and
+  // the batched and local modes reuse it for several jumps); the problem of the current state
+  // is solved afresh here, on a copy, so that the run goes on exactly as without a snapshot.
+  std::vector<double> u = m.u;
+  if (opt_.kelvin) {
+    std::vector<double> pc;
+    m.cluster_capillary_pressures(pc);
+    for (std::int64_t p : m.interface_list)
+      if (m.label[p] >= 0) u[p] = wet_u(m.liquid_pressure(pc[m.label[p]], net_.pore_centre[p][2]));
+  }
+  drying::make_reference_solver(m.graph, m.gas)->solve(m.gas, m.u_bulk, u);
   VapourProblem vp;
   for (std::int64_t i = 0; i < m.graph.n; ++i)
     for (std::int64_t e = m.graph.start[i]; e < m.graph.start[i + 1]; ++e)
@@ -729,9 +740,13 @@ VapourProblem Drying::vapour_problem() const {
       }
   const double P = opt_.pressure_Pa, pinf = opt_.bulk_vapour_pressure();
   for (std::int64_t i = 0; i < m.graph.n; ++i) {
-    vp.pv.push_back(opt_.stefan ? P - (P - pinf) * std::exp(m.u[i]) : pinf - m.u[i] * P);
+    vp.pv.push_back(opt_.stefan ? P - (P - pinf) * std::exp(u[i]) : pinf - u[i] * P);
     vp.dirichlet.push_back(m.gas[i] ? 0 : 1);
   }
+  vp.bulk_conductance.assign(m.graph.bulk.begin(), m.graph.bulk.begin() + m.graph.n);
+  vp.bulk_pv_Pa = pinf;
+  vp.pressure_Pa = P;
+  vp.stefan = opt_.stefan;
   return vp;
 }
 

@@ -420,6 +420,11 @@ void write_snapshot_group(hid_t file, const std::string& path, const DryingSnaps
   write_dataset(g, path, "vapour.conductance", H5T_NATIVE_DOUBLE, s.vapour.conductance.data(), {ne});
   write_dataset(g, path, "vapour.pv", H5T_NATIVE_DOUBLE, s.vapour.pv.data(), {nn});
   write_dataset(g, path, "vapour.dirichlet", booltype, s.vapour.dirichlet.data(), {nn});
+  write_dataset(g, path, "vapour.bulk_conductance", H5T_NATIVE_DOUBLE, s.vapour.bulk_conductance.data(), {nn});
+  write_attr(g, "vapour.bulk_pv", s.vapour.bulk_pv_Pa);
+  write_attr(g, "vapour.pressure_Pa", s.vapour.pressure_Pa);
+  write_attr(g, "vapour.u", std::string(s.vapour.stefan ? "ln((P - p_v) / (P - p_v,inf)) (Stefan)"
+                                                         : "-(p_v - p_v,inf) / P (linear Fick)"));
   if (!s.particle_id.empty()) {
     const hsize_t n = s.particle_id.size(), nw = s.wall_force.size();
     write_dataset(g, path, "particle.id", H5T_NATIVE_INT64, s.particle_id.data(), {n});
