@@ -69,11 +69,11 @@ def drying_rows(args, work, preset):
         nets[er] = pack / f"network_{er}.h5"
         if not nets[er].exists():
             run([args.bin, "network", pack / "packing.dump", "--out", nets[er], "--entry-radius", er])
-    h = 2 * poredry.load_network(nets["inscribed"])["throat.length"].mean()  # the default grid cell
     rows, ref, ref_wall = [], None, None
     for name, cfg in OPTIONS:
         net = nets["msp"] if cfg == "msp" else nets["inscribed"]
-        if cfg.startswith("cell:"):
+        if cfg.startswith("cell:"):  # multiples of the default cell, as the exact run used it
+            h = ref["summary"]["options"]["boundary_layer_cell_size_m"]
             cfg = f"[boundary_layer]\ncell_size_m = {float(cfg[5:]) * h:.6e}\n"
         elif cfg == "msp":
             cfg = ""

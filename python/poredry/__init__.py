@@ -9,7 +9,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-__all__ = ["load_network", "load_run", "to_openpnm", "constant_rate_end"]
+__all__ = ["load_network", "load_run", "to_openpnm", "surface_drop", "plateau_rate", "semi_constant_rate_end"]
 
 
 def load_network(path):
@@ -75,15 +75,45 @@ def to_openpnm(network):
     return pn
 
 
-def constant_rate_end(curve, fraction=0.9):
-    """Saturation S [-] at the end of the constant-rate period of a drying curve.
-
-    The period ends at the first Haines jump after which the drying rate E has fallen below
-    `fraction` of its value at the first jump, E(S -> 1) (the usual "critical moisture
-    content" criterion). `curve` is run["curve"] of `load_run`. Returns 0.0 when the rate
-    never falls that far (constant rate to the end).
+def surface_drop(curve, fraction=0.9):
+    """Saturation S [-] at which the drying rate first falls below `fraction` of its value
+    at the first Haines jump, E(S -> 1): the drop when the surface pores empty (S near 0.97
+    in dense packings), the usual "critical moisture content" criterion. `curve` is
+    run["curve"] of `load_run`; 0.0 when the rate never falls that far.
     """
     rate = np.asarray(curve["evaporation_rate_kg_s"])
     sat = np.asarray(curve["saturation"])
     below = np.flatnonzero(rate < fraction * rate[0])
     return float(sat[below[0]]) if below.size else 0.0
+
+
+PLATEAU = (0.5, 0.9)  # the saturations of the semi-constant period's plateau
+
+
+def _windowed_median(sat, rate, at, width):
+    m = (sat <= at) & (sat > at - width)
+    return float(np.median(rate[m])) if m.any() else np.nan
+
+
+def plateau_rate(curve):
+    """E/E0 of the semi-constant rate period: the median of the normalised rate over the
+    jumps with S in PLATEAU (after the surface drop, before the falling-rate period)."""
+    sat, rate = np.asarray(curve["saturation"]), np.asarray(curve["normalised_rate"])
+    m = (sat >= PLATEAU[0]) & (sat <= PLATEAU[1])
+    return float(np.median(rate[m])) if m.any() else float("nan")
+
+
+def semi_constant_rate_end(curve, fraction=0.75, width=0.05):
+    """Saturation S [-] at the end of the semi-constant rate period (the paper's S = 0.4-0.5
+    at 2,000 particles): going down from S = PLATEAU[0] in steps of 0.01, the first S where
+    the median E/E0 over the jumps in (S - width, S] falls below `fraction` of the plateau
+    rate. The median over a window keeps single jumps (a cluster splitting) from ending the
+    period. 0.0 when the rate never falls that far.
+    """
+    sat, rate = np.asarray(curve["saturation"]), np.asarray(curve["normalised_rate"])
+    plateau = plateau_rate(curve)
+    for at in np.round(np.arange(PLATEAU[0], 0.0, -0.01), 2):
+        m = _windowed_median(sat, rate, at, width)
+        if m < fraction * plateau:
+            return float(at)
+    return 0.0

@@ -172,9 +172,14 @@ def shrinkage(runs, axes=None):
     return fig
 
 
-def _save(fig, out, name):
+def save(fig, out, name):
+    """Writes OUT/NAME.png and .pdf, each complete or not at all (a temporary file, renamed),
+    and closes the figure."""
+    out = Path(out)
     for ext in ("png", "pdf"):
-        fig.savefig(out / f"{name}.{ext}", dpi=150)
+        tmp = out / f".{name}.{ext}.tmp"
+        fig.savefig(tmp, dpi=150, format=ext)
+        tmp.replace(out / f"{name}.{ext}")
     plt.close(fig)
     print(f"wrote {out / name}.png and .pdf")
 
@@ -193,14 +198,14 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     dried = [r for r in runs if r.get("kind") == "dry"]  # coupled runs have no per-jump rate curve
     if dried:
-        _save(drying_curves(dried), out, "drying_curves")
-        _save(clusters(dried), out, "clusters")
+        save(drying_curves(dried), out, "drying_curves")
+        save(clusters(dried), out, "clusters")
     coupled = [r for r in runs if r.get("kind") == "couple" and "volumetric_strain" in r.get("curve", {})]
     if coupled:
-        _save(shrinkage(coupled), out, "shrinkage")
+        save(shrinkage(coupled), out, "shrinkage")
     for run in runs:
         if force_snapshots(run):
-            _save(force_field(run, args.saturations, thickness=args.slab), out, f"force_field_{run['path'].name}")
+            save(force_field(run, args.saturations, thickness=args.slab), out, f"force_field_{run['path'].name}")
 
 
 if __name__ == "__main__":

@@ -11,11 +11,18 @@ config. A study file looks like
     out = "runs/study"        # results: OUT/NAME/{pack,network.h5,dry}, OUT/study.csv, OUT/figures
     particles = 2000          # defaults for every scene
     seed = 1
+    replicates = 3            # packings per preset scene, seeds seed, seed + 1, ...
     config = "dry.toml"       # drying config for every scene (relative to the study file)
 
     [[scene]]
     name = "mono"
     preset = "mono"           # or dump = "packing.dump" to dry an existing packing
+
+A scene with replicates = N > 1 runs N packings (OUT/NAME/r1 .. rN, seeds seed + k); the
+table has a row per packing, and OUT/ensemble.csv one row per scene with the mean and the
+95 % confidence interval of the mean (Student's t, N - 1 degrees of freedom) of the drying
+time, the plateau rate, the end of the semi-constant period, the surface drop and the peak
+clusters; OUT/figures/ensemble.png shows them as error bars.
 
 Scheduling is dynamic: a rank that is free takes the next scene. Rank 0 hands out the scenes
 and, between its requests, works on scenes itself, so N ranks run N scenes at a time. Each
@@ -37,16 +44,19 @@ from pathlib import Path
 
 import numpy as np
 
-from . import constant_rate_end, load_network, load_run
+from . import load_network, load_run, plateau_rate, semi_constant_rate_end, surface_drop
 
 ROOT = Path(__file__).resolve().parents[2]
-STUDY_KEYS = {"out", "particles", "seed", "radius_m", "solid_fraction", "config", "name"}
-SCENE_KEYS = {"name", "preset", "dump", "particles", "seed", "radius_m", "solid_fraction", "config"}
+STUDY_KEYS = {"out", "particles", "seed", "radius_m", "solid_fraction", "config", "name", "replicates"}
+SCENE_KEYS = {"name", "preset", "dump", "particles", "seed", "radius_m", "solid_fraction", "config", "replicates"}
 PRESETS = ("mono", "bi30", "bi70", "poly")
-COLUMNS = ["scene", "status", "preset", "particles", "seed", "porosity", "n_pores", "n_throats", "surface_pores",
-           "total_drying_time_s", "saturation_end_of_constant_rate", "initial_rate_normalised", "n_jumps",
-           "peak_clusters", "final_saturation", "mass_balance_error", "pack_wall_s", "network_wall_s",
-           "dry_wall_s", "rank", "error"]
+COLUMNS = ["scene", "group", "replicate", "status", "preset", "particles", "seed", "porosity", "n_pores", "n_throats",
+           "surface_pores", "total_drying_time_s", "plateau_rate_normalised", "saturation_end_of_semi_constant_rate",
+           "saturation_surface_drop", "initial_rate_normalised", "n_jumps", "peak_clusters", "final_saturation",
+           "mass_balance_error", "pack_wall_s", "network_wall_s", "dry_wall_s", "rank", "error"]
+# what the ensemble table averages over the replicates of a scene
+ENSEMBLE = ["total_drying_time_s", "plateau_rate_normalised", "saturation_end_of_semi_constant_rate",
+            "saturation_surface_drop", "peak_clusters"]
 
 
 class StudyError(Exception):
@@ -54,8 +64,8 @@ class StudyError(Exception):
 
 
 def default_study():
-    """The paper's four aggregates at 2,000 particles each, seed 1."""
-    return {"study": {"out": "runs/study", "particles": 2000, "seed": 1},
+    """The paper's four aggregates at 2,000 particles each, three packings each (seeds 1-3)."""
+    return {"study": {"out": "runs/study", "particles": 2000, "seed": 1, "replicates": 3},
             "scene": [{"name": p, "preset": p} for p in PRESETS]}
 
 
@@ -95,7 +105,8 @@ def read_study(path=None):
     for k, sc in enumerate(scenes):
         w = f"{where} [[scene]] #{k + 1}"
         _check_keys(sc, SCENE_KEYS, w)
-        s = {key: study[key] for key in ("particles", "seed", "radius_m", "solid_fraction", "config") if key in study}
+        s = {key: study[key] for key in ("particles", "seed", "radius_m", "solid_fraction", "config", "replicates")
+             if key in study}
         s.update(sc)
         if "name" not in s:
             raise StudyError(f"{w}: missing key 'name'")
@@ -108,16 +119,26 @@ def read_study(path=None):
             hint = difflib.get_close_matches(str(s["preset"]), PRESETS, n=1)
             raise StudyError(f"{w}: unknown preset '{s['preset']}'" + (f"; did you mean '{hint[0]}'?" if hint else
                              f"; presets: {', '.join(PRESETS)}"))
-        for key in ("particles", "seed"):
-            if key in s and (not isinstance(s[key], int) or isinstance(s[key], bool) or s[key] < (1 if key == "particles" else 0)):
-                raise StudyError(f"{w}: '{key}' must be a {'positive' if key == 'particles' else 'non-negative'} integer, got {s[key]!r}")
+        for key in ("particles", "seed", "replicates"):
+            if key in s and (not isinstance(s[key], int) or isinstance(s[key], bool) or s[key] < (0 if key == "seed" else 1)):
+                raise StudyError(f"{w}: '{key}' must be a {'non-negative' if key == 'seed' else 'positive'} integer, got {s[key]!r}")
+        replicates = s.pop("replicates", 1)
+        if "dump" in s and replicates > 1 and "replicates" in sc:
+            raise StudyError(f"{w} ('{s['name']}'): replicates = {replicates} needs a preset: a dump is one packing")
+        if "dump" in s:
+            replicates = 1  # a [study] default does not apply to a given packing
         for key in ("config", "dump"):
             if key in s:
                 p = (base / s[key]).resolve()
                 if not p.exists():
                     raise StudyError(f"{w}: {key} file '{s[key]}' not found (looked for {p})")
                 s[key] = str(p)
-        out.append(s)
+        if replicates == 1:
+            out.append(s | {"group": s["name"], "replicate": 1})
+        else:  # seeds derived from the scene's: seed, seed + 1, ... (the pack default is 1)
+            seed0 = s.get("seed", 1)
+            out += [s | {"name": f"{s['name']}/r{k + 1}", "group": s["name"], "replicate": k + 1, "seed": seed0 + k}
+                    for k in range(replicates)]
     study.setdefault("out", "runs/study")
     return study, out
 
@@ -148,8 +169,10 @@ def run_scene(scene, out, exe):
     d.mkdir(parents=True, exist_ok=True)
     log = d / "study.log"
     log.write_text("")
-    row = {"scene": scene["name"], "preset": scene.get("preset", ""), "particles": scene.get("particles", ""),
-           "seed": scene.get("seed", ""), "status": "failed", "error": ""}
+    row = {"scene": scene["name"], "group": scene.get("group", scene["name"]), "replicate": scene.get("replicate", 1),
+           "preset": scene.get("preset", ""), "particles": scene.get("particles", ""),
+           "seed": scene.get("seed", "") if "preset" in scene else "",  # a dump's seed is not ours to tell
+           "status": "failed", "error": ""}
     try:
         if "preset" in scene:
             cmd = [exe, "pack", "--preset", scene["preset"], "--out", d / "pack", "--quiet"]
@@ -183,7 +206,9 @@ def scene_figures(d):
     return {"porosity": a["void_volume"] / a["hull_volume"], "n_pores": s["n_pores"],
             "n_throats": int(net["throat.conns"].shape[0]), "surface_pores": int(np.sum(net["pore.surface"])),
             "total_drying_time_s": s["total_drying_time_s"],
-            "saturation_end_of_constant_rate": constant_rate_end(c),
+            "plateau_rate_normalised": plateau_rate(c),
+            "saturation_end_of_semi_constant_rate": semi_constant_rate_end(c),
+            "saturation_surface_drop": surface_drop(c),
             "initial_rate_normalised": float(c["normalised_rate"][0]), "n_jumps": s["n_jumps"],
             "peak_clusters": s["peak_clusters"], "final_saturation": s["final_saturation"],
             "mass_balance_error": s["mass_balance_error"]}
@@ -201,6 +226,64 @@ def write_table(rows, path):
     os.replace(tmp, path)
 
 
+def ensemble_rows(rows):
+    """One row per scene group: replicates that finished, and for each ENSEMBLE quantity its
+    mean and the half-width of the 95 % confidence interval of the mean (Student's t with
+    n - 1 degrees of freedom; empty for a single packing)."""
+    from scipy import stats
+
+    groups = list(dict.fromkeys(r["group"] for r in rows))
+    out = []
+    for g in groups:
+        ok = [r for r in rows if r["group"] == g and r["status"] == "ok"]
+        row = {"scene": g, "replicates": len([r for r in rows if r["group"] == g]), "finished": len(ok)}
+        for q in ENSEMBLE:
+            x = np.array([float(r[q]) for r in ok])
+            row[f"{q}_mean"] = float(x.mean()) if x.size else ""
+            row[f"{q}_ci95"] = (float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
+                                if x.size > 1 else "")
+        out.append(row)
+    return out
+
+
+def write_ensemble(rows, path):
+    path = Path(path)
+    keys = ["scene", "replicates", "finished"] + [f"{q}_{k}" for q in ENSEMBLE for k in ("mean", "ci95")]
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, path)
+
+
+def ensemble_plot(out, ens):
+    """Mean +- 95 % CI per scene of the drying time, plateau rate and end of the
+    semi-constant period: the comparison of aggregates with its uncertainty."""
+    from . import plot
+
+    shown = [r for r in ens if r["finished"]]
+    if not shown:
+        return
+    fig, axes = plot.plt.subplots(1, 3, figsize=(12, 3.6))
+    labels = [r["scene"] for r in shown]
+    for ax, (q, title) in zip(axes, [("total_drying_time_s", "total drying time [s]"),
+                                     ("plateau_rate_normalised", "plateau rate E/E0 (S = 0.5-0.9)"),
+                                     ("saturation_end_of_semi_constant_rate", "S at the end of the semi-constant rate")]):
+        mean = [r[f"{q}_mean"] for r in shown]
+        ci = [r[f"{q}_ci95"] if r[f"{q}_ci95"] != "" else 0.0 for r in shown]
+        ax.errorbar(range(len(shown)), mean, yerr=ci, fmt="o", capsize=4)
+        ax.set_xticks(range(len(shown)), labels)
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+    n = ", ".join(f"{r['scene']} {r['finished']}" for r in shown)
+    fig.suptitle(f"mean and 95 % confidence interval over the packings ({n})", fontsize=10)
+    fig.tight_layout()
+    fig_dir = Path(out) / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    plot.save(fig, fig_dir, "ensemble")
+
+
 def comparison_plots(out, rows):
     """Fig. 4 overlay (drying curves, clusters) of the scenes that finished."""
     from . import plot
@@ -212,8 +295,8 @@ def comparison_plots(out, rows):
         run["path"] = Path(r["scene"])  # legend by scene name
     fig_dir = Path(out) / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    plot._save(plot.drying_curves(runs), fig_dir, "drying_curves")
-    plot._save(plot.clusters(runs), fig_dir, "clusters")
+    plot.save(plot.drying_curves(runs), fig_dir, "drying_curves")
+    plot.save(plot.clusters(runs), fig_dir, "clusters")
 
 
 WORK, RESULT = 1, 2
@@ -307,13 +390,25 @@ def main(argv=None):
     if rank != 0:
         return 0
     write_table(rows, out / "study.csv")
+    ens = ensemble_rows(rows)
+    write_ensemble(ens, out / "ensemble.csv")
     comparison_plots(out, rows)
+    ensemble_plot(out, ens)
+    for r in ens:
+        if r["finished"]:
+            ci = lambda q, fmt: (f" +- {r[q + '_ci95']:{fmt}}" if r[q + "_ci95"] != "" else "")
+            print(f"[study] {r['scene']}: {r['finished']} of {r['replicates']} packing(s): drying time "
+                  f"{r['total_drying_time_s_mean']:.4g}{ci('total_drying_time_s', '.2g')} s, plateau E/E0 "
+                  f"{r['plateau_rate_normalised_mean']:.3f}{ci('plateau_rate_normalised', '.2g')}, semi-constant "
+                  f"period to S = {r['saturation_end_of_semi_constant_rate_mean']:.2f}"
+                  f"{ci('saturation_end_of_semi_constant_rate', '.2g')} (95 % CI)")
     failed = [r for r in rows if r["status"] != "ok"]
     wall = time.perf_counter() - t0
     (out / "study.json").write_text(json.dumps({"scenes": len(rows), "failed": len(failed), "ranks": comm.Get_size(),
                                                 "wall_time_s": wall}, indent=2) + "\n")
     print(f"[study] {len(rows) - len(failed)} of {len(rows)} scene(s) done, {len(failed)} failed, "
-          f"{wall:.0f} s on {comm.Get_size()} rank(s); table {out / 'study.csv'}, figures {out / 'figures'}")
+          f"{wall:.0f} s on {comm.Get_size()} rank(s); tables {out / 'study.csv'} and {out / 'ensemble.csv'}, "
+          f"figures {out / 'figures'}")
     for r in failed:
         print(f"[study] '{r['scene']}' failed: {r['error']}")
     return 1 if failed else 0

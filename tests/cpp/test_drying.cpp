@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <map>
 
 #include <gtest/gtest.h>
 
@@ -95,9 +96,7 @@ TEST(Drying, WetRateIsGridIndependent) {
   // is within 1 % of the 4x refined grid (measured 0.84 %).
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
-  double sum = 0;
-  for (double l : net.throat_length) sum += l;
-  const double h = 2 * sum / net.n_throats();
+  const double h = default_cell_size_m(net);
   double rate[3];
   int i = 0;
   for (double cell : {0.0, h / 2, h / 4}) {
@@ -226,12 +225,13 @@ TEST(Config, DefaultsParseAndBadValuesAreRefused) {
 
 TEST(Drying, BatchedSolvesApproximateTheExactRun) {
   // Reusing the vapour field for K jumps is an approximation: the run still conserves mass
-  // to round-off and ends dry; its total drying time stays close to the exact one (measured:
-  // printed below; the bound is loose on purpose, the benchmark reports the error).
+  // to round-off and ends dry; its total drying time stays close to the exact one and the
+  // error grows with K (measured: +0.55 % at K = 2, +4.4 % at K = 10; bounds twice that).
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
   Drying exact(net, {});
   auto re = dry_all(exact);
+  const std::map<int, double> bound = {{2, 0.011}, {10, 0.088}};
   for (int k : {2, 10}) {
     DryingOptions o;
     o.mode = SolverMode::batched;
@@ -242,7 +242,7 @@ TEST(Drying, BatchedSolvesApproximateTheExactRun) {
     std::printf("  jumps_per_solve = %d: total drying time %+.3f %% vs exact\n", k, 100 * err);
     EXPECT_NEAR((b.initial_liquid_mass() - b.liquid_mass() - b.evaporated_mass()) / b.initial_liquid_mass(), 0.0, 1e-12);
     EXPECT_NEAR(b.liquid_mass(), exact.liquid_mass(), 1e-20);
-    EXPECT_LT(std::abs(err), 0.25);
+    EXPECT_LT(std::abs(err), bound.at(k));
     EXPECT_GT(std::abs(err), 0.0);  // it is an approximation: not the exact sequence
   }
 }
@@ -278,6 +278,8 @@ TEST(Drying, LocalSolvesApproximateTheExactRun) {
     EXPECT_EQ(d.stop_reason(), exact.stop_reason());
   }
   std::printf("local mode, full solve every 50 jumps: drying-time error %.3g (1 hop), %.3g (8 hops)\n", err[0], err[1]);
+  // measured 0.152 (1 hop) and 0.041 (8 hops): bounds twice that
   EXPECT_LT(err[1], err[0]);
-  EXPECT_LT(err[1], 0.1);
+  EXPECT_LT(err[0], 0.30);
+  EXPECT_LT(err[1], 0.082);
 }

@@ -40,3 +40,18 @@ def poly_pack(tmp_path_factory):
     out = tmp_path_factory.mktemp("poly")
     run(["pack", "--preset", "poly", "--particles", 500, "--seed", 3, "--out", out, "--quiet"])
     return out
+
+
+def assert_figure(path):
+    """A written figure that holds a plot: a PNG at least 600 x 450 pixels (dpi 150) whose
+    pixels are not one colour (an empty canvas is white), or a complete PDF."""
+    path = Path(path)
+    if path.suffix == ".pdf":
+        data = path.read_bytes()
+        assert data.startswith(b"%PDF-") and data.rstrip().endswith(b"%%EOF"), path
+        return
+    import matplotlib.image
+    img = matplotlib.image.imread(path)
+    assert img.shape[0] >= 450 and img.shape[1] >= 600, (path, img.shape)
+    ink = (img[..., :3] < 0.9).any(axis=2).mean()  # share of pixels that are not near-white
+    assert 0.01 < ink < 0.9, (path, ink)

@@ -8,7 +8,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import ROOT, read_dump, run
+from conftest import ROOT, assert_figure, read_dump, run
 from reference import ONE_WAY, ONE_WAY_EVENTS
 import reference
 
@@ -272,13 +272,13 @@ def test_loader_and_force_field_plot_of_a_coupled_run(packed, two_way, tmp_path)
         np.testing.assert_allclose(arrows.V, s["particle.capillary_force"][sel, 2], rtol=1e-15)
     assert fig.axes[-1].get_ylabel() == "capillary force |F| [N]"
     poredry.plot.main([str(out), "--out", str(tmp_path / "fig")])
-    assert (tmp_path / "fig" / f"force_field_{out.name}.png").stat().st_size > 5000
+    assert_figure(tmp_path / "fig" / f"force_field_{out.name}.png")
     assert not (tmp_path / "fig" / "drying_curves.png").exists()  # a coupled run has no per-jump curve
     fig = poredry.plot.shrinkage([r])
     sat, strain = fig.axes[1].lines[0].get_data()
     np.testing.assert_array_equal(sat, r["curve"]["saturation"])
     np.testing.assert_array_equal(strain, 100 * r["curve"]["volumetric_strain"])
-    assert (tmp_path / "fig" / "shrinkage.png").stat().st_size > 5000
+    assert_figure(tmp_path / "fig" / "shrinkage.png")
 
 
 @pytest.mark.parametrize("ranks", [1, 2])

@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import BIN, ROOT, run
+from conftest import BIN, ROOT, assert_figure, run
 import reference
 
 FIXTURE = ROOT / "tests" / "fixtures" / "mono500.dump"
@@ -231,12 +231,13 @@ def test_forces_at_snapshots(tmp_path):
             if g.attrs["saturation"] == 0:
                 assert biggest == 0
             elif 0.2 < g.attrs["saturation"] < 0.9:
-                # suction of order 2 gamma / r_throat on areas of order R^2: 1e-5 .. 1e-3 N here
-                assert 1e-5 < biggest < 1e-2
+                # suction of order 2 gamma / r_throat (8 kPa) on areas of order R^2 (3e-8 m^2):
+                # measured 3.1e-4 N (S = 0.63) and 3.8e-4 N (S = 0.34); a factor 2 either side
+                assert 1.5e-4 < biggest < 8e-4
     import poredry.plot  # the Fig. 5 plot takes a `dry --forces` folder as well
 
     poredry.plot.main([str(tmp_path), "--out", str(tmp_path / "fig"), "--saturations", "0.7", "0.3"])
-    assert (tmp_path / "fig" / f"force_field_{tmp_path.name}.png").stat().st_size > 5000
+    assert_figure(tmp_path / "fig" / f"force_field_{tmp_path.name}.png")
     p = run(["dry", "--network", tmp_path / "x.h5", "--out", tmp_path / "o", "--forces", "--snapshot-every", 10],
             check=False)
     assert p.returncode == 2 and "--forces needs the particles" in p.stderr

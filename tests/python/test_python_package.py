@@ -6,7 +6,7 @@ import pytest
 import poredry
 import poredry.plot
 
-from conftest import ROOT, run
+from conftest import ROOT, assert_figure, run
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def test_plot_command_writes_figures(runs, tmp_path):
     poredry.plot.main([str(d) for d in dirs] + ["--out", str(tmp_path)])
     for name in ("drying_curves", "clusters"):
         for ext in ("png", "pdf"):
-            assert (tmp_path / f"{name}.{ext}").stat().st_size > 5000
+            assert_figure(tmp_path / f"{name}.{ext}")
 
 
 def test_to_openpnm_carries_the_arrays(runs):

@@ -10,7 +10,7 @@ import pytest
 import poredry
 import poredry.study as study
 
-from conftest import BIN, MPI_ENV, ROOT, run
+from conftest import BIN, MPI_ENV, ROOT, assert_figure, run
 
 FIXTURES = ROOT / "tests" / "fixtures"
 
@@ -54,14 +54,18 @@ dump = "{FIXTURES / 'free_particles.in'}"
         assert float(r["total_drying_time_s"]) == s["total_drying_time_s"]
         assert int(r["n_pores"]) == s["n_pores"] and int(r["n_jumps"]) == s["n_jumps"]
         assert 0.3 < float(r["porosity"]) < 0.45
-        assert 0 < float(r["saturation_end_of_constant_rate"]) < 1
-    assert (tmp_path / "study" / "figures" / "drying_curves.png").stat().st_size > 5000
+        # the surface drop (S near 0.95), then the semi-constant period to S of 0.2-0.4 here
+        assert 0.9 < float(r["saturation_surface_drop"]) < 1
+        assert 0.15 < float(r["saturation_end_of_semi_constant_rate"]) < 0.45
+        assert 0.3 < float(r["plateau_rate_normalised"]) < 0.6
+    assert_figure(tmp_path / "study" / "figures" / "drying_curves.png")
 
 
 def test_default_study_is_the_four_paper_aggregates():
     options, scenes = study.read_study(None)
-    assert [s["preset"] for s in scenes] == ["mono", "bi30", "bi70", "poly"]
-    assert all(s["particles"] == 2000 and s["seed"] == 1 for s in scenes)
+    assert [s["preset"] for s in scenes] == [p for p in ["mono", "bi30", "bi70", "poly"] for _ in range(3)]
+    assert [s["name"] for s in scenes[:3]] == ["mono/r1", "mono/r2", "mono/r3"]
+    assert all(s["particles"] == 2000 for s in scenes) and [s["seed"] for s in scenes] == [1, 2, 3] * 4
     options2, scenes2 = study.read_study(ROOT / "studies" / "paper_aggregates.toml")
     assert scenes2 == scenes and options2["out"] == options["out"]
 
@@ -75,6 +79,9 @@ def test_default_study_is_the_four_paper_aggregates():
     ('[[scene]]\nname = "a"\ndump = "nowhere.dump"\n', "dump file 'nowhere.dump' not found"),
     ('[study]\nout = "x"\n', "no [[scene]] tables"),
     ('[study\n', "not valid TOML"),
+    ('[[scene]]\nname = "a"\npreset = "mono"\nreplicates = 0\n', "'replicates' must be a positive integer"),
+    (f'[[scene]]\nname = "a"\ndump = "{FIXTURES / "mono500.dump"}"\nreplicates = 2\n',
+     "replicates = 2 needs a preset: a dump is one packing"),
 ])
 def test_bad_study_files_name_the_key(tmp_path, text, message):
     f = tmp_path / "bad.toml"
@@ -84,9 +91,45 @@ def test_bad_study_files_name_the_key(tmp_path, text, message):
     assert str(f) in str(e.value) and message in str(e.value)
 
 
-def test_constant_rate_end():
+def test_curve_measures():
+    """The three named points of a drying curve on a made-up curve with known answers."""
     import numpy as np
 
     curve = {"saturation": np.array([0.9, 0.8, 0.7, 0.6]), "evaporation_rate_kg_s": np.array([1.0, 0.95, 0.85, 0.5])}
-    assert poredry.constant_rate_end(curve) == 0.7  # first rate below 0.9 x the first
-    assert poredry.constant_rate_end(curve, fraction=0.4) == 0.0  # never that low
+    assert poredry.surface_drop(curve) == 0.7  # first rate below 0.9 x the first
+    assert poredry.surface_drop(curve, fraction=0.4) == 0.0  # never that low
+    # E/E0: 0.9 at the wet surface, a plateau of 0.5 on S = 0.5-0.9 with one jump to 0.2
+    # (a cluster splitting: the windowed median ignores it), then 0.3 below S = 0.32
+    sat = np.linspace(1.0, 0.0, 1001)
+    rate = np.where(sat > 0.95, 0.9, np.where(sat > 0.32, 0.5, 0.3))
+    rate[550] = 0.2  # S = 0.45: one low jump inside the plateau
+    curve = {"saturation": sat, "normalised_rate": rate}
+    assert poredry.plateau_rate(curve) == 0.5
+    # the median over (S - 0.05, S] falls below 0.75 x 0.5 once most of the window lies under
+    # S = 0.32: at S = 0.34 (30 of its 50 jumps)
+    assert poredry.semi_constant_rate_end(curve) == 0.34
+    assert poredry.semi_constant_rate_end(curve, fraction=0.5) == 0.0
+
+
+def test_replicates_give_an_ensemble_with_confidence_intervals(tmp_path):
+    """Two packings of one preset (seeds 5 and 6): study.csv has both, ensemble.csv their mean
+    and the 95 % interval t(0.975, 1) s / sqrt(2), t = 12.706 (statistics tables)."""
+    f = tmp_path / "s.toml"
+    f.write_text(f'[study]\nout = "{tmp_path / "study"}"\nparticles = 120\nseed = 5\n'
+                 '[[scene]]\nname = "poly"\npreset = "poly"\nreplicates = 2\n'
+                 f'[[scene]]\nname = "fixture"\ndump = "{FIXTURES / "mono500.dump"}"\n')
+    env = dict(os.environ, **MPI_ENV, POREDRY_BIN=str(BIN))
+    p = subprocess.run([sys.executable, "-m", "poredry.study", str(f)], capture_output=True, text=True, env=env,
+                       timeout=900)
+    assert p.returncode == 0, p.stdout + p.stderr
+    rows = list(csv.DictReader(open(tmp_path / "study" / "study.csv")))
+    assert [(r["scene"], r["group"], r["replicate"], r["seed"]) for r in rows] == [
+        ("poly/r1", "poly", "1", "5"), ("poly/r2", "poly", "2", "6"), ("fixture", "fixture", "1", "")]
+    ens = {r["scene"]: r for r in csv.DictReader(open(tmp_path / "study" / "ensemble.csv"))}
+    t = [float(r["total_drying_time_s"]) for r in rows[:2]]
+    assert t[0] != t[1]  # two packings, two drying times
+    assert float(ens["poly"]["total_drying_time_s_mean"]) == pytest.approx((t[0] + t[1]) / 2, rel=1e-12)
+    assert float(ens["poly"]["total_drying_time_s_ci95"]) == pytest.approx(12.7062 * abs(t[0] - t[1]) / 2, rel=1e-4)
+    assert ens["fixture"]["finished"] == "1" and ens["fixture"]["total_drying_time_s_ci95"] == ""
+    assert "poly: 2 of 2 packing(s): drying time" in p.stdout and "(95 % CI)" in p.stdout
+    assert_figure(tmp_path / "study" / "figures" / "ensemble.png")

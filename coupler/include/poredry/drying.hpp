@@ -8,12 +8,22 @@
 #include <string>
 #include <vector>
 
+#include "poredry/choices.hpp"
 #include "poredry/network.hpp"
+#include "poredry/numerics.hpp"
 
 namespace poredry {
 
 enum class BoundaryLayerModel { grid, column };
+inline constexpr std::array<Choice<BoundaryLayerModel>, 2> kBoundaryLayerModels{
+    {{BoundaryLayerModel::grid, "grid"}, {BoundaryLayerModel::column, "column"}}};
 enum class SolverMode { exact, reference, batched, local };
+inline constexpr std::array<Choice<SolverMode>, 4> kSolverModes{{{SolverMode::exact, "exact"},
+                                                                 {SolverMode::reference, "reference"},
+                                                                 {SolverMode::batched, "batched"},
+                                                                 {SolverMode::local, "local"}}};
+inline const char* to_string(SolverMode m) { return choice_name(kSolverModes, m); }
+inline const char* to_string(BoundaryLayerModel m) { return choice_name(kBoundaryLayerModels, m); }
 
 // Physics and numerics of a drying run; filled from the [environment], [liquid], [vapour],
 // [boundary_layer] and [solver] tables of the config (io/config.cpp documents each key).
@@ -21,16 +31,16 @@ struct DryingOptions {
   double temperature_K = 293.15;
   double pressure_Pa = 101325.0;
   double relative_humidity = 0.0;
-  double surface_tension_N_m = 0.0727;
+  double surface_tension_N_m = kWaterSurfaceTension_N_m;
   double liquid_density_kg_m3 = 998.2;
-  double vapour_pressure_Pa = 0.0;  // 0: from temperature_K (water, Antoine)
+  double vapour_pressure_Pa = 0.0;  // 0: from temperature_K (water, Buck 1996)
   double diffusivity_m2_s = 2.5e-5;
   bool stefan = true;
   double molar_mass_kg_kmol = 18.015;
   double gas_constant_J_kmol_K = 8314.46;
   BoundaryLayerModel boundary_layer = BoundaryLayerModel::grid;
   double boundary_layer_thickness_m = 1.0e-3;
-  double boundary_layer_cell_size_m = 0.0;  // 0: the mean pore spacing
+  double boundary_layer_cell_size_m = 0.0;  // 0: twice the mean pore-to-pore distance
   SolverMode mode = SolverMode::exact;
   int jumps_per_solve = 1;
   // local: after a jump only the gas nodes within local_hops of the emptied pore are
@@ -45,11 +55,33 @@ struct DryingOptions {
 
   double saturation_pressure() const;  // p_v*, Pa
   double bulk_vapour_pressure() const { return relative_humidity * saturation_pressure(); }
+  // The vapour variable (DESIGN.md section 4, Eq. 1 with the Stefan correction): the balance
+  // is linear in u = ln((P - p_v) / (P - p_v,inf)), or in u = -(p_v - p_v,inf) / P for linear
+  // Fick diffusion; both are 0 in the bulk air, so that u keeps the digits of the driving
+  // difference in humid air.
+  double vapour_u(double pv) const {
+    const double pinf = bulk_vapour_pressure();
+    return stefan ? std::log1p((pinf - pv) / (pressure_Pa - pinf)) : -(pv - pinf) / pressure_Pa;
+  }
+  double vapour_pv(double u) const {
+    const double pinf = bulk_vapour_pressure();
+    return stefan ? pressure_Pa - (pressure_Pa - pinf) * std::exp(u) : pinf - u * pressure_Pa;
+  }
+  // Kelvin: p_v = p_v* exp(p_l / kelvin_pressure_Pa()) over a meniscus of liquid pressure
+  // p_l (< 0 under suction); rho R T / M, Pa (1.35e8 Pa for water at 20 C)
+  double kelvin_pressure_Pa() const {
+    return liquid_density_kg_m3 * gas_constant_J_kmol_K * temperature_K / molar_mass_kg_kmol;
+  }
   // Throws poredry::Error naming the key when a value is impossible.
   void validate() const;
 };
 
-// Saturation vapour pressure of water, Pa (Antoine, 1-100 C: 2339 Pa at 20 C).
+// The boundary-layer grid's default lateral cell size: twice the mean pore-to-pore
+// distance (about one mean particle diameter in a dense packing), m. Drying::options()
+// reports the size a run used.
+double default_cell_size_m(const Network& net);
+
+// Saturation vapour pressure of water over liquid, Pa (Buck 1996, from -40 C: 2338.4 Pa at 20 C).
 double water_saturation_pressure(double temperature_K);
 // Boiling temperature of water at pressure P, K (the inverse of the above).
 double water_boiling_temperature(double pressure_Pa);
@@ -132,7 +164,7 @@ class Drying {
   double time() const { return time_; }
   double saturation() const;
   double liquid_mass() const;       // kg
-  double evaporated_mass() const { return evaporated_ + evaporated_comp_; }  // kg, integral of the rate
+  double evaporated_mass() const { return evaporated_.value(); }  // kg, integral of the rate
   double initial_liquid_mass() const { return initial_mass_; }
   std::int64_t n_clusters() const;
   std::int64_t n_pores() const { return static_cast<std::int64_t>(net_.n_pores()); }
@@ -140,8 +172,6 @@ class Drying {
   const std::vector<double>& liquid_volume() const { return liquid_; }
   std::vector<std::int64_t> cluster_labels() const;  // -1 for empty pores
   VapourProblem vapour_problem() const;
-  // Capillary pressure of the cluster of pore p (its entry pore's threshold), Pa; 0 if empty.
-  double capillary_pressure(std::int64_t p) const;
   // Gauge pressure of every pore, Pa: gas 0, liquid -P_c of its cluster (with gravity plus
   // the hydrostatic head below the top face), a partial pore S times that (S its
   // saturation); a cluster without gas access has no meniscus: 0.
@@ -162,13 +192,9 @@ class Drying {
   DryingOptions opt_;
   std::unique_ptr<Impl> impl_;
   std::vector<double> liquid_;
-  double time_ = 0, evaporated_ = 0, evaporated_comp_ = 0, initial_mass_ = 0;
+  double time_ = 0, initial_mass_ = 0;
+  NeumaierSum evaporated_;  // kg: millions of small terms
   double liquid_total_ = 0;  // m^3, kept up to date (saturation every jump without a sum)
-  void add_evaporated(double m) {  // Neumaier: millions of small terms into one sum
-    double t = evaporated_ + m;
-    evaporated_comp_ += std::abs(evaporated_) >= std::abs(m) ? (evaporated_ - t) + m : (m - t) + evaporated_;
-    evaporated_ = t;
-  }
   std::int64_t n_bl_ = 0;
   std::string stop_reason_;
   double wet_u(double p_liquid) const;

@@ -10,17 +10,25 @@
 #include <string>
 #include <vector>
 
+#include "poredry/choices.hpp"
 #include "poredry/particles.hpp"
 
 namespace poredry {
 
 enum class EntryRadius { inscribed, msp };
-EntryRadius parse_entry_radius(const std::string& name);  // throws with the choices
-std::string to_string(EntryRadius m);
+inline constexpr std::array<Choice<EntryRadius>, 2> kEntryRadii{
+    {{EntryRadius::inscribed, "inscribed"}, {EntryRadius::msp, "msp"}}};
+inline EntryRadius parse_entry_radius(const std::string& name) {  // throws with the choices
+  return parse_choice(kEntryRadii, name, "entry radius method");
+}
+inline std::string to_string(EntryRadius m) { return choice_name(kEntryRadii, m); }
+
+// Water at 20 C, N/m: the default of [liquid] surface_tension_N_m (entry pressures, Kelvin).
+inline constexpr double kWaterSurfaceTension_N_m = 0.0727;
 
 struct NetworkOptions {
   EntryRadius entry_radius = EntryRadius::inscribed;
-  double surface_tension_N_m = 0.0727;  // water at 20 C, for the entry pressures
+  double surface_tension_N_m = kWaterSurfaceTension_N_m;  // for the entry pressures
   // A cell's void is clamped to at least this fraction of its tetrahedron (sectors that
   // cross the opposite face, heavy overlaps, flat cells would otherwise give <= 0).
   double min_cell_porosity = 0.01;

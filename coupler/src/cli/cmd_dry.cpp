@@ -65,7 +65,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   const double e0 = dry.free_surface_rate();
   spdlog::info("drying {} pores ({} boundary-layer nodes), initial liquid {:.4g} kg, solver {}, free-surface rate "
                "E0 = {:.4g} kg/s",
-               dry.n_pores(), dry.n_boundary_nodes(), dry.initial_liquid_mass(), solver_mode_name(cfg.drying.mode), e0);
+               dry.n_pores(), dry.n_boundary_nodes(), dry.initial_liquid_mass(), to_string(cfg.drying.mode), e0);
 
   const std::string csv_path = a.out + "/drying.csv";
   const std::string csv_tmp = csv_path + ".tmp";
@@ -225,7 +225,7 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
              fmt::format("stefan {}", onoff(o.stefan)));
   fmt::print("{:<58} {:>11.3g} {:>10} {:>8} {:>14}\n", "boundary layer / sample: s_BL eps^1.5 / H",
              s.boundary_layer_to_sample_resistance, "-", "-",
-             o.boundary_layer == BoundaryLayerModel::grid ? "grid" : "column");
+             to_string(o.boundary_layer));
   fmt::print("\nKelvin radius l_K = 2 gamma M / (rho R T) = {:.3g} m; smallest open throat {:.3g} m, 5 % of the "
              "throats below {:.3g} m\n",
              s.kelvin_length_m, s.throat_radius_min_m, s.throat_radius_p05_m);

@@ -32,7 +32,7 @@ struct NetworkArgs {
   int frame = -1;
   std::string config;
   std::string entry_radius;    // empty: the config's (default "inscribed")
-  double surface_tension = 0;  // 0: the config's (default 0.0727 N/m)
+  double surface_tension = 0;  // 0: the config's
 };
 
 // The network options: the config's [network] table and [liquid] surface tension, with
@@ -42,7 +42,12 @@ NetworkOptions network_options(const NetworkArgs& a) {
   RunConfig cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
   NetworkOptions opt = cfg.network;
   if (!a.entry_radius.empty()) {
-    const EntryRadius m = parse_entry_radius(a.entry_radius);
+    EntryRadius m;
+    try {
+      m = parse_entry_radius(a.entry_radius);
+    } catch (const Error& e) {
+      throw Error(fmt::format("--entry-radius: {}", e.what()));
+    }
     if (cfg.given.count("network.entry_radius") && m != opt.entry_radius)
       throw Error(fmt::format("--entry-radius {} contradicts {}: [network] entry_radius = \"{}\": give one of them",
                               a.entry_radius, cfg.given.at("network.entry_radius"), to_string(opt.entry_radius)));
@@ -113,10 +118,10 @@ Command add_network(CLI::App& app) {
   sub->add_option("--config", args->config,
                   "run config (TOML): its [network] table and [liquid] surface_tension_N_m, as `dry` uses them");
   sub->add_option("--entry-radius", args->entry_radius,
-                  "throat entry radius: inscribed | msp (default: the config's, else inscribed)")
-      ->check(CLI::IsMember({"inscribed", "msp"}));
+                  "throat entry radius: inscribed | msp (default: the config's, else inscribed)");
   sub->add_option("--surface-tension", args->surface_tension,
-                  "for the entry pressures [N/m] (default: the config's, else 0.0727)");
+                  fmt::format("for the entry pressures [N/m] (default: the config's, else {})",
+                              kWaterSurfaceTension_N_m));
   return [args](MPI_Comm comm) { return run_network(*args, comm); };
 }
 

@@ -87,6 +87,7 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   j["coarse_volume_fraction"] = st.volume_fraction_type1;
   j["target_coarse_volume_fraction"] = dist.volume_fraction_of_type(1);
   j["contacts_per_particle"] = st.contacts_per_particle;
+  j["particles_outside_box"] = st.outside_box;  // 0 for a contained packing (walls on every side)
   // jammed: the compaction ended on its pressure criterion (a relaxed packing that carries a
   // load is solid-like); particle-particle contacts per particle are reported beside it
   const bool jammed = res.compacted_pressure_Pa >= a.pressure;
@@ -125,6 +126,10 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
     spdlog::warn("the packing is not jammed: the compaction stopped at {:.3g} Pa, below the target {} Pa (the "
                  "increments ran out; raise max_increments in the script or start from a higher --solid-fraction)",
                  res.compacted_pressure_Pa, a.pressure);
+  if (st.outside_box > 0)
+    spdlog::warn("{} particle centres lie outside the box {} .. {}: the walls did not hold them (summary.json "
+                 "particles_outside_box)",
+                 st.outside_box, fmt::join(ps.box_lo, " "), fmt::join(ps.box_hi, " "));
   spdlog::info("wrote {}, {}, {}/summary.json", res.dump_path, res.restart_path, a.out);
   return 0;
 }
@@ -134,8 +139,8 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
 Command add_pack(CLI::App& app) {
   auto args = std::make_shared<PackArgs>();
   auto* sub = app.add_subcommand("pack", "Make a preset aggregate with LIGGGHTS (insertion + compaction by radius growth)");
-  sub->add_option("--preset", args->preset, "mono | bi30 | bi70 | poly")
-      ->check(CLI::IsMember({"mono", "bi30", "bi70", "poly"}))
+  sub->add_option("--preset", args->preset, fmt::format("{}", fmt::join(preset_names(), " | ")))
+      ->check(CLI::IsMember(preset_names()))
       ->capture_default_str();
   sub->add_option("--particles", args->particles, "number of particles")->check(CLI::Range(4, 100000000))->capture_default_str();
   sub->add_option("--radius", args->radius,

@@ -28,7 +28,6 @@ Command add_scene(CLI::App& app);
 bool is_root(MPI_Comm comm);
 
 // run_state.cpp: what dry and couple share about a run.
-const char* solver_mode_name(SolverMode m);
 // The drying options as run (`o` with model = "auto" resolved): summary.json records them,
 // a resume must match them.
 nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o);

@@ -21,16 +21,6 @@
 
 namespace poredry::cli {
 
-const char* solver_mode_name(SolverMode m) {
-  switch (m) {
-    case SolverMode::exact: return "exact";
-    case SolverMode::reference: return "reference";
-    case SolverMode::batched: return "batched";
-    case SolverMode::local: return "local";
-  }
-  return "?";
-}
-
 nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o) {
   return {{"temperature_K", o.temperature_K},
           {"pressure_Pa", o.pressure_Pa},
@@ -42,10 +32,10 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
           {"molar_mass_kg_kmol", o.molar_mass_kg_kmol},
           {"gas_constant_J_kmol_K", o.gas_constant_J_kmol_K},
           {"stefan", o.stefan},
-          {"boundary_layer", o.boundary_layer == BoundaryLayerModel::grid ? "grid" : "column"},
+          {"boundary_layer", to_string(o.boundary_layer)},
           {"boundary_layer_thickness_m", o.boundary_layer_thickness_m},
           {"boundary_layer_cell_size_m", o.boundary_layer_cell_size_m},
-          {"solver_mode", solver_mode_name(o.mode)},
+          {"solver_mode", to_string(o.mode)},
           {"jumps_per_solve", o.jumps_per_solve},
           {"local_hops", o.mode == SolverMode::local ? o.local_hops : 0},
           {"full_solve_every", o.mode == SolverMode::local ? o.full_solve_every : 0},

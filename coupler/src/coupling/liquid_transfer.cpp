@@ -9,20 +9,13 @@
 
 #include "poredry/coupling.hpp"
 #include "poredry/error.hpp"
+#include "poredry/numerics.hpp"
 
 namespace poredry {
 namespace {
 
-// Neumaier summation: bodies of thousands of pores must balance to 1e-12.
-struct Sum {
-  double s = 0, c = 0;
-  void add(double v) {
-    double t = s + v;
-    c += std::abs(s) >= std::abs(v) ? (s - t) + v : (v - t) + s;
-    s = t;
-  }
-  double value() const { return s + c; }
-};
+// bodies of thousands of pores must balance to 1e-12
+using Sum = NeumaierSum;
 
 // Pore-to-pore links that carry liquid and gas (the drying's rule: open area, finite entry pressure).
 struct Links {

@@ -22,6 +22,12 @@ constexpr double kMaxBoundaryLayerNodes = 2e7;
 
 constexpr double kBuckLowestTemperature_K = 233.15;
 
+double default_cell_size_m(const Network& net) {
+  double sum = 0;
+  for (double l : net.throat_length) sum += l;
+  return net.n_throats() ? 2.0 * sum / net.n_throats() : std::cbrt(net.void_volume / std::max<std::size_t>(net.n_pores(), 1));
+}
+
 double water_saturation_pressure(double T) {
   // Buck (1996) over liquid water: 2338.4 Pa at 20 C, 101.31 kPa at 100 C
   double c = T - 273.15;
@@ -196,7 +202,6 @@ struct Drying::Impl {
   double top_area = 0;
   std::unique_ptr<drying::VapourSolver> solver;
 
-  bool interface(std::int64_t p) const { return label[p] >= 0 && std::isfinite(threshold[p]); }
 
   void lower_threshold(std::int64_t p, double pe) {
     if (pe < threshold[p]) {
@@ -350,10 +355,7 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   // difference u* - u_inf, not of ln P: in humid air (RH 0.999) the difference is 1e-5 of
   // ln P and an absolute u would keep only half the digits of every flux
   m.u_bulk = 0.0;
-  if (opt_.stefan)  // u = ln((P - p_v) / (P - p_inf))
-    m.u_star = std::log1p((pinf - pstar) / (P - pinf));
-  else  // linear Fick in p_v: u = -(p_v - p_inf) / P gives the same conductances
-    m.u_star = -(pstar - pinf) / P;
+  m.u_star = opt_.vapour_u(pstar);  // linear Fick's u = -(p_v - p_inf) / P gives the same conductances
 
   // open throats carry liquid and vapour; closed ones (zero area or radius) neither
   std::vector<std::vector<std::pair<std::int64_t, std::size_t>>> nb(np);
@@ -401,11 +403,7 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
     // grid: square columns of side h over the top face, layers of thickness h near the
     // surface growing geometrically (ratio <= 1.2) when the layer is thick
     double h = opt_.boundary_layer_cell_size_m;
-    if (!(h > 0)) {
-      double sum = 0;
-      for (double l : net.throat_length) sum += l;
-      h = net.n_throats() ? 2.0 * sum / net.n_throats() : std::cbrt(net.void_volume / np);
-    }
+    if (!(h > 0)) h = opt_.boundary_layer_cell_size_m = default_cell_size_m(net);
     // the grid is the one allocation a config value sizes: bound it before allocating
     const double cols_x = std::max(1.0, std::round(lx / h)), cols_y = std::max(1.0, std::round(ly / h));
     const double layers = std::min(60.0, std::max(1.0, std::round(s_bl / std::sqrt(lx / cols_x * ly / cols_y))));
@@ -593,7 +591,7 @@ void Drying::rebuild_clusters() {
 
 DryingState Drying::state() const {
   const Impl& m = *impl_;
-  return {time_, evaporated_, evaporated_comp_, liquid_total_, m.jumps_since_solve, liquid_, m.u, m.gas, m.changed};
+  return {time_, evaporated_.sum, evaporated_.compensation, liquid_total_, m.jumps_since_solve, liquid_, m.u, m.gas, m.changed};
 }
 
 void Drying::restore(const DryingState& st) {
@@ -630,8 +628,7 @@ void Drying::restore(const DryingState& st) {
   m.u = st.u;
   m.gas = st.gas;
   time_ = st.time_s;
-  evaporated_ = st.evaporated_kg;
-  evaporated_comp_ = st.evaporated_compensation_kg;
+  evaporated_ = {st.evaporated_kg, st.evaporated_compensation_kg};
   liquid_total_ = st.liquid_total_m3;
   m.jumps_since_solve = st.jumps_since_solve;
   m.changed = st.changed;
@@ -647,13 +644,9 @@ double Drying::saturation() const {
 
 double Drying::liquid_mass() const {
   // summed afresh: the mass balance compares it with the evaporated mass
-  double l = 0, comp = 0;
-  for (double v : liquid_) {  // Neumaier summation
-    double t = l + v;
-    comp += std::abs(l) >= std::abs(v) ? (l - t) + v : (v - t) + l;
-    l = t;
-  }
-  return (l + comp) * opt_.liquid_density_kg_m3;
+  NeumaierSum l;
+  for (double v : liquid_) l.add(v);
+  return l.value() * opt_.liquid_density_kg_m3;
 }
 
 std::int64_t Drying::n_clusters() const {
@@ -665,13 +658,6 @@ std::int64_t Drying::n_clusters() const {
 bool Drying::done() const { return !stop_reason_.empty(); }
 
 std::vector<std::int64_t> Drying::cluster_labels() const { return impl_->label; }
-
-double Drying::capillary_pressure(std::int64_t p) const {
-  std::int64_t c = impl_->label[p];
-  if (c < 0) return 0.0;
-  std::int64_t e = impl_->entry_pore(c);
-  return e >= 0 ? impl_->threshold[e] : 0.0;
-}
 
 std::vector<double> Drying::liquid_pressures() const {
   const Impl& m = *impl_;
@@ -706,12 +692,7 @@ void Drying::update_kelvin_values() {
 }
 
 double Drying::wet_u(double p_liquid) const {
-  // Kelvin: p_v = p_v* exp(p_l M / (rho R T)) over a meniscus with liquid pressure p_l
-  const double P = opt_.pressure_Pa, pinf = opt_.bulk_vapour_pressure();
-  const double pv = opt_.saturation_pressure() *
-                    std::exp(p_liquid * opt_.molar_mass_kg_kmol /
-                             (opt_.liquid_density_kg_m3 * opt_.gas_constant_J_kmol_K * opt_.temperature_K));
-  return opt_.stefan ? std::log1p((pinf - pv) / (P - pinf)) : -(pv - pinf) / P;
+  return opt_.vapour_u(opt_.saturation_pressure() * std::exp(p_liquid / opt_.kelvin_pressure_Pa()));
 }
 
 double Drying::free_surface_rate() const {
@@ -738,14 +719,13 @@ VapourProblem Drying::vapour_problem() const {
         vp.conns.push_back({i, m.graph.adj[e]});
         vp.conductance.push_back(m.graph.g[e]);
       }
-  const double P = opt_.pressure_Pa, pinf = opt_.bulk_vapour_pressure();
   for (std::int64_t i = 0; i < m.graph.n; ++i) {
-    vp.pv.push_back(opt_.stefan ? P - (P - pinf) * std::exp(u[i]) : pinf - u[i] * P);
+    vp.pv.push_back(opt_.vapour_pv(u[i]));
     vp.dirichlet.push_back(m.gas[i] ? 0 : 1);
   }
   vp.bulk_conductance.assign(m.graph.bulk.begin(), m.graph.bulk.begin() + m.graph.n);
-  vp.bulk_pv_Pa = pinf;
-  vp.pressure_Pa = P;
+  vp.bulk_pv_Pa = opt_.bulk_vapour_pressure();
+  vp.pressure_Pa = opt_.pressure_Pa;
   vp.stefan = opt_.stefan;
   return vp;
 }
@@ -819,7 +799,7 @@ bool Drying::step(JumpRecord& rec) {
     total_rate += rate[c];
     double tc = rho * liquid_[e] / rate[c];
     double dv = tc <= dt * (1 + 1e-12) ? liquid_[e] : rate[c] * dt / rho;
-    add_evaporated(rho * dv);
+    evaporated_.add(rho * dv);
     liquid_total_ -= dv;
     if (dv == liquid_[e]) {
       liquid_[e] = 0.0;
@@ -893,11 +873,10 @@ SceneAnalysis analyse_scene(const Network& net, const DryingOptions& opt) {
   const double spread = a.entry_pressure_p90_Pa - a.entry_pressure_p10_Pa;
   const double head = opt.liquid_density_kg_m3 * opt.gravity_m_s2 * a.sample_height_m;
   a.bond_number = spread > 0 ? head / spread : (head > 0 ? std::numeric_limits<double>::infinity() : 0.0);
-  const double rt = opt.liquid_density_kg_m3 * opt.gas_constant_J_kmol_K * opt.temperature_K;  // J/m^3 per (kg/kmol)
-  a.kelvin_length_m = 2 * opt.surface_tension_N_m * opt.molar_mass_kg_kmol / rt;
+  a.kelvin_length_m = 2 * opt.surface_tension_N_m / opt.kelvin_pressure_Pa();
   a.throat_radius_min_m = radius.empty() ? 0.0 : *std::min_element(radius.begin(), radius.end());
   a.throat_radius_p05_m = percentile(radius, 0.05);
-  a.kelvin_effect = -std::expm1(-a.entry_pressure_p95_Pa * opt.molar_mass_kg_kmol / rt) / (1 - opt.relative_humidity);
+  a.kelvin_effect = -std::expm1(-a.entry_pressure_p95_Pa / opt.kelvin_pressure_Pa()) / (1 - opt.relative_humidity);
   const double P = opt.pressure_Pa, pv = opt.saturation_pressure(), pinf = opt.bulk_vapour_pressure();
   a.stefan_factor = std::log1p((pv - pinf) / (P - pv)) / ((pv - pinf) / P);
   const double eps = std::max(a.porosity, 1e-12);

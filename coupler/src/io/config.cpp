@@ -70,6 +70,15 @@ std::string as_string(const toml::node& n, const std::string& where) {
   throw Error(fmt::format("{}: expected a string in quotes", where));
 }
 
+// A string key naming one of a table's choices.
+template <class E, std::size_t N>
+E choice(const std::array<Choice<E>, N>& table, const toml::node& n, const std::string& where) {
+  const std::string s = as_string(n, where);
+  for (const auto& c : table)
+    if (s == c.name) return c.value;
+  throw Error(fmt::format("{} = \"{}\": use {}", where, s, choice_names(table)));
+}
+
 const std::vector<Key>& schema() {
   static const std::vector<Key> keys = {
       {"environment", "temperature_K", "293.15", "gas and liquid temperature [K] (isothermal drying)",
@@ -78,7 +87,7 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.pressure_Pa = positive_ranged(n, w, 1.0, 1e9, "Pa"); }},
       {"environment", "relative_humidity", "0.0", "bulk air humidity p_v,inf / p_v*, in [0, 1)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.relative_humidity = as_number(n, w); }},
-      {"liquid", "surface_tension_N_m", "0.0727", "surface tension gamma [N/m] (water at 20 C)",
+      {"liquid", "surface_tension_N_m", fmt::format("{}", kWaterSurfaceTension_N_m), "surface tension gamma [N/m] (water at 20 C)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.surface_tension_N_m = c.network.surface_tension_N_m = positive_ranged(n, w, 1e-12, 10.0, "N/m"); }},
       {"liquid", "density_kg_m3", "998.2", "liquid density rho_l [kg/m^3]",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.liquid_density_kg_m3 = positive_ranged(n, w, 1e-3, 1e5, "kg/m^3"); }},
@@ -96,10 +105,7 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.molar_mass_kg_kmol = positive_ranged(n, w, 1.0, 1e4, "kg/kmol", "; water is 18.015"); }},
       {"boundary_layer", "model", "\"grid\"", "\"grid\": lateral grid of gas nodes up to the thickness; \"column\": one resistance per surface pore",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
-         auto s = as_string(n, w);
-         if (s == "grid") c.drying.boundary_layer = BoundaryLayerModel::grid;
-         else if (s == "column") c.drying.boundary_layer = BoundaryLayerModel::column;
-         else throw Error(fmt::format("{} = \"{}\": use \"grid\" or \"column\"", w, s));
+         c.drying.boundary_layer = choice(kBoundaryLayerModels, n, w);
        }},
       {"boundary_layer", "thickness_m", "1.0e-3", "boundary-layer thickness s_BL above the top face [m]",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.boundary_layer_thickness_m = positive_ranged(n, w, 1e-12, 100.0, "m"); }},
@@ -107,18 +113,11 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.boundary_layer_cell_size_m = positive_ranged(n, w, 1e-12, 100.0, "m", " (leave the key out for the default)"); }},
       {"network", "entry_radius", "\"inscribed\"", "throat entry radius: \"inscribed\" (P_e = 2 gamma / r) or \"msp\" (P_e = gamma / r)",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
-         auto s = as_string(n, w);
-         if (s != "inscribed" && s != "msp") throw Error(fmt::format("{} = \"{}\": use \"inscribed\" or \"msp\"", w, s));
-         c.network.entry_radius = parse_entry_radius(s);
+         c.network.entry_radius = choice(kEntryRadii, n, w);
        }},
       {"solver", "mode", "\"exact\"", "\"exact\" (CHOLMOD row-add per jump), \"reference\" (refactorise every jump), \"batched\", \"local\"",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
-         auto s = as_string(n, w);
-         if (s == "exact") c.drying.mode = SolverMode::exact;
-         else if (s == "reference") c.drying.mode = SolverMode::reference;
-         else if (s == "batched") c.drying.mode = SolverMode::batched;
-         else if (s == "local") c.drying.mode = SolverMode::local;
-         else throw Error(fmt::format("{} = \"{}\": use \"exact\", \"reference\", \"batched\" or \"local\"", w, s));
+         c.drying.mode = choice(kSolverModes, n, w);
        }},
       {"solver", "local_hops", "4", "mode = \"local\": gas pores within this many throats of an emptied pore are re-solved",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.local_hops = static_cast<int>(whole(n, w, 1, 1000)); }},

@@ -19,14 +19,6 @@
 
 namespace poredry {
 
-EntryRadius parse_entry_radius(const std::string& name) {
-  if (name == "inscribed") return EntryRadius::inscribed;
-  if (name == "msp") return EntryRadius::msp;
-  throw Error(fmt::format("entry radius method '{}' is unknown: use \"inscribed\" or \"msp\"", name));
-}
-
-std::string to_string(EntryRadius m) { return m == EntryRadius::inscribed ? "inscribed" : "msp"; }
-
 double entry_pressure(EntryRadius m, double radius, double gamma) {
   if (!(radius > 0)) return std::numeric_limits<double>::infinity();
   return (m == EntryRadius::inscribed ? 2.0 : 1.0) * gamma / radius;

@@ -55,7 +55,7 @@ SizeDistribution preset_distribution(const std::string& preset, double rv) {
     for (int i = 0; i < k; ++i) d.classes.push_back({1.0 + 2.0 * i / (k - 1), 1.0 / k, 1});
     scale_to_volume_equivalent(d, rv);
   } else {
-    throw Error(fmt::format("unknown preset '{}': choose one of mono, bi30, bi70, poly", preset));
+    throw Error(fmt::format("unknown preset '{}': choose one of {}", preset, fmt::join(preset_names(), ", ")));
   }
   return d;
 }
