@@ -120,6 +120,17 @@ def test_a_snapshot_is_re_solved_from_the_file_alone(dried, step):
     assert not bad, "\n".join(bad)
 
 
+def test_the_config_reference_is_the_parsers_key_table():
+    """docs/config-keys.md is generated; it must be what the parser documents now, and every
+    key of `config --defaults` must be in it."""
+    md = run(["config", "--defaults", "--markdown"]).stdout
+    assert (ROOT / "docs" / "config-keys.md").read_text() == md, \
+        "regenerate: build/poredry config --defaults --markdown > docs/config-keys.md"
+    toml_keys = [l.split(" = ")[0].lstrip("# ") for l in run(["config", "--defaults"]).stdout.splitlines()
+                 if " = " in l and not l.startswith("# ") or l.startswith("# ") and l.endswith(" = ...")]
+    assert len(toml_keys) > 30 and all(f"| `{k}` |" in md for k in toml_keys)
+
+
 def test_config_defaults_and_errors(tmp_path):
     p = run(["config", "--defaults"])
     (tmp_path / "d.toml").write_text(p.stdout)

@@ -1,5 +1,5 @@
 """`poredry pack`: presets, reproducibility, MPI. Small packings (500 particles, ~3 s each);
-the 2,000-particle acceptance run is the README's documented command."""
+the 2,000-particle acceptance run is the command documented in docs/pack.md."""
 import json
 import math
 

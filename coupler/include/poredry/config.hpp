@@ -36,5 +36,7 @@ void adopt_network_physics(RunConfig& cfg, const Network& net, const std::string
 
 // A complete config with every key at its default and its documentation as comments.
 std::string default_config_toml();
+// The same reference as Markdown, one table per config table (docs/config-keys.md is this text).
+std::string default_config_markdown();
 
 }  // namespace poredry

@@ -288,18 +288,20 @@ Command add_dry(CLI::App& app) {
 
 Command add_config(CLI::App& app) {
   auto defaults = std::make_shared<bool>(false);
+  auto markdown = std::make_shared<bool>(false);
   auto check = std::make_shared<std::string>();
   auto* sub = app.add_subcommand("config", "Print the documented default config, or check a config file");
   sub->add_flag("--defaults", *defaults, "print every key at its default, documented");
+  sub->add_flag("--markdown", *markdown, "with --defaults: the key reference as Markdown (docs/config-keys.md)");
   sub->add_option("--check", *check, "parse and validate this config file");
-  return [defaults, check](MPI_Comm comm) {
+  return [defaults, markdown, check](MPI_Comm comm) {
     if (!is_root(comm)) return 0;
     if (!check->empty()) {
       load_config(*check);
       std::printf("%s: ok\n", check->c_str());
       return 0;
     }
-    std::fputs(default_config_toml().c_str(), stdout);
+    std::fputs((*markdown ? default_config_markdown() : default_config_toml()).c_str(), stdout);
     return 0;
   };
 }
