@@ -156,7 +156,8 @@ class Drying {
   Drying(const Drying&) = delete;
   Drying& operator=(const Drying&) = delete;
 
-  // Advances to the next Haines jump; false when nothing more can happen (see stop_reason).
+  // Advances to the next Haines jump (DESIGN.md section 4, "Step": t_c = rho_l V_l,entry / E_c,
+  // dt the smallest); false when nothing more can happen (see stop_reason).
   bool step(JumpRecord& out);
   bool done() const;
   const std::string& stop_reason() const { return stop_reason_; }
@@ -172,13 +173,14 @@ class Drying {
   const std::vector<double>& liquid_volume() const { return liquid_; }
   std::vector<std::int64_t> cluster_labels() const;  // -1 for empty pores
   VapourProblem vapour_problem() const;
-  // Gauge pressure of every pore, Pa: gas 0, liquid -P_c of its cluster (with gravity plus
+  // Gauge pressure of every pore (DESIGN.md sections 4 and 5), Pa: gas 0, liquid -P_c of its cluster (with gravity plus
   // the hydrostatic head below the top face), a partial pore S times that (S its
   // saturation); a cluster without gas access has no meniscus: 0.
   std::vector<double> pore_pressures() const;
   // The same without the partial-pore weighting: the liquid's own pressure, Pa.
   std::vector<double> liquid_pressures() const;
-  // Evaporation rate of a free water surface over the top face (E0), kg/s.
+  // Evaporation rate of a free water surface over the top face, kg/s (DESIGN.md section 4:
+  // E0 = A_top (delta / s_BL) P M / (R T) ln((P - p_v,inf) / (P - p_v*))).
   double free_surface_rate() const;
   DryingState state() const;
   // Continues from a state of a run on the same network with the same options.
