@@ -15,7 +15,8 @@ void write_text_atomic(const std::string& path, const std::string& content);
 void write_json_atomic(const std::string& path, const nlohmann::json& j);
 
 // HDF5 prints its error stack on every failed call; poredry checks every call and says what
-// failed in one line, so the stacks are turned off for the whole program (call once, early).
+// failed in one line, so the stacks are turned off for the whole program (call once, early,
+// before any other HDF5 call: it also keeps HDF5 from closing files again at exit).
 void silence_hdf5_error_stacks();
 
 // Calls write(tmp_path), then renames tmp_path to path; removes tmp_path if write throws.

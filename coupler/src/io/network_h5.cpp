@@ -272,7 +272,14 @@ struct Reader {
 
 }  // namespace
 
-void silence_hdf5_error_stacks() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
+void silence_hdf5_error_stacks() {
+  // A file whose close failed (a full disk) stays in HDF5's table, and the library's exit
+  // handler closing it again crashes inside HDF5 (1.10, H5F__close_cb): the process is
+  // ending with its own error message, so the operating system does the cleanup instead.
+  // Must come before any other HDF5 call.
+  H5dont_atexit();
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+}
 
 void write_network_h5(const std::string& path, const Network& net) {
   net.validate(path);
