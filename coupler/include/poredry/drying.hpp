@@ -203,7 +203,9 @@ class Drying {
   void rebuild_clusters();
   void make_solver();
   void seal_gas_pockets();  // restore: gas pores no vapour path reaches
-  void update_kelvin_values();  // u of a meniscus with liquid pressure p_liquid (Kelvin)
+  // u of every interface pore at its meniscus' Kelvin value; pc: scratch for the clusters'
+  // capillary pressures
+  void kelvin_values(std::vector<double>& u, std::vector<double>& pc) const;
 };
 
 }  // namespace poredry

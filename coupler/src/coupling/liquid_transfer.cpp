@@ -14,8 +14,6 @@
 namespace poredry {
 namespace {
 
-// bodies of thousands of pores must balance to 1e-12
-using Sum = NeumaierSum;
 
 // Pore-to-pore links that carry liquid and gas (the drying's rule: open area, finite entry pressure).
 struct Links {
@@ -104,7 +102,7 @@ LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_ps
   std::vector<std::pair<std::int64_t, std::int64_t>> orphan_links;  // (old pore, new pore)
   std::unique_ptr<PoreLocator> new_locator;
   std::vector<std::uint8_t> gone(no, 0);
-  Sum expelled;
+  NeumaierSum expelled;
   for (std::size_t p = 0; p < no; ++p) {
     if (!old_wet[p] || used[p]) continue;
     if (!new_locator) new_locator = std::make_unique<PoreLocator>(new_ps, new_net);
@@ -155,7 +153,7 @@ LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_ps
   std::vector<std::int64_t> new_body(nn, -1);
   for (std::size_t q = 0; q < nn; ++q)
     if (wet[q]) new_body[q] = body(nco + nc[q]);
-  std::vector<Sum> old_mass(nbodies), new_mass(nbodies);
+  std::vector<NeumaierSum> old_mass(nbodies), new_mass(nbodies);
   for (std::size_t p = 0; p < no; ++p)
     if (old_wet[p] && !gone[p]) {
       std::int64_t b = body(oc[p]);
@@ -175,15 +173,15 @@ LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_ps
   std::vector<double> threshold(nn, HUGE_VAL);
   std::vector<std::int64_t> mark(nn, 0);
   std::int64_t stamp = 0;
-  std::vector<Sum> body_expelled(nbodies);
+  std::vector<NeumaierSum> body_expelled(nbodies);
   // what a consolidated cluster could not drain (no gas access), by one of its bodies
-  std::vector<Sum> merged_exchange(nbodies);
+  std::vector<NeumaierSum> merged_exchange(nbodies);
   // Drain `need` from the pores of one body in the order of invasion: a partial pore first
   // (it is its cluster's entry pore until empty), then the wet pore of least entry pressure to
   // gas, so that the one partial pore left is the one the drying drains next. A body with no
   // gas access has no meniscus to recede: its deficit is taken from outside (negative
   // expelled), which keeps the balance exact.
-  auto drain = [&](const std::vector<std::int64_t>& pores, double need, Sum& exchanged) {
+  auto drain = [&](const std::vector<std::int64_t>& pores, double need, NeumaierSum& exchanged) {
     using Entry = std::pair<double, std::int64_t>;
     std::priority_queue<Entry, std::vector<Entry>, std::greater<>> heap;
     ++stamp;
@@ -278,7 +276,7 @@ LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_ps
       }
     for (std::int64_t c = 0; c < nfinal; ++c) {
       if (partials[c] < 2) continue;
-      Sum lack;
+      NeumaierSum lack;
       for (std::int64_t q : cluster[c])
         if (out.liquid[q] < new_net.pore_volume[q]) {
           lack.add(new_net.pore_volume[q] - out.liquid[q]);
@@ -291,7 +289,7 @@ LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_ps
   // the balance of every body (bodies that the filling joined into one cluster count as one),
   // from the final volumes; relative to its mass, or to its largest pore where that is more
   // (a nearly empty body's last partial pore carries the round-off of whole pore volumes)
-  std::vector<Sum> m0(nbodies), m1(nbodies), ex(nbodies);
+  std::vector<NeumaierSum> m0(nbodies), m1(nbodies), ex(nbodies);
   std::vector<double> scale(nbodies, 0.0);
   for (std::int64_t b = 0; b < nbodies; ++b) {
     m0[gfind(b)].add(old_mass[b].value());

@@ -202,7 +202,6 @@ struct Drying::Impl {
   double top_area = 0;
   std::unique_ptr<drying::VapourSolver> solver;
 
-
   void lower_threshold(std::int64_t p, double pe) {
     if (pe < threshold[p]) {
       threshold[p] = pe;
@@ -680,14 +679,14 @@ std::vector<double> Drying::pore_pressures() const {
   return p;
 }
 
-void Drying::update_kelvin_values() {
+void Drying::kelvin_values(std::vector<double>& u, std::vector<double>& pc) const {
   // every wet pore that touches gas at the vapour pressure of its own meniscus; the others
   // have no gas neighbour, so their value enters no equation. O(interface), not O(pores).
-  Impl& m = *impl_;
-  m.cluster_capillary_pressures(m.kelvin_pc);
+  const Impl& m = *impl_;
+  m.cluster_capillary_pressures(pc);
   for (std::int64_t p : m.interface_list) {
     if (m.label[p] < 0) continue;
-    m.u[p] = wet_u(m.liquid_pressure(m.kelvin_pc[m.label[p]], net_.pore_centre[p][2]));
+    u[p] = wet_u(m.liquid_pressure(pc[m.label[p]], net_.pore_centre[p][2]));
   }
 }
 
@@ -707,9 +706,7 @@ VapourProblem Drying::vapour_problem() const {
   std::vector<double> u = m.u;
   if (opt_.kelvin) {
     std::vector<double> pc;
-    m.cluster_capillary_pressures(pc);
-    for (std::int64_t p : m.interface_list)
-      if (m.label[p] >= 0) u[p] = wet_u(m.liquid_pressure(pc[m.label[p]], net_.pore_centre[p][2]));
+    kelvin_values(u, pc);
   }
   drying::make_reference_solver(m.graph, m.gas)->solve(m.gas, m.u_bulk, u);
   VapourProblem vp;
@@ -738,14 +735,14 @@ bool Drying::step(JumpRecord& rec) {
                     : opt_.mode == SolverMode::local  ? opt_.full_solve_every
                                                       : 1;
   if (opt_.mode == SolverMode::local && m.jumps_since_solve < batch && !m.changed.empty()) {
-    if (opt_.kelvin) update_kelvin_values();
+    if (opt_.kelvin) kelvin_values(m.u, m.kelvin_pc);
     m.local_solve(opt_.local_hops);
     m.changed.clear();
   }
   if (m.jumps_since_solve >= batch) {
     m.changed.clear();
     if (opt_.kelvin) {
-      update_kelvin_values();
+      kelvin_values(m.u, m.kelvin_pc);
       m.solver->invalidate_rhs();
     }
     m.solver->solve(m.gas, m.u_bulk, m.u);
