@@ -128,67 +128,181 @@ double box_diagonal(const Box& box) {
   return std::sqrt(diag);
 }
 
-}  // namespace
+// One pass over the triangulation's cells makes the pores, a second over their facets the
+// throats; each kind of cell or facet (interior, against walls, on the open top) has its own
+// geometry function, and the counters of every approximation taken go to the report.
+class NetworkBuilder {
+ public:
+  NetworkBuilder(const ParticleSet& ps, const NetworkOptions& opt, const Box& box, NetworkReport& rep)
+      : ps_(ps), opt_(opt), box_(box), rep_(rep) {}
 
-Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkReport* report_out) {
-  NetworkReport rep;
-  rep.particles = static_cast<std::int64_t>(ps.size());
-  if (ps.size() < 1) throw Error("a pore network needs particles; the packing is empty");
-  if (!(opt.surface_tension_N_m > 0)) throw Error("surface tension must be positive");
-  validate(ps, "the packing");
-  const Box box{ps.box_lo, ps.box_hi};
-  double diag = 0;
-  for (int d = 0; d < 3; ++d) {
-    if (!(box.hi[d] > box.lo[d])) throw Error(fmt::format("the sample box is empty along {}", "xyz"[d]));
-    diag += (box.hi[d] - box.lo[d]) * (box.hi[d] - box.lo[d]);
+  void add_pores(RT& rt, Network& net);
+  void add_throats(const RT& rt, Network& net);
+
+ private:
+  struct CellVolumes {
+    double region = 0;   // the cell's volume (clipped to the box for a wall cell)
+    double sectors = 0;  // the particles' solid angle sectors inside it
+    double addback = 0;  // overlaps the sectors subtracted twice
+    Vec3 centre{0, 0, 0};
+  };
+  struct OpenFace {
+    double area = 0, distance = 0, entry_pressure = std::numeric_limits<double>::infinity();
+  };
+  struct ThroatShape {
+    double void_area = 0, raw_area = 0, inscribed = 0, msp = 0;
+  };
+
+  Vertex vertex_of(RT::Vertex_handle v) const;
+  CellVolumes interior_cell(const std::array<Vertex, 4>& v);
+  CellVolumes wall_cell(const std::array<Vertex, 4>& v, const std::vector<Vertex>& real, const std::vector<int>& faces) const;
+  OpenFace open_top(const std::vector<Vertex>& real, const std::vector<int>& faces, const Vec3& centre);
+  ThroatShape interior_throat(const std::vector<Vertex>& real) const;
+  ThroatShape wall_throat(const std::vector<Vertex>& real, const std::vector<int>& faces) const;
+  double floored_length(double len, const std::vector<Vertex>& real);
+  double entry_radius(double inscribed, double msp);
+
+  const ParticleSet& ps_;
+  const NetworkOptions& opt_;
+  const Box& box_;
+  NetworkReport& rep_;
+};
+
+Vertex NetworkBuilder::vertex_of(RT::Vertex_handle v) const {
+  Vertex out;
+  std::int64_t i = v->info();
+  if (i < 0) {
+    out.face = static_cast<int>(-1 - i);
+  } else {
+    out.index = i;
+    out.x = ps_.centre[i];
+    out.r = ps_.radius[i];
   }
-  diag = std::sqrt(diag);
+  return out;
+}
 
-  auto t0 = std::chrono::steady_clock::now();
-  RT rt;
-  triangulate(ps, box, diag, rt);
-  rep.hidden_spheres = static_cast<std::int64_t>(ps.size()) - (static_cast<std::int64_t>(rt.number_of_vertices()) - 6);
-  rep.seconds_triangulation = seconds_since(t0);
+// A throat shorter than a fraction of its particles' mean radius (a nearly flat cell pair)
+// would give a near-infinite vapour conductance: floor it.
+double NetworkBuilder::floored_length(double len, const std::vector<Vertex>& real) {
+  double rmean = 0;
+  for (const auto& p : real) rmean += p.r / real.size();
+  double lo = opt_.length_floor_fraction * rmean;
+  if (len < lo) {
+    ++rep_.floored_lengths;
+    return lo;
+  }
+  return len;
+}
 
-  t0 = std::chrono::steady_clock::now();
-  Network net;
-  net.box_lo = ps.box_lo;
-  net.box_hi = ps.box_hi;
-  net.hidden_spheres = rep.hidden_spheres;
+double NetworkBuilder::entry_radius(double inscribed, double msp) {
+  if (!(inscribed > 0)) {
+    ++rep_.closed_throats;
+    return 0.0;
+  }
+  if (opt_.entry_radius == EntryRadius::inscribed) return inscribed;
+  if (msp >= inscribed) ++rep_.msp_fallbacks;
+  return msp;
+}
 
-  auto vertex_of = [&](RT::Vertex_handle v) {
-    Vertex out;
-    std::int64_t i = v->info();
-    if (i < 0) {
-      out.face = static_cast<int>(-1 - i);
-    } else {
-      out.index = i;
-      out.x = ps.centre[i];
-      out.r = ps.radius[i];
+// DESIGN.md section 2: tetrahedron less the four sphere sectors, lenses added back.
+NetworkBuilder::CellVolumes NetworkBuilder::interior_cell(const std::array<Vertex, 4>& v) {
+  CellVolumes out;
+  std::array<Vec3, 4> x{v[0].x, v[1].x, v[2].x, v[3].x};
+  std::array<double, 4> r{v[0].r, v[1].r, v[2].r, v[3].r};
+  g::CellVoid cv = g::cell_void(x, r);
+  if (cv.sector_crosses_face) ++rep_.cells_sector_crossing;
+  out.region = cv.tet_volume;
+  out.sectors = cv.sector_sum;
+  out.addback = cv.lens_addback;
+  if (!g::power_centre(x, r, out.centre)) {
+    out.centre = g::scale(g::add(g::add(x[0], x[1]), g::add(x[2], x[3])), 0.25);
+    ++rep_.flat_cells;
+  }
+  return out;
+}
+
+// A cell with wall vertices: the region between its particles and their feet on the walls.
+NetworkBuilder::CellVolumes NetworkBuilder::wall_cell(const std::array<Vertex, 4>& v, const std::vector<Vertex>& real,
+                                                      const std::vector<int>& faces) const {
+  CellVolumes out;
+  auto corners = clipped_corners(real, faces, box_);
+  if (faces.size() == 1) {
+    // a truncated prism between three centres and their feet: shadow area x mean height
+    int f = faces[0];
+    std::array<Vec3, 3> foot{box_.project(f, real[0].x), box_.project(f, real[1].x), box_.project(f, real[2].x)};
+    double shadow = 0.5 * g::norm(g::cross(g::sub(foot[1], foot[0]), g::sub(foot[2], foot[0])));
+    out.region = shadow * (box_.distance(f, real[0].x) + box_.distance(f, real[1].x) + box_.distance(f, real[2].x)) / 3.0;
+  } else {
+    out.region = hull_volume(corners);
+  }
+  for (const auto& p : corners) out.centre = g::add(out.centre, p);
+  out.centre = g::scale(out.centre, 1.0 / corners.size());
+  for (int a = 0; a < 4; ++a) {
+    if (v[a].wall()) continue;
+    std::array<Vec3, 3> o;
+    for (int k = 0, m = 0; k < 4; ++k)
+      if (k != a) o[m++] = seen_from(v[k], v[a].x, box_);
+    out.sectors += g::solid_angle(v[a].x, o[0], o[1], o[2]) * std::pow(v[a].r, 3) / 3.0;
+  }
+  // overlaps subtracted twice: pair lenses (particle-particle edges) and the caps that
+  // reach past a wall (particle-wall edges), each shared by dihedral angle
+  for (int a = 0; a < 4; ++a)
+    for (int b = a + 1; b < 4; ++b) {
+      if (v[a].wall() && v[b].wall()) continue;
+      const Vertex& p = v[a].wall() ? v[b] : v[a];
+      const Vertex& q = v[a].wall() ? v[a] : v[b];
+      double overlap = q.wall() ? g::cap_volume(p.r, box_.distance(q.face, p.x))
+                                : g::lens_volume(p.r, q.r, g::norm(g::sub(q.x, p.x)));
+      if (overlap <= 0) continue;
+      std::array<Vec3, 2> other;
+      for (int k = 0, m = 0; k < 4; ++k)
+        if (k != a && k != b) other[m++] = seen_from(v[k], p.x, box_);
+      double dih = g::dihedral_angle(p.x, seen_from(q, p.x, box_), other[0], other[1]);
+      out.addback += overlap * dih / (2.0 * M_PI);
     }
-    return out;
-  };
-  const double gamma = opt.surface_tension_N_m;
-  auto floor_length = [&](double len, double rmean) {
-    double lo = opt.length_floor_fraction * rmean;
-    if (len < lo) {
-      ++rep.floored_lengths;
-      return lo;
-    }
-    return len;
-  };
-  auto radius_of = [&](double rins, double rmsp) {
-    if (!(rins > 0)) {
-      ++rep.closed_throats;
-      return 0.0;
-    }
-    if (opt.entry_radius == EntryRadius::inscribed) return rins;
-    if (rmsp >= rins) ++rep.msp_fallbacks;
-    return rmsp;
-  };
-  std::vector<std::uint8_t> walls_of_pore;
+  return out;
+}
 
-  // ---- pores -----------------------------------------------------------------------------
+// The cell's face on the top plane, less the particles' cross-sections: where the cell
+// meets the air (DESIGN.md section 3).
+NetworkBuilder::OpenFace NetworkBuilder::open_top(const std::vector<Vertex>& real, const std::vector<int>& faces,
+                                                  const Vec3& centre) {
+  OpenFace out;
+  std::vector<Vec3> centres;
+  std::vector<double> radii;
+  std::vector<Vec3> disc_c;
+  std::vector<double> disc_r;
+  for (const auto& p : real) {
+    centres.push_back(p.x);
+    radii.push_back(p.r);
+    const double h = box_.distance(kTopFace, p.x);
+    disc_c.push_back(box_.project(kTopFace, p.x));
+    disc_r.push_back(h < p.r ? std::sqrt(p.r * p.r - h * h) : 0.0);
+  }
+  const g::PlaneFace open = g::plane_face(centres, radii, faces, kTopFace, box_);  // the forces' top face too
+  out.area = std::max(open.area - open.solid_area(), 0.0);
+  std::vector<Vec3> wall_foot, wall_n;
+  Vec3 ref = box_.project(kTopFace, real[0].x);
+  for (int f : faces)
+    if (f != kTopFace) {
+      wall_foot.push_back(box_.project(f, ref));
+      wall_n.push_back(box_.normal(f));
+    }
+  double rad = 0;
+  if (disc_c.size() + wall_foot.size() >= 3) {
+    double rins = throat_radius_with_walls(disc_c, disc_r, wall_foot, wall_n, EntryRadius::inscribed);
+    double rmsp = opt_.entry_radius == EntryRadius::msp
+                      ? throat_radius_with_walls(disc_c, disc_r, wall_foot, wall_n, EntryRadius::msp)
+                      : rins;
+    rad = entry_radius(rins, rmsp);
+  }
+  out.distance = floored_length(box_.distance(kTopFace, centre), real);
+  out.entry_pressure = entry_pressure(opt_.entry_radius, rad, opt_.surface_tension_N_m);
+  ++rep_.surface_facets;
+  return out;
+}
+
+void NetworkBuilder::add_pores(RT& rt, Network& net) {
   std::int64_t index = 0;
   for (auto c = rt.finite_cells_begin(); c != rt.finite_cells_end(); ++c) {
     std::array<Vertex, 4> v;
@@ -201,7 +315,7 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
       else
         real.push_back(v[k]);
     }
-    if (real.empty()) {
+    if (real.empty()) {  // a cell of walls only lies outside the box
       c->info() = kNoPore;
       continue;
     }
@@ -209,128 +323,92 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
     std::array<std::int64_t, 4> ids;
     std::uint8_t wall_mask = 0;
     for (int k = 0; k < 4; ++k) {
-      ids[k] = v[k].wall() ? -1 : ps.id[v[k].index];
+      ids[k] = v[k].wall() ? -1 : ps_.id[v[k].index];
       if (v[k].wall()) wall_mask |= static_cast<std::uint8_t>(1u << v[k].face);
     }
-    double region, sectors = 0, addback = 0;
-    Vec3 centre;
-    if (faces.empty()) {
-      std::array<Vec3, 4> x{v[0].x, v[1].x, v[2].x, v[3].x};
-      std::array<double, 4> r{v[0].r, v[1].r, v[2].r, v[3].r};
-      g::CellVoid cv = g::cell_void(x, r);
-      if (cv.sector_crosses_face) ++rep.cells_sector_crossing;
-      region = cv.tet_volume;
-      sectors = cv.sector_sum;
-      addback = cv.lens_addback;
-      if (!g::power_centre(x, r, centre)) {
-        centre = g::scale(g::add(g::add(x[0], x[1]), g::add(x[2], x[3])), 0.25);
-        ++rep.flat_cells;
-      }
-    } else {
-      auto corners = clipped_corners(real, faces, box);
-      if (faces.size() == 1) {
-        // a truncated prism between three centres and their feet: shadow area x mean height
-        int f = faces[0];
-        std::array<Vec3, 3> foot{box.project(f, real[0].x), box.project(f, real[1].x), box.project(f, real[2].x)};
-        double shadow = 0.5 * g::norm(g::cross(g::sub(foot[1], foot[0]), g::sub(foot[2], foot[0])));
-        region = shadow * (box.distance(f, real[0].x) + box.distance(f, real[1].x) + box.distance(f, real[2].x)) / 3.0;
-      } else {
-        region = hull_volume(corners);
-      }
-      centre = {0, 0, 0};
-      for (const auto& p : corners) centre = g::add(centre, p);
-      centre = g::scale(centre, 1.0 / corners.size());
-      for (int a = 0; a < 4; ++a) {
-        if (v[a].wall()) continue;
-        std::array<Vec3, 3> o;
-        for (int k = 0, m = 0; k < 4; ++k)
-          if (k != a) o[m++] = seen_from(v[k], v[a].x, box);
-        sectors += g::solid_angle(v[a].x, o[0], o[1], o[2]) * std::pow(v[a].r, 3) / 3.0;
-      }
-      // overlaps subtracted twice: pair lenses (particle-particle edges) and the caps that
-      // reach past a wall (particle-wall edges), each shared by dihedral angle
-      for (int a = 0; a < 4; ++a)
-        for (int b = a + 1; b < 4; ++b) {
-          if (v[a].wall() && v[b].wall()) continue;
-          const Vertex& p = v[a].wall() ? v[b] : v[a];
-          const Vertex& q = v[a].wall() ? v[a] : v[b];
-          double overlap = q.wall() ? g::cap_volume(p.r, box.distance(q.face, p.x))
-                                    : g::lens_volume(p.r, q.r, g::norm(g::sub(q.x, p.x)));
-          if (overlap <= 0) continue;
-          std::array<Vec3, 2> other;
-          for (int k = 0, m = 0; k < 4; ++k)
-            if (k != a && k != b) other[m++] = seen_from(v[k], p.x, box);
-          double dih = g::dihedral_angle(p.x, seen_from(q, p.x, box), other[0], other[1]);
-          addback += overlap * dih / (2.0 * M_PI);
-        }
+    const CellVolumes cell = faces.empty() ? interior_cell(v) : wall_cell(v, real, faces);
+    if (cell.addback > 0) ++rep_.cells_with_overlap;
+    double vol = cell.region - cell.sectors + cell.addback;
+    if (vol < opt_.min_cell_porosity * cell.region || !(vol > 0)) {
+      vol = std::max(opt_.min_cell_porosity * cell.region, 0.0);
+      ++rep_.cells_clamped;
     }
-    if (addback > 0) ++rep.cells_with_overlap;
-    double vol = region - sectors + addback;
-    if (vol < opt.min_cell_porosity * region || !(vol > 0)) {
-      vol = std::max(opt.min_cell_porosity * region, 0.0);
-      ++rep.cells_clamped;
-    }
-    net.hull_volume += region;
-    net.solid_volume += sectors - addback;
+    net.hull_volume += cell.region;
+    net.solid_volume += cell.sectors - cell.addback;
     net.void_volume += vol;
     net.pore_volume.push_back(vol);
-    net.pore_centre.push_back(centre);
+    net.pore_centre.push_back(cell.centre);
     net.pore_spheres.push_back(ids);
-    walls_of_pore.push_back(wall_mask);
+    net.pore_walls.push_back(wall_mask);
 
-    // open top: the cell's face on the top plane, less the particles' cross-sections
-    bool top = false;
-    for (int f : faces) top = top || f == kTopFace;
-    double area = 0, dist = 0, pe = std::numeric_limits<double>::infinity();
-    if (top) {
-      std::vector<Vec3> centres;
-      std::vector<double> radii;
-      std::vector<Vec3> disc_c;
-      std::vector<double> disc_r;
-      for (const auto& p : real) {
-        centres.push_back(p.x);
-        radii.push_back(p.r);
-        const double h = box.distance(kTopFace, p.x);
-        disc_c.push_back(box.project(kTopFace, p.x));
-        disc_r.push_back(h < p.r ? std::sqrt(p.r * p.r - h * h) : 0.0);
-      }
-      const g::PlaneFace open = g::plane_face(centres, radii, faces, kTopFace, box);  // the forces' top face too
-      area = std::max(open.area - open.solid_area(), 0.0);
-      std::vector<Vec3> wall_foot, wall_n;
-      Vec3 ref = box.project(kTopFace, real[0].x);
-      for (int f : faces)
-        if (f != kTopFace) {
-          wall_foot.push_back(box.project(f, ref));
-          wall_n.push_back(box.normal(f));
-        }
-      double rad = 0;
-      if (disc_c.size() + wall_foot.size() >= 3) {
-        double rins = throat_radius_with_walls(disc_c, disc_r, wall_foot, wall_n, EntryRadius::inscribed);
-        double rmsp = opt.entry_radius == EntryRadius::msp
-                          ? throat_radius_with_walls(disc_c, disc_r, wall_foot, wall_n, EntryRadius::msp)
-                          : rins;
-        rad = radius_of(rins, rmsp);
-      }
-      double rmean = 0;
-      for (const auto& p : real) rmean += p.r / real.size();
-      dist = floor_length(box.distance(kTopFace, centre), rmean);
-      pe = entry_pressure(opt.entry_radius, rad, gamma);
-      ++rep.surface_facets;
-    }
+    const bool top = std::find(faces.begin(), faces.end(), kTopFace) != faces.end();
+    const OpenFace open = top ? open_top(real, faces, cell.centre) : OpenFace{};
     net.pore_surface.push_back(top ? 1 : 0);
-    net.pore_surface_area.push_back(area);
-    net.pore_surface_distance.push_back(dist);
-    net.pore_surface_entry_pressure.push_back(pe);
+    net.pore_surface_area.push_back(open.area);
+    net.pore_surface_distance.push_back(open.distance);
+    net.pore_surface_entry_pressure.push_back(open.entry_pressure);
   }
+}
 
-  // ---- throats: facets between two pores -------------------------------------------------
+NetworkBuilder::ThroatShape NetworkBuilder::interior_throat(const std::vector<Vertex>& real) const {
+  ThroatShape out;
+  std::array<Vec3, 3> x{real[0].x, real[1].x, real[2].x};
+  std::array<double, 3> r{real[0].r, real[1].r, real[2].r};
+  g::FacetGeometry fg = g::facet_geometry(x, r);
+  out.void_area = fg.void_area;
+  out.raw_area = fg.raw_void_area;
+  out.inscribed = g::inscribed_radius(x, r);
+  if (opt_.entry_radius == EntryRadius::msp && out.inscribed > 0) out.msp = g::msp_radius(x, r);
+  return out;
+}
+
+// A strip between particles and walls, bounded by the centres and their feet.
+NetworkBuilder::ThroatShape NetworkBuilder::wall_throat(const std::vector<Vertex>& real,
+                                                        const std::vector<int>& faces) const {
+  ThroatShape out;
+  double area;
+  double sector = 0, segment = 0, lens = 0;
+  if (real.size() == 2) {  // the face the forces see too (geometry::strip_face)
+    const Vertex &p = real[0], &q = real[1];
+    int f = faces[0];
+    const g::WallFace w = g::strip_face(p.x, q.x, f, box_);
+    area = w.area;
+    sector = 0.5 * w.angle[0] * p.r * p.r + 0.5 * w.angle[1] * q.r * q.r;
+    lens = 0.5 * g::lens_area(p.r, q.r, g::norm(g::sub(q.x, p.x)));
+    segment = 0.5 * (g::segment_area(p.r, box_.distance(f, p.x)) + g::segment_area(q.r, box_.distance(f, q.x)));
+  } else {  // one particle in the corner of two walls (a box edge)
+    const Vertex& p = real[0];
+    const g::WallFace w = g::corner_face(p.x, faces[0], faces[1], box_);
+    area = w.area;
+    sector = 0.5 * w.angle[0] * p.r * p.r;
+    segment = 0.5 * (g::segment_area(p.r, box_.distance(faces[0], p.x)) + g::segment_area(p.r, box_.distance(faces[1], p.x)));
+  }
+  out.raw_area = area - sector;
+  out.void_area = std::max(0.0, out.raw_area + lens + segment);
+  std::vector<Vec3> cen, foot, nrm;
+  std::vector<double> rad;
+  for (const auto& p : real) {
+    cen.push_back(p.x);
+    rad.push_back(p.r);
+  }
+  for (int f : faces) {
+    foot.push_back(box_.project(f, real[0].x));
+    nrm.push_back(box_.normal(f));
+  }
+  out.inscribed = throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::inscribed);
+  if (opt_.entry_radius == EntryRadius::msp && out.inscribed > 0)
+    out.msp = throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::msp);
+  return out;
+}
+
+void NetworkBuilder::add_throats(const RT& rt, Network& net) {
   for (auto c = rt.finite_cells_begin(); c != rt.finite_cells_end(); ++c) {
     const std::int64_t a = c->info();
     if (a == kNoPore) continue;
     for (int i = 0; i < 4; ++i) {
       auto nb = c->neighbor(i);
       if (rt.is_infinite(nb) || nb->info() == kNoPore) {
-        ++rep.wall_facets;
+        ++rep_.wall_facets;
         continue;
       }
       const std::int64_t b = nb->info();
@@ -344,72 +422,62 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
         else
           real.push_back(w);
       }
-      double void_area, raw_area, rins, rmsp = 0;
-      double rmean = 0;
-      for (const auto& p : real) rmean += p.r / real.size();
-      if (faces.empty()) {
-        std::array<Vec3, 3> x{real[0].x, real[1].x, real[2].x};
-        std::array<double, 3> r{real[0].r, real[1].r, real[2].r};
-        g::FacetGeometry fg = g::facet_geometry(x, r);
-        void_area = fg.void_area;
-        raw_area = fg.raw_void_area;
-        rins = g::inscribed_radius(x, r);
-        if (opt.entry_radius == EntryRadius::msp && rins > 0) rmsp = g::msp_radius(x, r);
-      } else {
-        // a strip between particles and walls, bounded by the centres and their feet
-        double area;
-        double sector = 0, segment = 0, lens = 0;
-        if (real.size() == 2) {  // the face the forces see too (geometry::strip_face)
-          const Vertex &p = real[0], &q = real[1];
-          int f = faces[0];
-          const g::WallFace w = g::strip_face(p.x, q.x, f, box);
-          area = w.area;
-          sector = 0.5 * w.angle[0] * p.r * p.r + 0.5 * w.angle[1] * q.r * q.r;
-          lens = 0.5 * g::lens_area(p.r, q.r, g::norm(g::sub(q.x, p.x)));
-          segment = 0.5 * (g::segment_area(p.r, box.distance(f, p.x)) + g::segment_area(q.r, box.distance(f, q.x)));
-        } else {  // one particle in the corner of two walls (a box edge)
-          const Vertex& p = real[0];
-          const g::WallFace w = g::corner_face(p.x, faces[0], faces[1], box);
-          area = w.area;
-          sector = 0.5 * w.angle[0] * p.r * p.r;
-          segment = 0.5 * (g::segment_area(p.r, box.distance(faces[0], p.x)) + g::segment_area(p.r, box.distance(faces[1], p.x)));
-        }
-        raw_area = area - sector;
-        void_area = std::max(0.0, raw_area + lens + segment);
-        std::vector<Vec3> cen, foot, nrm;
-        std::vector<double> rad;
-        for (const auto& p : real) {
-          cen.push_back(p.x);
-          rad.push_back(p.r);
-        }
-        for (int f : faces) {
-          foot.push_back(box.project(f, real[0].x));
-          nrm.push_back(box.normal(f));
-        }
-        rins = throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::inscribed);
-        if (opt.entry_radius == EntryRadius::msp && rins > 0)
-          rmsp = throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::msp);
-      }
-      double len = floor_length(g::norm(g::sub(net.pore_centre[a], net.pore_centre[b])), rmean);
-      double rad = radius_of(rins, rmsp);
+      const ThroatShape shape = faces.empty() ? interior_throat(real) : wall_throat(real, faces);
+      double len = floored_length(g::norm(g::sub(net.pore_centre[a], net.pore_centre[b])), real);
+      double rad = entry_radius(shape.inscribed, shape.msp);
       net.throat_conns.push_back({a, b});
-      net.throat_area.push_back(void_area);
-      net.throat_facet_void_area.push_back(raw_area);
+      net.throat_area.push_back(shape.void_area);
+      net.throat_facet_void_area.push_back(shape.raw_area);
       net.throat_radius.push_back(rad);
       net.throat_length.push_back(len);
-      net.throat_entry_pressure.push_back(entry_pressure(opt.entry_radius, rad, gamma));
+      net.throat_entry_pressure.push_back(entry_pressure(opt_.entry_radius, rad, opt_.surface_tension_N_m));
     }
   }
-  net.pore_walls = std::move(walls_of_pore);
-  rep.seconds_geometry = seconds_since(t0);
+}
 
+void check_inputs(const ParticleSet& ps, const NetworkOptions& opt, const Box& box) {
+  if (ps.size() < 1) throw Error("a pore network needs particles; the packing is empty");
+  if (!(opt.surface_tension_N_m > 0)) throw Error("surface tension must be positive");
+  validate(ps, "the packing");
+  for (int d = 0; d < 3; ++d)
+    if (!(box.hi[d] > box.lo[d])) throw Error(fmt::format("the sample box is empty along {}", "xyz"[d]));
+}
+
+void record_options(const NetworkOptions& opt, Network& net) {
   net.attributes["entry_radius"] = to_string(opt.entry_radius);
-  net.attributes["surface_tension_N_m"] = fmt::format("{}", gamma);
+  net.attributes["surface_tension_N_m"] = fmt::format("{}", opt.surface_tension_N_m);
   net.attributes["min_cell_porosity"] = fmt::format("{}", opt.min_cell_porosity);
   net.attributes["length_floor_fraction"] = fmt::format("{}", opt.length_floor_fraction);
   net.attributes["boundary"] =
       "six fictitious wall spheres on the box faces; cells with the top wall are surface pores open to the air, "
       "the other faces are zero-flux";
+}
+
+}  // namespace
+
+Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkReport* report_out) {
+  const Box box{ps.box_lo, ps.box_hi};
+  check_inputs(ps, opt, box);
+  NetworkReport rep;
+  rep.particles = static_cast<std::int64_t>(ps.size());
+
+  auto t0 = std::chrono::steady_clock::now();
+  RT rt;
+  triangulate(ps, box, box_diagonal(box), rt);
+  rep.hidden_spheres = static_cast<std::int64_t>(ps.size()) - (static_cast<std::int64_t>(rt.number_of_vertices()) - 6);
+  rep.seconds_triangulation = seconds_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  Network net;
+  net.box_lo = ps.box_lo;
+  net.box_hi = ps.box_hi;
+  net.hidden_spheres = rep.hidden_spheres;
+  NetworkBuilder builder(ps, opt, box, rep);
+  builder.add_pores(rt, net);
+  builder.add_throats(rt, net);
+  rep.seconds_geometry = seconds_since(t0);
+  record_options(opt, net);
+
   // a backstop behind the particle checks: what comes out must be a porous solid
   const double porosity = net.void_volume / net.hull_volume;
   if (!(porosity > 0 && porosity < 1) || !(net.solid_volume > 0) || !std::isfinite(net.hull_volume))
