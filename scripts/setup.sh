@@ -38,6 +38,17 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$req" ]; then
   "$venv/bin/pip" install -q $req
   echo "$req" > "$stamp"
 fi
+# OpenPNM, for the network exchange tests: its own dependencies without pypardiso (which
+# brings Intel MKL, about 1 GiB; OpenPNM then solves with scipy, as the tests ask it to) and
+# scikit-image (imported by none of OpenPNM's modules). 45 s on this machine.
+opnm_stamp="$venv/.poredry-openpnm"
+opnm="openpnm==3.6.4"
+opnm_deps="docrep jsonschema llvmlite matplotlib-inline networkx numba pandas pyamg rich sympy thermo tqdm transforms3d"
+if [ ! -f "$opnm_stamp" ] || [ "$(cat "$opnm_stamp")" != "$opnm $opnm_deps" ]; then
+  "$venv/bin/pip" install -q $opnm_deps
+  "$venv/bin/pip" install -q --no-deps "$opnm"
+  echo "$opnm $opnm_deps" > "$opnm_stamp"
+fi
 if [ -f python/pyproject.toml ]; then
   "$venv/bin/pip" install -q --no-deps -e python
 fi

@@ -9,7 +9,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-__all__ = ["load_network", "load_run", "to_openpnm", "surface_drop", "plateau_rate", "semi_constant_rate_end"]
+from .exchange import from_openpnm, to_openpnm
+
+__all__ = ["load_network", "load_run", "to_openpnm", "from_openpnm", "surface_drop", "plateau_rate",
+           "semi_constant_rate_end"]
 
 
 def load_network(path):
@@ -62,17 +65,6 @@ def load_run(directory):
                     snaps.append(s)
     run["snapshots"] = snaps
     return run
-
-
-def to_openpnm(network):
-    """An OpenPNM Network with the same pore.* and throat.* arrays (OpenPNM must be installed)."""
-    import openpnm as op  # optional dependency
-
-    pn = op.network.Network(coords=network["pore.centre"], conns=network["throat.conns"])
-    for key, value in network.items():
-        if key.startswith(("pore.", "throat.")) and key not in ("pore.coords", "throat.conns"):
-            pn[key] = value
-    return pn
 
 
 def surface_drop(curve, fraction=0.9):

@@ -70,13 +70,3 @@ def test_plot_command_writes_figures(runs, tmp_path):
     for name in ("drying_curves", "clusters"):
         for ext in ("png", "pdf"):
             assert_figure(tmp_path / f"{name}.{ext}")
-
-
-def test_to_openpnm_carries_the_arrays(runs):
-    op = pytest.importorskip("openpnm")  # optional dependency: tested where it is installed
-    out, _ = runs
-    net = poredry.load_network(out / "poly500.h5")
-    pn = poredry.to_openpnm(net)
-    assert isinstance(pn, op.network.Network) and pn.Np == net["pore.volume"].size
-    np.testing.assert_array_equal(pn["throat.conns"], net["throat.conns"])
-    np.testing.assert_array_equal(pn["pore.volume"], net["pore.volume"])
