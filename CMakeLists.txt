@@ -46,8 +46,11 @@ add_library(poredry_core
   coupler/src/network/geometry.cpp
   coupler/src/network/network.cpp
   coupler/src/network/network_builder.cpp
+  coupler/src/drying/boundary_layer.cpp
   coupler/src/drying/drying.cpp
+  coupler/src/drying/scene.cpp
   coupler/src/drying/vapour_solver.cpp
+  coupler/src/drying/water.cpp
   coupler/src/forces/capillary.cpp
   coupler/src/coupling/coupled_drying.cpp
   coupler/src/coupling/liquid_transfer.cpp

@@ -81,7 +81,9 @@ struct DryingOptions {
 // reports the size a run used.
 double default_cell_size_m(const Network& net);
 
-// Saturation vapour pressure of water over liquid, Pa (Buck 1996, from -40 C: 2338.4 Pa at 20 C).
+// Saturation vapour pressure of water over liquid, Pa (Buck 1996, fitted from -40 C up:
+// 2338.4 Pa at 20 C). DESIGN.md section 4.
+inline constexpr double kBuckLowestTemperature_K = 233.15;
 double water_saturation_pressure(double temperature_K);
 // Boiling temperature of water at pressure P, K (the inverse of the above).
 double water_boiling_temperature(double pressure_Pa);

@@ -16,4 +16,16 @@ struct NeumaierSum {
   double value() const { return sum + compensation; }
 };
 
+// The point in [lo, hi] where below(x) turns from true to false, by bisection to the last
+// bit: it stops when the midpoint rounds to an end (after about 53 halvings of a bracket
+// within one binade, 64 across a few), so no iteration count to choose.
+template <class Below>
+double bisect(double lo, double hi, Below below) {
+  for (;;) {
+    const double m = 0.5 * (lo + hi);
+    if (m <= lo || m >= hi) return m;
+    (below(m) ? lo : hi) = m;
+  }
+}
+
 }  // namespace poredry

@@ -7,20 +7,13 @@
 #include <numeric>
 #include <queue>
 
-#include <Eigen/Sparse>
-#include <Eigen/SparseCholesky>
 #include <fmt/format.h>
 
 #include "poredry/error.hpp"
+#include "boundary_layer.hpp"
 #include "vapour_solver.hpp"
 
 namespace poredry {
-
-// The boundary-layer grid: 2e7 nodes is about 6 GiB of factor; a finer grid is a mistake
-// in cell_size_m or in the box, not a model choice.
-constexpr double kMaxBoundaryLayerNodes = 2e7;
-
-constexpr double kBuckLowestTemperature_K = 233.15;
 
 double default_cell_size_m(const Network& net) {
   double sum = 0;
@@ -28,78 +21,14 @@ double default_cell_size_m(const Network& net) {
   return net.n_throats() ? 2.0 * sum / net.n_throats() : std::cbrt(net.void_volume / std::max<std::size_t>(net.n_pores(), 1));
 }
 
-double water_saturation_pressure(double T) {
-  // Buck (1996) over liquid water: 2338.4 Pa at 20 C, 101.31 kPa at 100 C
-  double c = T - 273.15;
-  return 611.21 * std::exp((18.678 - c / 234.5) * (c / (257.14 + c)));
-}
-
-double water_boiling_temperature(double P) {
-  double lo = kBuckLowestTemperature_K, hi = 700.0;
-  for (int i = 0; i < 200; ++i) {
-    double m = 0.5 * (lo + hi);
-    (water_saturation_pressure(m) < P ? lo : hi) = m;
-  }
-  return 0.5 * (lo + hi);
-}
-
-double DryingOptions::saturation_pressure() const {
-  return vapour_pressure_Pa > 0 ? vapour_pressure_Pa : water_saturation_pressure(temperature_K);
-}
-
-void DryingOptions::validate() const {
-  auto positive = [](double v, const char* key, const char* unit) {
-    if (!(v > 0) || !std::isfinite(v))
-      throw Error(fmt::format("{} = {}: must be a positive number ({})", key, v, unit));
-  };
-  positive(temperature_K, "[environment] temperature_K", "K");
-  positive(pressure_Pa, "[environment] pressure_Pa", "Pa");
-  positive(surface_tension_N_m, "[liquid] surface_tension_N_m", "N/m");
-  positive(liquid_density_kg_m3, "[liquid] density_kg_m3", "kg/m^3");
-  positive(diffusivity_m2_s, "[vapour] diffusivity_m2_s", "m^2/s; water vapour in air is 2.5e-5");
-  positive(boundary_layer_thickness_m, "[boundary_layer] thickness_m", "m");
-  if (boundary_layer_cell_size_m < 0)
-    throw Error(fmt::format("[boundary_layer] cell_size_m = {}: must be positive (or left out for the default)",
-                            boundary_layer_cell_size_m));
-  if (!(relative_humidity >= 0 && relative_humidity < 1))
-    throw Error(fmt::format("[environment] relative_humidity = {}: must be in [0, 1) (a fraction, not percent; "
-                            "at 1 nothing evaporates)",
-                            relative_humidity));
-  if (!(vapour_pressure_Pa >= 0) || !std::isfinite(vapour_pressure_Pa))
-    throw Error(fmt::format("[liquid] vapour_pressure_Pa = {}: must be positive", vapour_pressure_Pa));
-  // Buck's formula is fitted over liquid water from -40 C up; below, p_v* is an extrapolation
-  if (vapour_pressure_Pa == 0 && temperature_K < kBuckLowestTemperature_K)
-    throw Error(fmt::format("[environment] temperature_K = {}: water's saturation pressure (Buck 1996, over liquid) "
-                            "holds from {} K (-40 C) up; give [liquid] vapour_pressure_Pa for a colder liquid",
-                            temperature_K, kBuckLowestTemperature_K));
-  double pv = saturation_pressure();
-  if (!(pv < pressure_Pa)) {
-    if (vapour_pressure_Pa > 0)
-      throw Error(fmt::format("[liquid] vapour_pressure_Pa = {} is not below [environment] pressure_Pa = {}: the liquid "
-                              "boils; lower the vapour pressure or raise the pressure",
-                              vapour_pressure_Pa, pressure_Pa));
-    const double tb = water_boiling_temperature(pressure_Pa);
-    throw Error(fmt::format("[environment] temperature_K = {}: water boils {} under pressure_Pa = {} "
-                            "(p_v* = {:.0f} Pa >= P); choose a temperature below boiling or a higher pressure",
-                            temperature_K,
-                            tb <= kBuckLowestTemperature_K + 1e-6 ? fmt::format("below {} K", kBuckLowestTemperature_K)
-                                                                  : fmt::format("at {:.2f} K", tb),
-                            pressure_Pa, pv));
-  }
-  if (gravity && !(gravity_m_s2 >= 0 && std::isfinite(gravity_m_s2)))
-    throw Error(fmt::format("[physics] gravity_m_s2 = {}: must be a finite number >= 0 (it acts along -z)", gravity_m_s2));
-  if (jumps_per_solve < 1) throw Error(fmt::format("[solver] jumps_per_solve = {}: must be >= 1", jumps_per_solve));
-  if (mode == SolverMode::local && (local_hops < 1 || full_solve_every < 1))
-    throw Error(fmt::format("[solver] local_hops = {} and full_solve_every = {}: both must be >= 1", local_hops,
-                            full_solve_every));
-  if (jumps_per_solve > 1 && mode != SolverMode::batched)
-    throw Error(fmt::format("[solver] jumps_per_solve = {} needs mode = \"batched\" (exact and reference solve at "
-                            "every jump)",
-                            jumps_per_solve));
-}
-
 // ---------------------------------------------------------------------------------------
+namespace {
+using OpenThroats = std::vector<std::vector<std::pair<std::int64_t, std::size_t>>>;
+}
+
 struct Drying::Impl {
+  void connect_liquid(const Network& net, const OpenThroats& nb);
+  std::int64_t build_vapour_graph(const Network& net, const OpenThroats& nb, DryingOptions& opt);
   struct Cluster {
     bool alive = false;
     std::int64_t size = 0;
@@ -142,63 +71,6 @@ struct Drying::Impl {
   std::vector<std::int64_t> changed;  // local mode: pores emptied since the last solve
   std::vector<std::int64_t> local_index;  // local mode: scratch, node -> unknown (-1)
 
-  // Local mode: re-solve the gas nodes within `hops` of the changed pores, holding every
-  // other node at its value (a Dirichlet ring around the neighbourhood).
-  void local_solve(int hops) {
-    if (local_index.size() != static_cast<std::size_t>(graph.n)) local_index.assign(graph.n, -1);
-    std::vector<std::int64_t> nodes, frontier;
-    for (auto p : changed)
-      if (gas[p] && local_index[p] < 0) {
-        local_index[p] = static_cast<std::int64_t>(nodes.size());
-        nodes.push_back(p);
-        frontier.push_back(p);
-      }
-    for (int h = 0; h < hops && !frontier.empty(); ++h) {
-      std::vector<std::int64_t> next;
-      for (auto i : frontier)
-        for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
-          const std::int64_t j = graph.adj[e];
-          if (gas[j] && local_index[j] < 0) {
-            local_index[j] = static_cast<std::int64_t>(nodes.size());
-            nodes.push_back(j);
-            next.push_back(j);
-          }
-        }
-      frontier.swap(next);
-    }
-    const std::int64_t k = static_cast<std::int64_t>(nodes.size());
-    // the ring is held at its values: the change of an emptied pore, which decays only
-    // like 1/r in 3-D, is cut off there until the next full solve (measured in
-    // benchmarks/tradeoff.py; a ring that follows the inner change by the 1/r ratio was
-    // tried and is less accurate)
-    std::vector<Eigen::Triplet<double>> t;
-    Eigen::VectorXd b = Eigen::VectorXd::Zero(k);
-    for (std::int64_t r = 0; r < k; ++r) {
-      const std::int64_t i = nodes[r];
-      double diag = graph.bulk[i];
-      b[r] += graph.bulk[i] * u_bulk;
-      for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
-        const std::int64_t j = graph.adj[e];
-        if (local_index[j] >= 0) {
-          diag += graph.g[e];
-          t.emplace_back(r, local_index[j], -graph.g[e]);
-        } else {  // held: wet (u*), or gas outside the neighbourhood
-          diag += graph.g[e];
-          b[r] += graph.g[e] * u[j];
-        }
-      }
-      t.emplace_back(r, r, diag);
-    }
-    Eigen::SparseMatrix<double> a(k, k);
-    a.setFromTriplets(t.begin(), t.end());
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(a);
-    if (ldlt.info() != Eigen::Success) throw Error("vapour system: the local factorisation failed");
-    Eigen::VectorXd x = ldlt.solve(b);
-    for (std::int64_t r = 0; r < k; ++r) {
-      u[nodes[r]] = x[r];
-      local_index[nodes[r]] = -1;
-    }
-  }
   double top_area = 0;
   std::unique_ptr<drying::VapourSolver> solver;
 
@@ -333,6 +205,74 @@ struct Drying::Impl {
 
 namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Per pore, its open throats (neighbour, throat): they carry liquid and vapour; closed ones
+// (zero area or radius) neither.
+OpenThroats open_throats(const Network& net) {
+  OpenThroats nb(net.n_pores());
+  for (std::size_t t = 0; t < net.n_throats(); ++t) {
+    if (!(net.throat_area[t] > 0) || !std::isfinite(net.throat_entry_pressure[t])) continue;
+    auto [a, b] = net.throat_conns[t];
+    nb[a].push_back({b, t});
+    nb[b].push_back({a, t});
+  }
+  return nb;
+}
+}  // namespace
+
+void Drying::Impl::connect_liquid(const Network& net, const OpenThroats& nb) {
+  tstart.assign(np + 1, 0);
+  for (std::int64_t p = 0; p < np; ++p) tstart[p + 1] = tstart[p] + static_cast<std::int64_t>(nb[p].size());
+  tadj.resize(tstart[np]);
+  tpe.resize(tstart[np]);
+  surface_pe.assign(np, kInf);
+  // gravity: a meniscus at height z holds while -p_l(z) < P_e with p_l(z) = p_l,top - rho g
+  // (z - z_top) in a hydrostatic cluster, so the throat that fails first is the one of least
+  // P_e + rho g (z_top - z): the thresholds carry the head below the top face (throat height:
+  // the mean of its pores' centres); the surface menisci sit at z_top, head 0
+  z_top = net.box_hi[2];
+  for (std::int64_t p = 0; p < np; ++p) {
+    for (std::size_t k = 0; k < nb[p].size(); ++k) {
+      const std::int64_t q = nb[p][k].first;
+      tadj[tstart[p] + k] = q;
+      const double z = 0.5 * (net.pore_centre[p][2] + net.pore_centre[q][2]);
+      tpe[tstart[p] + k] = net.throat_entry_pressure[nb[p][k].second] + rho_g * (z_top - z);
+    }
+    if (net.pore_surface[p] && net.pore_surface_area[p] > 0) surface_pe[p] = net.pore_surface_entry_pressure[p];
+  }
+}
+
+// Pores, then the boundary layer's nodes (DESIGN.md section 4, Eq. 1): conductance c A / L
+// per open throat; returns the number of boundary-layer nodes. opt: the grid's cell size is
+// filled in when it was left to the default.
+std::int64_t Drying::Impl::build_vapour_graph(const Network& net, const OpenThroats& nb, DryingOptions& opt) {
+  drying::VapourLinks vg;
+  vg.links.resize(np);
+  vg.bulk.assign(np, 0.0);
+  for (std::int64_t p = 0; p < np; ++p)
+    for (auto [q, t] : nb[p]) vg.links[p].push_back({q, c * net.throat_area[t] / net.throat_length[t]});
+  top_area = (net.box_hi[0] - net.box_lo[0]) * (net.box_hi[1] - net.box_lo[1]);
+  std::vector<std::uint8_t> open(np);
+  for (std::int64_t p = 0; p < np; ++p) open[p] = std::isfinite(surface_pe[p]);
+  const double s_bl = opt.boundary_layer_thickness_m;
+  std::int64_t layer_nodes = 0;
+  if (opt.boundary_layer == BoundaryLayerModel::column) {
+    drying::add_boundary_layer_columns(net, open, c, s_bl, vg);
+  } else {
+    if (!(opt.boundary_layer_cell_size_m > 0)) opt.boundary_layer_cell_size_m = default_cell_size_m(net);
+    layer_nodes = drying::add_boundary_layer_grid(net, open, c, s_bl, opt.boundary_layer_cell_size_m, vg);
+  }
+  const std::int64_t n = np + layer_nodes;
+  graph.n = n;
+  graph.start.assign(n + 1, 0);
+  for (std::int64_t i = 0; i < n; ++i) graph.start[i + 1] = graph.start[i] + static_cast<std::int64_t>(vg.links[i].size());
+  for (std::int64_t i = 0; i < n; ++i)
+    for (auto [j, g] : vg.links[i]) {
+      graph.adj.push_back(j);
+      graph.g.push_back(g);
+    }
+  graph.bulk = std::move(vg.bulk);
+  return layer_nodes;
 }
 
 Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(opt), impl_(std::make_unique<Impl>()) {
@@ -347,7 +287,7 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   }
   m.np = np;
   const double P = opt_.pressure_Pa, T = opt_.temperature_K;
-  const double pstar = opt_.saturation_pressure(), pinf = opt_.bulk_vapour_pressure();
+  const double pstar = opt_.saturation_pressure();
   // conductance factor: flux = c * A / L * (u_j - u_i), kg/s
   m.c = opt_.diffusivity_m2_s * P * opt_.molar_mass_kg_kmol / (opt_.gas_constant_J_kmol_K * T);
   // u is measured from the bulk air's value, so that its resolution is that of the driving
@@ -356,133 +296,11 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   m.u_bulk = 0.0;
   m.u_star = opt_.vapour_u(pstar);  // linear Fick's u = -(p_v - p_inf) / P gives the same conductances
 
-  // open throats carry liquid and vapour; closed ones (zero area or radius) neither
-  std::vector<std::vector<std::pair<std::int64_t, std::size_t>>> nb(np);
-  for (std::size_t t = 0; t < net.n_throats(); ++t) {
-    if (!(net.throat_area[t] > 0) || !std::isfinite(net.throat_entry_pressure[t])) continue;
-    auto [a, b] = net.throat_conns[t];
-    nb[a].push_back({b, t});
-    nb[b].push_back({a, t});
-  }
-  m.tstart.assign(np + 1, 0);
-  for (std::int64_t p = 0; p < np; ++p) m.tstart[p + 1] = m.tstart[p] + static_cast<std::int64_t>(nb[p].size());
-  m.tadj.resize(m.tstart[np]);
-  m.tpe.resize(m.tstart[np]);
-  m.surface_pe.assign(np, kInf);
-  // gravity: a meniscus at height z holds while -p_l(z) < P_e with p_l(z) = p_l,top - rho g
-  // (z - z_top) in a hydrostatic cluster, so the throat that fails first is the one of least
-  // P_e + rho g (z_top - z): the thresholds carry the head below the top face (throat height:
-  // the mean of its pores' centres); the surface menisci sit at z_top, head 0
+  const OpenThroats nb = open_throats(net);
   m.rho_g = opt_.gravity ? opt_.liquid_density_kg_m3 * opt_.gravity_m_s2 : 0.0;
-  m.z_top = net.box_hi[2];
-  for (std::int64_t p = 0; p < np; ++p) {
-    for (std::size_t k = 0; k < nb[p].size(); ++k) {
-      const std::int64_t q = nb[p][k].first;
-      m.tadj[m.tstart[p] + k] = q;
-      const double z = 0.5 * (net.pore_centre[p][2] + net.pore_centre[q][2]);
-      m.tpe[m.tstart[p] + k] = net.throat_entry_pressure[nb[p][k].second] + m.rho_g * (m.z_top - z);
-    }
-    if (net.pore_surface[p] && net.pore_surface_area[p] > 0) m.surface_pe[p] = net.pore_surface_entry_pressure[p];
-  }
-
-  // ---- vapour graph: pores, then boundary-layer nodes ------------------------------------
-  std::vector<std::vector<std::pair<std::int64_t, double>>> vg(np);
-  std::vector<double> bulk(np, 0.0);
-  for (std::int64_t p = 0; p < np; ++p)
-    for (auto [q, t] : nb[p]) vg[p].push_back({q, m.c * net.throat_area[t] / net.throat_length[t]});
-  const double lx = net.box_hi[0] - net.box_lo[0], ly = net.box_hi[1] - net.box_lo[1];
-  m.top_area = lx * ly;
-  const double s_bl = opt_.boundary_layer_thickness_m;
-  if (opt_.boundary_layer == BoundaryLayerModel::column) {
-    // one resistance per surface pore: centre -> open face -> through the layer
-    for (std::int64_t p = 0; p < np; ++p)
-      if (std::isfinite(m.surface_pe[p]))
-        bulk[p] = m.c * net.pore_surface_area[p] / (net.pore_surface_distance[p] + s_bl);
-  } else {
-    // grid: square columns of side h over the top face, layers of thickness h near the
-    // surface growing geometrically (ratio <= 1.2) when the layer is thick
-    double h = opt_.boundary_layer_cell_size_m;
-    if (!(h > 0)) h = opt_.boundary_layer_cell_size_m = default_cell_size_m(net);
-    // the grid is the one allocation a config value sizes: bound it before allocating
-    const double cols_x = std::max(1.0, std::round(lx / h)), cols_y = std::max(1.0, std::round(ly / h));
-    const double layers = std::min(60.0, std::max(1.0, std::round(s_bl / std::sqrt(lx / cols_x * ly / cols_y))));
-    if (!(cols_x * cols_y * layers <= kMaxBoundaryLayerNodes))
-      throw Error(fmt::format("[boundary_layer] the grid over the {:.4g} x {:.4g} m top face would have {:.4g} x {:.4g} "
-                              "columns x {:.0f} layers = {:.4g} nodes, more than the limit {:.0e}: raise cell_size_m "
-                              "(now {:.4g} m) or use model = \"column\"",
-                              lx, ly, cols_x, cols_y, layers, cols_x * cols_y * layers, kMaxBoundaryLayerNodes, h));
-    const std::int64_t nx = static_cast<std::int64_t>(cols_x);
-    const std::int64_t ny = static_cast<std::int64_t>(cols_y);
-    const double hx = lx / nx, hy = ly / ny;
-    const double hz = std::sqrt(hx * hy);
-    std::vector<double> dz;
-    if (s_bl <= 60 * hz) {
-      std::int64_t nz = std::max<std::int64_t>(1, std::llround(s_bl / hz));
-      dz.assign(nz, s_bl / nz);
-    } else {  // 60 layers, the first ones of about hz, growing geometrically
-      const int nz = 60;
-      double lo = 1.0, hi = 2.0;
-      for (int it = 0; it < 200; ++it) {
-        double r = 0.5 * (lo + hi);
-        ((std::pow(r, nz) - 1) / (r - 1) * hz < s_bl ? lo : hi) = r;
-      }
-      double r = 0.5 * (lo + hi), z0 = s_bl * (r - 1) / (std::pow(r, nz) - 1);
-      for (int k = 0; k < nz; ++k) dz.push_back(z0 * std::pow(r, k));
-    }
-    const std::int64_t nz = static_cast<std::int64_t>(dz.size());
-    const std::int64_t nb_nodes = nx * ny * nz;
-    n_bl_ = nb_nodes;
-    vg.resize(np + nb_nodes);
-    bulk.resize(np + nb_nodes, 0.0);
-    auto node = [&](std::int64_t i, std::int64_t j, std::int64_t k) { return np + (k * ny + j) * nx + i; };
-    auto link = [&](std::int64_t a, std::int64_t b, double g) {
-      vg[a].push_back({b, g});
-      vg[b].push_back({a, g});
-    };
-    for (std::int64_t k = 0; k < nz; ++k)
-      for (std::int64_t j = 0; j < ny; ++j)
-        for (std::int64_t i = 0; i < nx; ++i) {
-          std::int64_t a = node(i, j, k);
-          if (i + 1 < nx) link(a, node(i + 1, j, k), m.c * hy * dz[k] / hx);
-          if (j + 1 < ny) link(a, node(i, j + 1, k), m.c * hx * dz[k] / hy);
-          if (k + 1 < nz) link(a, node(i, j, k + 1), m.c * hx * hy / (0.5 * (dz[k] + dz[k + 1])));
-          if (k + 1 == nz) bulk[a] = m.c * hx * hy / (0.5 * dz[k]);
-        }
-    // A surface pore feeds the bottom layer over its open face, taken as a square of its
-    // open area centred under the pore: each column it covers gets the share it covers, so
-    // the wet rate does not depend on how the grid cuts the surface.
-    for (std::int64_t p = 0; p < np; ++p) {
-      if (!std::isfinite(m.surface_pe[p])) continue;
-      const auto& x = net.pore_centre[p];
-      const double area = net.pore_surface_area[p], half = 0.5 * std::sqrt(area);
-      const double g_total = m.c * area / (net.pore_surface_distance[p] + 0.5 * dz[0]);
-      double x0 = std::clamp(x[0] - half, net.box_lo[0], net.box_hi[0] - 2 * half);
-      double y0 = std::clamp(x[1] - half, net.box_lo[1], net.box_hi[1] - 2 * half);
-      double x1 = std::min(x0 + 2 * half, net.box_hi[0]), y1 = std::min(y0 + 2 * half, net.box_hi[1]);
-      x0 = std::max(x0, net.box_lo[0]);
-      y0 = std::max(y0, net.box_lo[1]);
-      const double covered = (x1 - x0) * (y1 - y0);
-      auto col = [&](double v, double lo, double hcell, std::int64_t ncell) {
-        return std::clamp<std::int64_t>(static_cast<std::int64_t>((v - lo) / hcell), 0, ncell - 1);
-      };
-      for (std::int64_t j = col(y0, net.box_lo[1], hy, ny); j <= col(y1, net.box_lo[1], hy, ny); ++j)
-        for (std::int64_t i = col(x0, net.box_lo[0], hx, nx); i <= col(x1, net.box_lo[0], hx, nx); ++i) {
-          double ox = std::min(x1, net.box_lo[0] + (i + 1) * hx) - std::max(x0, net.box_lo[0] + i * hx);
-          double oy = std::min(y1, net.box_lo[1] + (j + 1) * hy) - std::max(y0, net.box_lo[1] + j * hy);
-          if (ox > 0 && oy > 0) link(p, node(i, j, 0), g_total * ox * oy / covered);
-        }
-    }
-  }
-  const std::int64_t n = np + n_bl_;
-  m.graph.n = n;
-  m.graph.start.assign(n + 1, 0);
-  for (std::int64_t i = 0; i < n; ++i) m.graph.start[i + 1] = m.graph.start[i] + static_cast<std::int64_t>(vg[i].size());
-  for (std::int64_t i = 0; i < n; ++i)
-    for (auto [j, g] : vg[i]) {
-      m.graph.adj.push_back(j);
-      m.graph.g.push_back(g);
-    }
-  m.graph.bulk = bulk;
+  m.connect_liquid(net, nb);
+  n_bl_ = m.build_vapour_graph(net, nb, opt_);
+  const std::int64_t n = m.graph.n;
 
   // ---- initial state: saturated, every pore wet ------------------------------------------
   liquid_ = net.pore_volume;
@@ -736,7 +554,7 @@ bool Drying::step(JumpRecord& rec) {
                                                       : 1;
   if (opt_.mode == SolverMode::local && m.jumps_since_solve < batch && !m.changed.empty()) {
     if (opt_.kelvin) kelvin_values(m.u, m.kelvin_pc);
-    m.local_solve(opt_.local_hops);
+    drying::local_solve(m.graph, m.gas, m.u_bulk, m.changed, opt_.local_hops, m.local_index, m.u);
     m.changed.clear();
   }
   if (m.jumps_since_solve >= batch) {
@@ -835,50 +653,6 @@ bool Drying::step(JumpRecord& rec) {
   rec.emptied_pore = emptied.front();
   rec.n_emptied = static_cast<std::int64_t>(emptied.size());
   return true;
-}
-
-}  // namespace poredry
-
-namespace poredry {
-
-namespace {
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const double x = q * static_cast<double>(v.size() - 1);
-  const std::size_t i = static_cast<std::size_t>(x);
-  const double f = x - static_cast<double>(i);
-  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
-}
-}  // namespace
-
-SceneAnalysis analyse_scene(const Network& net, const DryingOptions& opt) {
-  SceneAnalysis a;
-  a.sample_height_m = net.box_hi[2] - net.box_lo[2];
-  a.porosity = net.hull_volume > 0 ? net.void_volume / net.hull_volume : 0.0;
-  std::vector<double> pe, radius;
-  for (std::size_t t = 0; t < net.n_throats(); ++t)
-    if (net.throat_area[t] > 0 && std::isfinite(net.throat_entry_pressure[t]) && net.throat_radius[t] > 0) {
-      pe.push_back(net.throat_entry_pressure[t]);
-      radius.push_back(net.throat_radius[t]);
-    }
-  a.open_throats = static_cast<std::int64_t>(pe.size());
-  a.entry_pressure_p10_Pa = percentile(pe, 0.10);
-  a.entry_pressure_p50_Pa = percentile(pe, 0.50);
-  a.entry_pressure_p90_Pa = percentile(pe, 0.90);
-  a.entry_pressure_p95_Pa = percentile(pe, 0.95);
-  const double spread = a.entry_pressure_p90_Pa - a.entry_pressure_p10_Pa;
-  const double head = opt.liquid_density_kg_m3 * opt.gravity_m_s2 * a.sample_height_m;
-  a.bond_number = spread > 0 ? head / spread : (head > 0 ? std::numeric_limits<double>::infinity() : 0.0);
-  a.kelvin_length_m = 2 * opt.surface_tension_N_m / opt.kelvin_pressure_Pa();
-  a.throat_radius_min_m = radius.empty() ? 0.0 : *std::min_element(radius.begin(), radius.end());
-  a.throat_radius_p05_m = percentile(radius, 0.05);
-  a.kelvin_effect = -std::expm1(-a.entry_pressure_p95_Pa / opt.kelvin_pressure_Pa()) / (1 - opt.relative_humidity);
-  const double P = opt.pressure_Pa, pv = opt.saturation_pressure(), pinf = opt.bulk_vapour_pressure();
-  a.stefan_factor = std::log1p((pv - pinf) / (P - pv)) / ((pv - pinf) / P);
-  const double eps = std::max(a.porosity, 1e-12);
-  a.boundary_layer_to_sample_resistance = opt.boundary_layer_thickness_m / (a.sample_height_m / std::pow(eps, 1.5));
-  return a;
 }
 
 }  // namespace poredry

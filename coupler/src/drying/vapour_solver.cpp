@@ -4,6 +4,9 @@
 #include <cmath>
 #include <cholmod.h>
 
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+
 #include <fmt/format.h>
 
 #include "poredry/error.hpp"
@@ -309,6 +312,68 @@ std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& g, const 
 }
 std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& g, const std::vector<std::uint8_t>& gas) {
   return std::make_unique<Owning<RowAdd>>(g, gas);
+}
+
+}  // namespace poredry::drying
+
+namespace poredry::drying {
+
+void local_solve(const VapourGraph& graph, const std::vector<std::uint8_t>& gas, double u_bulk,
+                 const std::vector<std::int64_t>& changed, int hops, std::vector<std::int64_t>& local_index,
+                 std::vector<double>& u) {
+  if (local_index.size() != static_cast<std::size_t>(graph.n)) local_index.assign(graph.n, -1);
+  std::vector<std::int64_t> nodes, frontier;
+  for (auto p : changed)
+    if (gas[p] && local_index[p] < 0) {
+      local_index[p] = static_cast<std::int64_t>(nodes.size());
+      nodes.push_back(p);
+      frontier.push_back(p);
+    }
+  for (int h = 0; h < hops && !frontier.empty(); ++h) {
+    std::vector<std::int64_t> next;
+    for (auto i : frontier)
+      for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
+        const std::int64_t j = graph.adj[e];
+        if (gas[j] && local_index[j] < 0) {
+          local_index[j] = static_cast<std::int64_t>(nodes.size());
+          nodes.push_back(j);
+          next.push_back(j);
+        }
+      }
+    frontier.swap(next);
+  }
+  const std::int64_t k = static_cast<std::int64_t>(nodes.size());
+  // the ring is held at its values: the change of an emptied pore, which decays only like
+  // 1/r in 3-D, is cut off there until the next full solve (measured in
+  // benchmarks/tradeoff.py; a ring that follows the inner change by the 1/r ratio was tried
+  // and is less accurate)
+  std::vector<Eigen::Triplet<double>> t;
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(k);
+  for (std::int64_t r = 0; r < k; ++r) {
+    const std::int64_t i = nodes[r];
+    double diag = graph.bulk[i];
+    b[r] += graph.bulk[i] * u_bulk;
+    for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
+      const std::int64_t j = graph.adj[e];
+      if (local_index[j] >= 0) {
+        diag += graph.g[e];
+        t.emplace_back(r, local_index[j], -graph.g[e]);
+      } else {  // held: wet (u*), or gas outside the neighbourhood
+        diag += graph.g[e];
+        b[r] += graph.g[e] * u[j];
+      }
+    }
+    t.emplace_back(r, r, diag);
+  }
+  Eigen::SparseMatrix<double> a(k, k);
+  a.setFromTriplets(t.begin(), t.end());
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(a);
+  if (ldlt.info() != Eigen::Success) throw Error("vapour system: the local factorisation failed");
+  Eigen::VectorXd x = ldlt.solve(b);
+  for (std::int64_t r = 0; r < k; ++r) {
+    u[nodes[r]] = x[r];
+    local_index[nodes[r]] = -1;
+  }
 }
 
 }  // namespace poredry::drying

@@ -33,4 +33,11 @@ std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& graph, co
 // row-add on the simplicial LDL' factor.
 std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const std::vector<std::uint8_t>& gas);
 
+// local mode: re-solves the gas nodes within `hops` links of the `changed` pores, holding
+// every other node at its value in u (a Dirichlet ring around the neighbourhood).
+// local_index: scratch of graph.n entries, -1 on entry and on return.
+void local_solve(const VapourGraph& graph, const std::vector<std::uint8_t>& gas, double u_bulk,
+                 const std::vector<std::int64_t>& changed, int hops, std::vector<std::int64_t>& local_index,
+                 std::vector<double>& u);
+
 }  // namespace poredry::drying

@@ -1,0 +1,78 @@
+// Water's saturation pressure and the options' checks that depend on it.
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "poredry/drying.hpp"
+#include "poredry/error.hpp"
+#include "poredry/numerics.hpp"
+
+namespace poredry {
+
+double water_saturation_pressure(double T) {
+  // Buck (1996) over liquid water: 2338.4 Pa at 20 C, 101.31 kPa at 100 C
+  double c = T - 273.15;
+  return 611.21 * std::exp((18.678 - c / 234.5) * (c / (257.14 + c)));
+}
+
+double water_boiling_temperature(double P) {
+  // 700 K is far above water's critical point: the bracket holds every pressure Buck covers
+  return bisect(kBuckLowestTemperature_K, 700.0, [&](double T) { return water_saturation_pressure(T) < P; });
+}
+
+double DryingOptions::saturation_pressure() const {
+  return vapour_pressure_Pa > 0 ? vapour_pressure_Pa : water_saturation_pressure(temperature_K);
+}
+
+void DryingOptions::validate() const {
+  auto positive = [](double v, const char* key, const char* unit) {
+    if (!(v > 0) || !std::isfinite(v))
+      throw Error(fmt::format("{} = {}: must be a positive number ({})", key, v, unit));
+  };
+  positive(temperature_K, "[environment] temperature_K", "K");
+  positive(pressure_Pa, "[environment] pressure_Pa", "Pa");
+  positive(surface_tension_N_m, "[liquid] surface_tension_N_m", "N/m");
+  positive(liquid_density_kg_m3, "[liquid] density_kg_m3", "kg/m^3");
+  positive(diffusivity_m2_s, "[vapour] diffusivity_m2_s", "m^2/s; water vapour in air is 2.5e-5");
+  positive(boundary_layer_thickness_m, "[boundary_layer] thickness_m", "m");
+  if (boundary_layer_cell_size_m < 0)
+    throw Error(fmt::format("[boundary_layer] cell_size_m = {}: must be positive (or left out for the default)",
+                            boundary_layer_cell_size_m));
+  if (!(relative_humidity >= 0 && relative_humidity < 1))
+    throw Error(fmt::format("[environment] relative_humidity = {}: must be in [0, 1) (a fraction, not percent; "
+                            "at 1 nothing evaporates)",
+                            relative_humidity));
+  if (!(vapour_pressure_Pa >= 0) || !std::isfinite(vapour_pressure_Pa))
+    throw Error(fmt::format("[liquid] vapour_pressure_Pa = {}: must be positive", vapour_pressure_Pa));
+  // Buck's formula is fitted over liquid water from -40 C up; below, p_v* is an extrapolation
+  if (vapour_pressure_Pa == 0 && temperature_K < kBuckLowestTemperature_K)
+    throw Error(fmt::format("[environment] temperature_K = {}: water's saturation pressure (Buck 1996, over liquid) "
+                            "holds from {} K (-40 C) up; give [liquid] vapour_pressure_Pa for a colder liquid",
+                            temperature_K, kBuckLowestTemperature_K));
+  double pv = saturation_pressure();
+  if (!(pv < pressure_Pa)) {
+    if (vapour_pressure_Pa > 0)
+      throw Error(fmt::format("[liquid] vapour_pressure_Pa = {} is not below [environment] pressure_Pa = {}: the liquid "
+                              "boils; lower the vapour pressure or raise the pressure",
+                              vapour_pressure_Pa, pressure_Pa));
+    const double tb = water_boiling_temperature(pressure_Pa);
+    throw Error(fmt::format("[environment] temperature_K = {}: water boils {} under pressure_Pa = {} "
+                            "(p_v* = {:.0f} Pa >= P); choose a temperature below boiling or a higher pressure",
+                            temperature_K,
+                            tb <= kBuckLowestTemperature_K + 1e-6 ? fmt::format("below {} K", kBuckLowestTemperature_K)
+                                                                  : fmt::format("at {:.2f} K", tb),
+                            pressure_Pa, pv));
+  }
+  if (gravity && !(gravity_m_s2 >= 0 && std::isfinite(gravity_m_s2)))
+    throw Error(fmt::format("[physics] gravity_m_s2 = {}: must be a finite number >= 0 (it acts along -z)", gravity_m_s2));
+  if (jumps_per_solve < 1) throw Error(fmt::format("[solver] jumps_per_solve = {}: must be >= 1", jumps_per_solve));
+  if (mode == SolverMode::local && (local_hops < 1 || full_solve_every < 1))
+    throw Error(fmt::format("[solver] local_hops = {} and full_solve_every = {}: both must be >= 1", local_hops,
+                            full_solve_every));
+  if (jumps_per_solve > 1 && mode != SolverMode::batched)
+    throw Error(fmt::format("[solver] jumps_per_solve = {} needs mode = \"batched\" (exact and reference solve at "
+                            "every jump)",
+                            jumps_per_solve));
+}
+
+}  // namespace poredry
