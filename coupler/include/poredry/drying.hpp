@@ -202,6 +202,7 @@ class Drying {
   std::int64_t n_bl_ = 0;
   std::string stop_reason_;
   double wet_u(double p_liquid) const;
+  void update_vapour_field();
   void rebuild_clusters();
   void make_solver();
   void seal_gas_pockets();  // restore: gas pores no vapour path reaches

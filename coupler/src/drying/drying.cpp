@@ -29,6 +29,8 @@ using OpenThroats = std::vector<std::vector<std::pair<std::int64_t, std::size_t>
 struct Drying::Impl {
   void connect_liquid(const Network& net, const OpenThroats& nb);
   std::int64_t build_vapour_graph(const Network& net, const OpenThroats& nb, DryingOptions& opt);
+  void cluster_rates();
+  void empty_pore(std::int64_t p, bool track_changes);
   struct Cluster {
     bool alive = false;
     std::int64_t size = 0;
@@ -92,9 +94,89 @@ struct Drying::Impl {
     return -1;
   }
 
-  // Cluster c lost pore p: split it into its connected parts by a lockstep search from
-  // p's wet neighbours, which stops as soon as one search is left running (the big part
-  // keeps the label; only the smaller parts are visited).
+  // Lockstep searches through cluster c from k seeds, one pore per running search per
+  // sweep; searches that meet merge (union-find, the smaller into the larger). It stops as
+  // soon as at most one search is left running: the finished ones are complete parts.
+  struct PartSearch {
+    std::vector<std::size_t> parent, head;
+    std::vector<std::vector<std::int64_t>> frontier, members;
+    std::size_t find(std::size_t a) {
+      while (parent[a] != a) a = parent[a] = parent[parent[a]];
+      return a;
+    }
+    bool running(std::size_t s) { return find(s) == s && head[s] < frontier[s].size(); }
+    void merge(std::size_t a, std::size_t b) {
+      if (members[a].size() < members[b].size()) std::swap(a, b);
+      parent[b] = a;
+      members[a].insert(members[a].end(), members[b].begin(), members[b].end());
+      frontier[a].insert(frontier[a].end(), frontier[b].begin() + static_cast<std::ptrdiff_t>(head[b]), frontier[b].end());
+      members[b].clear();
+      frontier[b].clear();
+      head[b] = 0;
+    }
+  };
+  void search_parts(std::int64_t c, const std::vector<std::int64_t>& seeds, PartSearch& ps) {
+    const std::size_t k = seeds.size();
+    ps.parent.resize(k);
+    std::iota(ps.parent.begin(), ps.parent.end(), 0);
+    ps.head.assign(k, 0);
+    ps.frontier.assign(k, {});
+    ps.members.assign(k, {});
+    visited_.clear();
+    for (std::size_t s = 0; s < k; ++s) {
+      ps.frontier[s].push_back(seeds[s]);
+      ps.members[s].push_back(seeds[s]);
+      mark_[seeds[s]] = static_cast<std::int64_t>(s);
+      visited_.push_back(seeds[s]);
+    }
+    for (;;) {
+      std::size_t running = 0;
+      for (std::size_t s = 0; s < k; ++s) running += ps.running(s);
+      if (running <= 1) break;
+      for (std::size_t s = 0; s < k; ++s) {
+        if (!ps.running(s)) continue;
+        std::int64_t x = ps.frontier[s][ps.head[s]++];
+        for (std::int64_t e = tstart[x]; e < tstart[x + 1]; ++e) {
+          std::int64_t y = tadj[e];
+          if (label[y] != c) continue;
+          const std::size_t me = ps.find(s);  // s may have been merged during this sweep
+          if (mark_[y] < 0) {
+            mark_[y] = static_cast<std::int64_t>(me);
+            visited_.push_back(y);
+            ps.frontier[me].push_back(y);
+            ps.members[me].push_back(y);
+          } else {
+            const std::size_t other = ps.find(static_cast<std::size_t>(mark_[y]));
+            if (me != other) ps.merge(me, other);  // the searches met: one part
+          }
+        }
+      }
+    }
+  }
+
+  // The pores `members` of cluster c become a new cluster (with c's partial pore if it is
+  // among them, and their thresholds in its heap).
+  void split_off(std::int64_t c, const std::vector<std::int64_t>& members) {
+    std::int64_t nc = static_cast<std::int64_t>(clusters.size());
+    clusters.emplace_back();
+    alive.push_back(nc);
+    Cluster& cl = clusters.back();
+    cl.alive = true;
+    cl.size = static_cast<std::int64_t>(members.size());
+    for (auto q : members) {
+      label[q] = nc;
+      if (clusters[c].partial == q) {
+        cl.partial = q;
+        clusters[c].partial = -1;
+      }
+      if (std::isfinite(threshold[q])) cl.heap.emplace(threshold[q], q);
+    }
+    clusters[c].size -= cl.size;
+  }
+
+  // Cluster c lost pore p: split it into its connected parts by a lockstep search from p's
+  // wet neighbours, which stops as soon as one search is left running (the big part keeps
+  // the label; only the smaller parts are visited).
   void relabel(std::int64_t c, std::int64_t p) {
     std::vector<std::int64_t> seeds;
     for (std::int64_t e = tstart[p]; e < tstart[p + 1]; ++e) {
@@ -109,82 +191,19 @@ struct Drying::Impl {
     }
     if (seeds.size() == 1) return;
     const std::size_t k = seeds.size();
-    std::vector<std::size_t> parent(k);
-    std::iota(parent.begin(), parent.end(), 0);
-    auto find = [&](std::size_t a) {
-      while (parent[a] != a) a = parent[a] = parent[parent[a]];
-      return a;
-    };
-    std::vector<std::vector<std::int64_t>> frontier(k), members(k);
-    visited_.clear();
-    for (std::size_t s = 0; s < k; ++s) {
-      frontier[s].push_back(seeds[s]);
-      members[s].push_back(seeds[s]);
-      mark_[seeds[s]] = static_cast<std::int64_t>(s);
-      visited_.push_back(seeds[s]);
-    }
-    std::vector<std::size_t> head(k, 0);
-    for (;;) {
-      std::size_t running = 0;
-      for (std::size_t s = 0; s < k; ++s)
-        if (find(s) == s && head[s] < frontier[s].size()) ++running;
-      if (running <= 1) break;
-      for (std::size_t s = 0; s < k; ++s) {
-        if (find(s) != s || head[s] >= frontier[s].size()) continue;
-        std::int64_t x = frontier[s][head[s]++];
-        for (std::int64_t e = tstart[x]; e < tstart[x + 1]; ++e) {
-          std::int64_t y = tadj[e];
-          if (label[y] != c) continue;
-          const std::size_t me = find(s);  // s may have been merged during this sweep
-          if (mark_[y] < 0) {
-            mark_[y] = static_cast<std::int64_t>(me);
-            visited_.push_back(y);
-            frontier[me].push_back(y);
-            members[me].push_back(y);
-          } else {
-            std::size_t a = me, b = find(static_cast<std::size_t>(mark_[y]));
-            if (a != b) {  // the searches met: one part; merge the smaller into the larger
-              if (members[a].size() < members[b].size()) std::swap(a, b);
-              parent[b] = a;
-              members[a].insert(members[a].end(), members[b].begin(), members[b].end());
-              std::vector<std::int64_t> rest(frontier[b].begin() + static_cast<std::ptrdiff_t>(head[b]), frontier[b].end());
-              frontier[a].insert(frontier[a].end(), rest.begin(), rest.end());
-              members[b].clear();
-              frontier[b].clear();
-              head[b] = 0;
-            }
-          }
-        }
-      }
-    }
-    // finished searches are complete parts; the one still running (or, if none, the
-    // largest) keeps label c
+    PartSearch ps;
+    search_parts(c, seeds, ps);
+    // the search still running (or, if none, the largest part) keeps label c
     std::size_t keep = k;
     for (std::size_t s = 0; s < k; ++s)
-      if (find(s) == s && head[s] < frontier[s].size()) keep = s;
+      if (ps.running(s)) keep = s;
     if (keep == k) {
       std::size_t best = 0;
       for (std::size_t s = 0; s < k; ++s)
-        if (find(s) == s && members[s].size() > best) best = members[s].size(), keep = s;
+        if (ps.find(s) == s && ps.members[s].size() > best) best = ps.members[s].size(), keep = s;
     }
-    for (std::size_t s = 0; s < k; ++s) {
-      if (find(s) != s || s == keep) continue;
-      std::int64_t nc = static_cast<std::int64_t>(clusters.size());
-      clusters.emplace_back();
-      alive.push_back(nc);
-      Cluster& cl = clusters.back();
-      cl.alive = true;
-      cl.size = static_cast<std::int64_t>(members[s].size());
-      for (auto q : members[s]) {
-        label[q] = nc;
-        if (clusters[c].partial == q) {
-          cl.partial = q;
-          clusters[c].partial = -1;
-        }
-        if (std::isfinite(threshold[q])) cl.heap.emplace(threshold[q], q);
-      }
-      clusters[c].size -= cl.size;
-    }
+    for (std::size_t s = 0; s < k; ++s)
+      if (ps.find(s) == s && s != keep) split_off(c, ps.members[s]);
     for (auto q : visited_) mark_[q] = -1;
   }
   // wet pores that touch gas (vapour neighbours or the bulk): the only ones that evaporate
@@ -545,10 +564,10 @@ VapourProblem Drying::vapour_problem() const {
   return vp;
 }
 
-bool Drying::step(JumpRecord& rec) {
-  if (done()) return false;
+// The vapour field for this step: solved afresh, reused (batched), or re-solved near the
+// pores emptied since the last full solve (local).
+void Drying::update_vapour_field() {
   Impl& m = *impl_;
-  const double rho = opt_.liquid_density_kg_m3;
   const int batch = opt_.mode == SolverMode::batched ? opt_.jumps_per_solve
                     : opt_.mode == SolverMode::local  ? opt_.full_solve_every
                                                       : 1;
@@ -566,29 +585,63 @@ bool Drying::step(JumpRecord& rec) {
     m.solver->solve(m.gas, m.u_bulk, m.u);
     m.jumps_since_solve = 0;
   }
-  // evaporation from every wet pore that touches gas; each cluster drains through its entry pore
-  std::size_t keep = 0;  // compact the lists as pores empty and clusters die
-  for (std::int64_t c : m.alive)
-    if (m.clusters[c].alive && m.clusters[c].size > 0) m.alive[keep++] = c;
-  m.alive.resize(keep);
-  if (m.rate.size() < m.clusters.size()) m.rate.resize(m.clusters.size(), 0.0);
-  for (std::int64_t c : m.alive) m.rate[c] = 0.0;
+}
+
+// Evaporation rate of every live cluster, kg/s: the fluxes from its wet pores that touch
+// gas (DESIGN.md section 4, Eq. 2). The live-cluster and interface lists are compacted as
+// pores empty and clusters die.
+void Drying::Impl::cluster_rates() {
+  std::size_t keep = 0;
+  for (std::int64_t c : alive)
+    if (clusters[c].alive && clusters[c].size > 0) alive[keep++] = c;
+  alive.resize(keep);
+  if (rate.size() < clusters.size()) rate.resize(clusters.size(), 0.0);
+  for (std::int64_t c : alive) rate[c] = 0.0;
   keep = 0;
-  for (std::int64_t p : m.interface_list) {
-    if (m.label[p] < 0) {
-      m.in_interface[p] = 0;
+  for (std::int64_t p : interface_list) {
+    if (label[p] < 0) {
+      in_interface[p] = 0;
       continue;
     }
-    m.interface_list[keep++] = p;
-    const double up = m.u[p];  // u* (with Kelvin, that of p's meniscus)
-    double f = m.graph.bulk[p] * (m.u_bulk - up);
-    for (std::int64_t e = m.graph.start[p]; e < m.graph.start[p + 1]; ++e) {
-      std::int64_t j = m.graph.adj[e];
-      if (m.gas[j]) f += m.graph.g[e] * (m.u[j] - up);
+    interface_list[keep++] = p;
+    const double up = u[p];  // u* (with Kelvin, that of p's meniscus)
+    double f = graph.bulk[p] * (u_bulk - up);
+    for (std::int64_t e = graph.start[p]; e < graph.start[p + 1]; ++e) {
+      std::int64_t j = graph.adj[e];
+      if (gas[j]) f += graph.g[e] * (u[j] - up);
     }
-    m.rate[m.label[p]] += f;
+    rate[label[p]] += f;
   }
-  m.interface_list.resize(keep);
+  interface_list.resize(keep);
+}
+
+// Pore p has emptied: it turns to gas, its cluster splits where p held it together, and its
+// wet neighbours gain a meniscus in the throat to p.
+void Drying::Impl::empty_pore(std::int64_t p, bool track_changes) {
+  std::int64_t c = label[p];
+  label[p] = -1;
+  in_interface[p] = 0;
+  threshold[p] = kInf;
+  gas[p] = 1;
+  solver->set_gas(p);
+  if (track_changes) changed.push_back(p);
+  relabel(c, p);
+  for (std::int64_t e = tstart[p]; e < tstart[p + 1]; ++e) {
+    std::int64_t q = tadj[e];
+    if (label[q] >= 0) {
+      lower_threshold(q, tpe[e]);
+      add_interface(q);
+    }
+  }
+}
+
+bool Drying::step(JumpRecord& rec) {
+  if (done()) return false;
+  Impl& m = *impl_;
+  const double rho = opt_.liquid_density_kg_m3;
+  update_vapour_field();
+  m.cluster_rates();
+  // each evaporating cluster drains through its entry pore; the first to empty sets dt
   double dt = kInf;
   std::vector<std::pair<std::int64_t, std::int64_t>> active;  // (cluster, entry pore)
   std::int64_t waiting = 0;
@@ -626,23 +679,7 @@ bool Drying::step(JumpRecord& rec) {
   }
   time_ += dt;
   std::sort(emptied.begin(), emptied.end());
-  for (std::int64_t p : emptied) {
-    std::int64_t c = m.label[p];
-    m.label[p] = -1;
-    m.in_interface[p] = 0;
-    m.threshold[p] = kInf;
-    m.gas[p] = 1;
-    m.solver->set_gas(p);
-    if (opt_.mode == SolverMode::local) m.changed.push_back(p);
-    m.relabel(c, p);
-    for (std::int64_t e = m.tstart[p]; e < m.tstart[p + 1]; ++e) {
-      std::int64_t q = m.tadj[e];
-      if (m.label[q] >= 0) {
-        m.lower_threshold(q, m.tpe[e]);
-        m.add_interface(q);
-      }
-    }
-  }
+  for (std::int64_t p : emptied) m.empty_pore(p, opt_.mode == SolverMode::local);
   if (liquid_total_ < 0) liquid_total_ = 0;  // round-off at the very end
   ++m.jumps_since_solve;
   rec.step += 1;
