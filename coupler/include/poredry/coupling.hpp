@@ -175,8 +175,11 @@ class CoupledDrying {
   // One event; false once the run should stop (stop_reason says why). Collective; the record
   // is filled on rank 0.
   bool advance(EventRecord& rec);
-  // Ask the run to stop after the current event (e.g. on Ctrl-C); rank 0's flag counts.
-  void request_stop(const std::string& reason) { stop_request_ = reason; }
+  // Ends the run after the event just advanced (rank 0; e.g. on Ctrl-C), unless it has ended
+  // already.
+  void stop_now(const std::string& reason) {
+    if (stop_reason_.empty()) stop_reason_ = reason;
+  }
   const std::string& stop_reason() const { return stop_reason_; }  // rank 0
   std::int64_t events_done() const { return event_; }  // on every rank
 
@@ -219,7 +222,7 @@ class CoupledDrying {
   long ramp_left_ = 0;  // steps until the last change of the forces is complete
   std::vector<std::uint8_t> forced_;  // per particle of built_all_: carries a capillary force
   bool warned_one_way_ = false;
-  std::string stop_request_, stop_reason_;
+  std::string stop_reason_;
   Timing timing_;
 
   void build(const ParticleSet& gathered);  // rank 0: network, drying and force model from scratch

@@ -169,6 +169,10 @@ class Drying {
   double liquid_mass() const;       // kg
   double evaporated_mass() const { return evaporated_.value(); }  // kg, integral of the rate
   double initial_liquid_mass() const { return initial_mass_; }
+  // (initial - remaining - evaporated) / initial: 0 to round-off (DESIGN.md's mass invariant)
+  double mass_balance_error() const {
+    return (initial_mass_ - liquid_mass() - evaporated_mass()) / initial_mass_;
+  }
   std::int64_t n_clusters() const;
   std::int64_t n_pores() const { return static_cast<std::int64_t>(net_.n_pores()); }
   std::int64_t n_boundary_nodes() const { return n_bl_; }

@@ -34,53 +34,129 @@ struct DryArgs {
   bool resume = false;
 };
 
+// The scene a run dries: the particles (when a dump is given) and the network, its entry
+// pressures adopted from the network file where it records them.
+struct Scene {
+  ParticleSet particles;
+  Network net;
+};
+
+Scene load_scene(const DryArgs& a, RunConfig& cfg) {
+  Scene sc;
+  if (!a.dump.empty()) sc.particles = read_dump(a.dump);
+  if (a.network.empty()) {
+    sc.net = build_network(sc.particles, cfg.network);
+    return sc;
+  }
+  sc.net = io::read_network_h5(a.network);
+  adopt_network_physics(cfg, sc.net, a.network);
+  if (cfg.entry_pressures_from == "network file")
+    spdlog::info("entry pressures of {}: entry_radius \"{}\", surface tension {} N/m (recorded in the file)",
+                 a.network, to_string(cfg.network.entry_radius), cfg.drying.surface_tension_N_m);
+  else
+    spdlog::warn("{} does not record how its entry pressures were computed (attributes option.entry_radius, "
+                 "option.surface_tension_N_m): they are used as they are; the config's surface tension {} N/m "
+                 "only judges the Kelvin effect (scene analysis)",
+                 a.network, cfg.drying.surface_tension_N_m);
+  return sc;
+}
+
+// The states saved every K jumps (with the capillary forces when asked), gathered in memory
+// and appended to snapshots.h5 at each save.
+class Snapshots {
+ public:
+  Snapshots(const DryArgs& a, const Scene& sc, const Drying& dry)
+      : path_(a.out + "/snapshots.h5"), every_(a.snapshot_every), sc_(sc), dry_(dry) {
+    if (a.forces) forces_ = std::make_unique<CapillaryForceModel>(sc.net, sc.particles);
+  }
+  bool due(std::int64_t step) const { return every_ > 0 && step % every_ == 0; }
+  void take(std::int64_t step) {
+    last_ = step;
+    io::DryingSnapshot s{step, dry_.time(), dry_.saturation(), dry_.liquid_volume(), dry_.cluster_labels(),
+                         dry_.vapour_problem(), {}, {}, {}, {}, {}};
+    if (forces_) {
+      CapillaryForces f = forces_->evaluate(dry_.pore_pressures());
+      s.particle_id = sc_.particles.id;
+      s.particle_force = f.particle;
+      s.wall_force.assign(f.wall.begin(), f.wall.end());
+      s.particle_position = sc_.particles.centre;
+      s.particle_radius = sc_.particles.radius;
+    }
+    pending_.push_back(std::move(s));
+  }
+  void save() {  // the states since the last save, added to the file
+    if (every_ <= 0 || pending_.empty()) return;
+    io::append_snapshots_h5(path_, pending_);
+    pending_.clear();
+  }
+  void finish(std::int64_t step) {  // the final state, if not taken already
+    if (every_ <= 0) return;
+    if (last_ != step) take(step);
+    save();
+  }
+
+ private:
+  std::string path_;
+  int every_;
+  const Scene& sc_;
+  const Drying& dry_;
+  std::unique_ptr<CapillaryForceModel> forces_;
+  std::vector<io::DryingSnapshot> pending_;
+  std::int64_t last_ = -1;
+};
+
+nlohmann::json dry_summary(const Drying& dry, std::int64_t jumps, std::int64_t peak_clusters, double e0,
+                           double wall_s, const std::string& stop_reason) {
+  nlohmann::json j;
+  j["total_drying_time_s"] = dry.time();
+  j["n_pores"] = dry.n_pores();
+  j["n_jumps"] = jumps;
+  j["initial_liquid_mass_kg"] = dry.initial_liquid_mass();
+  j["remaining_liquid_mass_kg"] = dry.liquid_mass();
+  j["evaporated_mass_kg"] = dry.evaporated_mass();
+  j["mass_balance_error"] = dry.mass_balance_error();
+  j["final_saturation"] = dry.saturation();
+  j["peak_clusters"] = peak_clusters;
+  j["free_surface_rate_kg_s"] = e0;
+  j["wall_time_s"] = wall_s;
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  j["peak_memory_mib"] = usage.ru_maxrss / 1024.0;
+  j["stop_reason"] = stop_reason;
+  return j;
+}
+
 int run_dry(const DryArgs& a, MPI_Comm comm) {
   if (!is_root(comm)) return 0;
   if (a.dump.empty() == a.network.empty()) throw Error("give either a DUMP file or --network net.h5 (one of them)");
+  if (a.forces && a.snapshot_every <= 0) throw Error("--forces saves forces at every snapshot: add --snapshot-every K");
+  if (a.forces && a.dump.empty())
+    throw Error("--forces needs the particles: give the DUMP (the network is built from it) instead of --network");
   RunConfig cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
-  namespace fs = std::filesystem;
-  std::error_code ec;
   const OutputFolder folder(a.out, {a.dump, a.network, a.config});
   auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
 
-  if (a.forces && a.snapshot_every <= 0) throw Error("--forces saves forces at every snapshot: add --snapshot-every K");
-  if (a.forces && a.dump.empty())
-    throw Error("--forces needs the particles: give the DUMP (the network is built from it) instead of --network");
-  ParticleSet particles;
-  if (!a.dump.empty()) particles = read_dump(a.dump);
-  Network net = a.network.empty() ? build_network(particles, cfg.network) : io::read_network_h5(a.network);
-  if (!a.network.empty()) {
-    adopt_network_physics(cfg, net, a.network);
-    if (cfg.entry_pressures_from == "network file")
-      spdlog::info("entry pressures of {}: entry_radius \"{}\", surface tension {} N/m (recorded in the file)",
-                   a.network, to_string(cfg.network.entry_radius), cfg.drying.surface_tension_N_m);
-    else
-      spdlog::warn("{} does not record how its entry pressures were computed (attributes option.entry_radius, "
-                   "option.surface_tension_N_m): they are used as they are; the config's surface tension {} N/m "
-                   "only judges the Kelvin effect (scene analysis)",
-                   a.network, cfg.drying.surface_tension_N_m);
-  }
-  Drying dry(net, cfg.drying);
+  const Scene sc = load_scene(a, cfg);
+  Drying dry(sc.net, cfg.drying);
   const double e0 = dry.free_surface_rate();
   spdlog::info("drying {} pores ({} boundary-layer nodes), initial liquid {:.4g} kg, solver {}, free-surface rate "
                "E0 = {:.4g} kg/s",
                dry.n_pores(), dry.n_boundary_nodes(), dry.initial_liquid_mass(), to_string(cfg.drying.mode), e0);
 
-  const std::string csv_path = a.out + "/drying.csv";
-  const std::string csv_tmp = csv_path + ".tmp";
+  const std::string csv_path = a.out + "/drying.csv", csv_tmp = csv_path + ".tmp";
   const std::string ckpt_path = a.out + "/checkpoint.h5";
   double volume_sum = 0;
-  for (double v : net.pore_volume) volume_sum += v;
+  for (double v : sc.net.pore_volume) volume_sum += v;
   JumpRecord rec;
   std::int64_t peak_clusters = dry.n_clusters();
-  const std::string snaps_path = a.out + "/snapshots.h5";
   if (!a.resume) {  // a checkpoint or states of an earlier run in this folder are not ours
-    fs::remove(ckpt_path, ec);
-    fs::remove(snaps_path, ec);
+    std::error_code ec;
+    std::filesystem::remove(ckpt_path, ec);
+    std::filesystem::remove(a.out + "/snapshots.h5", ec);
   }
   nlohmann::json options = drying_options_json(cfg, dry.options());
-  options["network_fingerprint"] = net.fingerprint();
+  options["network_fingerprint"] = sc.net.fingerprint();
   if (a.resume) {
     io::DryingCheckpoint c = io::read_checkpoint_h5(ckpt_path);
     if (c.n_pores != dry.n_pores() || std::abs(c.pore_volume_sum - volume_sum) > 1e-12 * volume_sum)
@@ -105,31 +181,8 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     io::write_checkpoint_h5(ckpt_path, {rec.step, peak_clusters, dry.n_pores(), volume_sum, options.dump(),
                                         dry.state()});
   };
-
-  std::vector<io::DryingSnapshot> snaps;
-  std::unique_ptr<CapillaryForceModel> forces;
-  if (a.forces) forces = std::make_unique<CapillaryForceModel>(net, particles);
-  std::int64_t last_snapshot = -1;
-  auto snapshot = [&](std::int64_t step) {
-    last_snapshot = step;
-    io::DryingSnapshot s{step, dry.time(), dry.saturation(), dry.liquid_volume(), dry.cluster_labels(),
-                         dry.vapour_problem(), {}, {}, {}, {}, {}};
-    if (a.forces) {
-      CapillaryForces f = forces->evaluate(dry.pore_pressures());
-      s.particle_id = particles.id;
-      s.particle_force = f.particle;
-      s.wall_force.assign(f.wall.begin(), f.wall.end());
-      s.particle_position = particles.centre;
-      s.particle_radius = particles.radius;
-    }
-    snaps.push_back(std::move(s));
-  };
-  if (a.snapshot_every > 0 && !a.resume) snapshot(0);
-  auto save_snapshots = [&] {  // the states since the last save, added to the file
-    if (a.snapshot_every <= 0 || snaps.empty()) return;
-    io::append_snapshots_h5(snaps_path, snaps);
-    snaps.clear();
-  };
+  Snapshots snaps(a, sc, dry);
+  if (!a.resume && snaps.due(0)) snaps.take(0);
 
   catch_stop_signals();
   double last_report = 0;
@@ -139,9 +192,9 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     csv.write(fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{}\n", rec.step, rec.time_s, rec.saturation,
                           rec.evaporation_rate_kg_s, rec.evaporation_rate_kg_s / e0, rec.n_clusters, rec.emptied_pore,
                           rec.n_emptied));
-    if (a.snapshot_every > 0 && rec.step % a.snapshot_every == 0) snapshot(rec.step);
+    if (snaps.due(rec.step)) snaps.take(rec.step);
     if (a.checkpoint_every > 0 && rec.step % a.checkpoint_every == 0) {
-      save_snapshots();  // the states so far are on disk with the checkpoint
+      snaps.save();  // the states so far are on disk with the checkpoint
       checkpoint();
     }
     double now = elapsed();
@@ -160,35 +213,16 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   if (interrupted || a.checkpoint_every > 0) checkpoint();  // --resume continues from here
   csv.close();
   rename_file(csv_tmp, csv_path);
-  if (a.snapshot_every > 0) {
-    if (last_snapshot != rec.step) snapshot(rec.step);
-    save_snapshots();
-  }
-  const double remaining = dry.liquid_mass();
-  const double balance = (dry.initial_liquid_mass() - remaining - dry.evaporated_mass()) / dry.initial_liquid_mass();
-  nlohmann::json j;
-  j["total_drying_time_s"] = dry.time();
-  j["n_pores"] = dry.n_pores();
-  j["n_jumps"] = rec.step;
-  j["initial_liquid_mass_kg"] = dry.initial_liquid_mass();
-  j["remaining_liquid_mass_kg"] = remaining;
-  j["evaporated_mass_kg"] = dry.evaporated_mass();
-  j["mass_balance_error"] = balance;
-  j["final_saturation"] = dry.saturation();
-  j["peak_clusters"] = peak_clusters;
-  j["free_surface_rate_kg_s"] = e0;
-  j["wall_time_s"] = elapsed();
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  j["peak_memory_mib"] = usage.ru_maxrss / 1024.0;
-  j["stop_reason"] = interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached";
+  snaps.finish(rec.step);
+  nlohmann::json j = dry_summary(dry, rec.step, peak_clusters, e0, elapsed(),
+                                 interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached");
   j["options"] = options;
   if (a.resume) j["resumed"] = true;
   io::write_json_atomic(a.out + "/summary.json", j);
   spdlog::info("{}: {} jumps, drying time {:.4g} s, saturation {:.4f}, peak {} clusters, mass balance error {:.2e}, "
                "wall {:.2f} s ({:.0f} jumps/s)",
-               j["stop_reason"].get<std::string>(), rec.step, dry.time(), dry.saturation(), peak_clusters, balance,
-               elapsed(), rec.step / std::max(elapsed(), 1e-9));
+               j["stop_reason"].get<std::string>(), rec.step, dry.time(), dry.saturation(), peak_clusters,
+               j["mass_balance_error"].get<double>(), elapsed(), rec.step / std::max(elapsed(), 1e-9));
   spdlog::info("drying curve: {}; summary: {}/summary.json{}", csv_path, a.out,
                a.snapshot_every > 0 ? fmt::format("; snapshots: {}/snapshots.h5", a.out) : "");
   return interrupted ? 128 + signal : 0;

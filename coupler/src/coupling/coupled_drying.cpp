@@ -242,8 +242,7 @@ bool CoupledDrying::advance(EventRecord& rec) {
     JumpRecord jr;
     for (int k = 0; k < opt_.jumps_per_event && dry_->step(jr); ++k) ++jumps_;
     timing_.drying += now_s() - t;
-    if (!stop_request_.empty()) stop_reason_ = stop_request_;
-    else if (dry_->done()) stop_reason_ = dry_->stop_reason();
+    if (dry_->done()) stop_reason_ = dry_->stop_reason();
     else if (dry_->saturation() <= opt_.end_saturation) stop_reason_ = "end_saturation reached";
     else if (opt_.end_time_s > 0 && dry_->time() >= opt_.end_time_s) stop_reason_ = "end_time_s reached";
     else if (opt_.max_events > 0 && event_ + 1 >= opt_.max_events) stop_reason_ = "max_events reached";
