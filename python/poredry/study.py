@@ -49,7 +49,7 @@ from . import load_network, load_run, plateau_rate, semi_constant_rate_end, surf
 ROOT = Path(__file__).resolve().parents[2]
 STUDY_KEYS = {"out", "particles", "seed", "radius_m", "solid_fraction", "config", "name", "replicates"}
 SCENE_KEYS = {"name", "preset", "dump", "particles", "seed", "radius_m", "solid_fraction", "config", "replicates"}
-PRESETS = ("mono", "bi30", "bi70", "poly")
+DEFAULT_BIN = os.environ.get("POREDRY_BIN", str(ROOT / "build" / "poredry"))
 COLUMNS = ["scene", "group", "replicate", "status", "preset", "particles", "seed", "porosity", "n_pores", "n_throats",
            "surface_pores", "total_drying_time_s", "plateau_rate_normalised", "saturation_end_of_semi_constant_rate",
            "saturation_surface_drop", "initial_rate_normalised", "n_jumps", "peak_clusters", "final_saturation",
@@ -63,10 +63,20 @@ class StudyError(Exception):
     """A study file that cannot be run; the message names the file and key."""
 
 
-def default_study():
+def presets(bin=DEFAULT_BIN):
+    """The preset names `poredry pack` knows (its --presets list: the C++ table is the one source)."""
+    try:
+        out = subprocess.run([str(bin), "pack", "--presets"], capture_output=True, text=True, check=True,
+                             env=_child_env()).stdout
+    except (OSError, subprocess.CalledProcessError) as e:
+        raise StudyError(f"{bin}: cannot list the presets ({e}); build it: bash scripts/setup.sh, or pass --bin") from None
+    return tuple(line.split()[0] for line in out.splitlines() if line.strip())
+
+
+def default_study(preset_names):
     """The paper's four aggregates at 2,000 particles each, three packings each (seeds 1-3)."""
     return {"study": {"out": "runs/study", "particles": 2000, "seed": 1, "replicates": 3},
-            "scene": [{"name": p, "preset": p} for p in PRESETS]}
+            "scene": [{"name": p, "preset": p} for p in preset_names]}
 
 
 def _check_keys(table, allowed, where):
@@ -77,14 +87,16 @@ def _check_keys(table, allowed, where):
                              f"; allowed keys: {', '.join(sorted(allowed))}"))
 
 
-def read_study(path=None):
+def read_study(path=None, bin=DEFAULT_BIN):
     """Reads and validates a study file (TOML); returns (study options, list of scenes).
 
     Every scene gets the [study] values it does not set itself; paths (config, dump) are
-    resolved relative to the study file. Raises StudyError naming the file and key.
+    resolved relative to the study file; presets are checked against those of `bin`.
+    Raises StudyError naming the file and key.
     """
+    known = presets(bin)
     if path is None:
-        doc, base, where = default_study(), Path.cwd(), "default study"
+        doc, base, where = default_study(known), Path.cwd(), "default study"
     else:
         path = Path(path)
         try:
@@ -115,10 +127,10 @@ def read_study(path=None):
         names.add(s["name"])
         if ("preset" in s) == ("dump" in s):
             raise StudyError(f"{w} ('{s['name']}'): give exactly one of 'preset' (pack a new aggregate) or 'dump'")
-        if "preset" in s and s["preset"] not in PRESETS:
-            hint = difflib.get_close_matches(str(s["preset"]), PRESETS, n=1)
+        if "preset" in s and s["preset"] not in known:
+            hint = difflib.get_close_matches(str(s["preset"]), known, n=1)
             raise StudyError(f"{w}: unknown preset '{s['preset']}'" + (f"; did you mean '{hint[0]}'?" if hint else
-                             f"; presets: {', '.join(PRESETS)}"))
+                             f"; presets: {', '.join(known)}"))
         for key in ("particles", "seed", "replicates"):
             if key in s and (not isinstance(s[key], int) or isinstance(s[key], bool) or s[key] < (0 if key == "seed" else 1)):
                 raise StudyError(f"{w}: '{key}' must be a {'non-negative' if key == 'seed' else 'positive'} integer, got {s[key]!r}")
@@ -359,7 +371,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("study", nargs="?", help="study file (TOML); default: the paper's four aggregates")
     ap.add_argument("--out", help="output folder (overrides [study] out)")
-    ap.add_argument("--bin", default=os.environ.get("POREDRY_BIN", str(ROOT / "build" / "poredry")),
+    ap.add_argument("--bin", default=DEFAULT_BIN,
                     help="the poredry executable")
     args = ap.parse_args(argv)
     from mpi4py import MPI
@@ -370,9 +382,9 @@ def main(argv=None):
     study = scenes = None
     if rank == 0:
         try:
-            study, scenes = read_study(args.study)
             if not Path(args.bin).exists():
                 raise StudyError(f"{args.bin}: no poredry executable (build it: bash scripts/setup.sh, or pass --bin)")
+            study, scenes = read_study(args.study, args.bin)
         except StudyError as e:
             error = str(e)
     error = comm.bcast(error, root=0)

@@ -55,6 +55,13 @@ def test_preset_counts_sizes_and_fractions(tmp_path, preset):
     g = 9.81 * 2500 * s["solid_fraction"] * (box[2][1] - box[2][0])  # hydrostatic weight at the bottom
     assert 0.05 * g < s["pressure_Pa"] < g  # the mean over the height: about half the bottom's
     assert s["mean_overlap"] < 0.01
+    # the contact model the coupled runs continue with is the one the packing was made with
+    settings = dict(line.split()[1:4:2] for line in (out / "dem_settings.in").read_text().splitlines()
+                    if line.startswith("variable "))
+    m = s["dem_material"]
+    assert {k: float(settings[k]) for k in ("youngs", "poisson", "restitution", "friction", "rolling_friction")} == \
+        {"youngs": m["youngs_Pa"], "poisson": m["poisson"], "restitution": m["restitution"],
+         "friction": m["friction"], "rolling_friction": m["rolling_friction"]}
     # all inside the box
     for axis, (lo, hi) in zip("xyz", box):
         assert all(lo <= v <= hi for v in atoms[axis])

@@ -62,6 +62,7 @@ dump = "{FIXTURES / 'free_particles.in'}"
 
 
 def test_default_study_is_the_four_paper_aggregates():
+    assert study.presets() == ("mono", "bi30", "bi70", "poly")  # from `poredry pack --presets`
     options, scenes = study.read_study(None)
     assert [s["preset"] for s in scenes] == [p for p in ["mono", "bi30", "bi70", "poly"] for _ in range(3)]
     assert [s["name"] for s in scenes[:3]] == ["mono/r1", "mono/r2", "mono/r3"]

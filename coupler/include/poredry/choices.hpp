@@ -26,11 +26,18 @@ std::string choice_names(const std::array<Choice<E>, N>& table) {
   return out;
 }
 
+// The entry named `name`, or nullptr.
+template <class E, std::size_t N>
+const Choice<E>* find_choice(const std::array<Choice<E>, N>& table, const std::string& name) {
+  for (const auto& c : table)
+    if (name == c.name) return &c;
+  return nullptr;
+}
+
 // The value named `name`; unknown: an Error "WHAT "name": use "a", "b" or "c"".
 template <class E, std::size_t N>
 E parse_choice(const std::array<Choice<E>, N>& table, const std::string& name, const std::string& what) {
-  for (const auto& c : table)
-    if (name == c.name) return c.value;
+  if (const auto* c = find_choice(table, name)) return c->value;
   throw Error(fmt::format("{} \"{}\" is unknown: use {}", what, name, choice_names(table)));
 }
 

@@ -154,7 +154,7 @@ struct CouplingState {
 
 // What the loop needs to know of the DEM's material and relaxation.
 struct DemParameters {
-  double youngs_Pa = 1e7, poisson = 0.3;  // contact model (for the mean contact force)
+  DemMaterial material;  // contact model (for the mean contact force)
   double kinetic_energy_threshold_J = 0;  // quasi-static: an event's relaxation ends below this
 };
 

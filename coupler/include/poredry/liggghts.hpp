@@ -21,8 +21,11 @@ struct PackingRun {
   std::string out_dir;       // where the dump, restart and log go
   SizeDistribution distribution;
   std::int64_t particles = 2000;
-  double box_edge = 0;       // m, cube
+  // the cubic box holds the particles at this solid fraction (before compaction): its edge
+  // is (N <V> / phi)^(1/3)
+  double target_solid_fraction = 0.62;
   double density = 2500;     // kg/m^3
+  DemMaterial material;
   int seed = 1;
   bool screen = true;        // LIGGGHTS' own screen output (thermo, [pack] lines)
   // the compaction ends when the relaxed packing carries this pressure (pair virial), Pa
@@ -46,7 +49,14 @@ struct PackingOutcome {
   double compacted_pressure_Pa = 0, compacted_contacts_per_particle = 0;
   double pressure_Pa = 0, contacts_per_particle = 0;
   double growth_factor = 1;  // the radii at the end of the compaction over the target radii
+  double box_edge = 0;       // m
+  // the compaction ended on its pressure criterion: a relaxed packing that carries the
+  // target load is solid-like (contacts per particle are reported beside it)
+  bool jammed = false;
 };
+
+// The cube edge that holds `particles` of `distribution` at solid fraction phi, m.
+double packing_box_edge(const SizeDistribution& distribution, std::int64_t particles, double solid_fraction);
 
 // Runs on every rank of `comm` (LIGGGHTS' own domain decomposition). Throws poredry::Error
 // for what can be checked before LIGGGHTS starts; a LIGGGHTS ERROR ends the program.

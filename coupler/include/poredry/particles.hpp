@@ -59,6 +59,24 @@ struct SizeDistribution {
 //   poly  uniform by number on [r_min, 3 r_min], 21 equally spaced classes
 SizeDistribution preset_distribution(const std::string& preset, double volume_equivalent_radius);
 std::vector<std::string> preset_names();
+// One line per preset: its name and its distribution in words (`poredry pack --presets`).
+std::string preset_descriptions();
+
+// The grains' contact model in the DEM (Hertz-Mindlin with the cdt rolling friction of
+// LIGGGHTS' gran hertz/history): `poredry pack` gives it to its script and records it in
+// dem_settings.in, which the coupled runs' scripts include; the coupling reads E and nu back
+// from the script for the mean contact force.
+struct DemMaterial {
+  // Soft next to glass (63 GPa), for the time step; stiff enough that the capillary load
+  // (~10 kPa) strains the packing by ~0.5 % (Hertz: strain ~ (p / E)^(2/3)) and the grains
+  // do not rearrange much under it
+  double youngs_Pa = 1.0e8;
+  double poisson = 0.3;
+  double restitution = 0.3;
+  double friction_compaction = 0.1;  // sliding friction while compacting (dense random packing)
+  double friction = 0.5;             // of the released packing (glass beads)
+  double rolling_friction = 0.1;
+};
 
 }  // namespace poredry
 

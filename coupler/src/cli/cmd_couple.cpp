@@ -130,8 +130,8 @@ io::DryingCheckpoint prepare_output(const CoupleArgs& a, std::unique_ptr<OutputF
 DemParameters dem_parameters(LiggghtsSession& dem) {
   DemParameters par;
   const double youngs = dem.variable("youngs"), poisson = dem.variable("poisson"), ke = dem.variable("ke_threshold");
-  if (std::isfinite(youngs)) par.youngs_Pa = youngs;
-  if (std::isfinite(poisson)) par.poisson = poisson;
+  if (std::isfinite(youngs)) par.material.youngs_Pa = youngs;
+  if (std::isfinite(poisson)) par.material.poisson = poisson;
   if (std::isfinite(ke)) par.kinetic_energy_threshold_J = ke;
   return par;
 }

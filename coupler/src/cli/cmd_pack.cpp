@@ -31,6 +31,7 @@ struct PackArgs {
   std::string out = "pack";
   std::string script;
   bool quiet = false;
+  bool list_presets = false;
 };
 
 std::string default_script() {
@@ -40,33 +41,41 @@ std::string default_script() {
 
 int run_pack(const PackArgs& a, MPI_Comm comm) {
   const bool root = is_root(comm);
+  if (a.list_presets) {
+    if (root) std::fputs(preset_descriptions().c_str(), stdout);
+    return 0;
+  }
   auto t0 = std::chrono::steady_clock::now();
-  SizeDistribution dist = preset_distribution(a.preset, a.radius);
+  if (!(a.radius > 0) || !std::isfinite(a.radius))
+    throw Error(fmt::format("--radius {} m: the radius must be a positive length in metres", a.radius));
   if (!(a.solid_fraction > 0.3 && a.solid_fraction < 0.74))
     throw Error(fmt::format("--solid-fraction {}: choose a target between 0.3 and 0.74 (random packings jam near 0.62)",
                             a.solid_fraction));
-  if (!(a.density > 0)) throw Error(fmt::format("--density {}: must be positive (kg/m^3)", a.density));
-  PackingRun run;
-  run.script = a.script.empty() ? default_script() : a.script;
-  run.out_dir = a.out;
-  run.distribution = dist;
-  run.particles = a.particles;
-  run.box_edge = std::cbrt(static_cast<double>(a.particles) * dist.mean_volume() / a.solid_fraction);
-  run.density = a.density;
-  run.seed = a.seed;
-  run.screen = !a.quiet;
+  if (!(a.density > 0) || !std::isfinite(a.density))
+    throw Error(fmt::format("--density {}: must be positive (kg/m^3)", a.density));
   if (!(a.pressure > 0 && std::isfinite(a.pressure)))
     throw Error(fmt::format("--pressure {}: the confining pressure that ends the compaction must be positive (Pa)",
                             a.pressure));
   if (!(a.gravity >= 0 && std::isfinite(a.gravity)))
     throw Error(fmt::format("--gravity {}: must be a finite number >= 0 (m/s^2, along -z)", a.gravity));
+  SizeDistribution dist = preset_distribution(a.preset, a.radius);
+  PackingRun run;
+  run.script = a.script.empty() ? default_script() : a.script;
+  run.out_dir = a.out;
+  run.distribution = dist;
+  run.particles = a.particles;
+  run.target_solid_fraction = a.solid_fraction;
+  run.density = a.density;
+  run.seed = a.seed;
+  run.screen = !a.quiet;
   run.target_pressure_Pa = a.pressure;
   run.gravity_m_s2 = a.gravity;
   int nranks = 1;
   MPI_Comm_size(comm, &nranks);
   spdlog::info("packing preset '{}': {} particles, radii {:.4g}-{:.4g} m, box {:.4g} m, target solid fraction {}, "
                "{} rank(s)",
-               a.preset, a.particles, dist.classes.front().radius, dist.classes.back().radius, run.box_edge,
+               a.preset, a.particles, dist.classes.front().radius, dist.classes.back().radius,
+               packing_box_edge(dist, run.particles, run.target_solid_fraction),
                a.solid_fraction, nranks);
   PackingOutcome res = run_packing(run, comm);
   double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -88,9 +97,7 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   j["target_coarse_volume_fraction"] = dist.volume_fraction_of_type(1);
   j["contacts_per_particle"] = st.contacts_per_particle;
   j["particles_outside_box"] = st.outside_box;  // 0 for a contained packing (walls on every side)
-  // jammed: the compaction ended on its pressure criterion (a relaxed packing that carries a
-  // load is solid-like); particle-particle contacts per particle are reported beside it
-  const bool jammed = res.compacted_pressure_Pa >= a.pressure;
+  const bool jammed = res.jammed;
   j["jammed"] = jammed;
   j["target_pressure_Pa"] = a.pressure;
   j["compacted_pressure_Pa"] = res.compacted_pressure_Pa;
@@ -108,6 +115,10 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   j["seed"] = a.seed;
   j["mpi_ranks"] = nranks;
   j["density_kg_m3"] = a.density;
+  const DemMaterial& m = run.material;
+  j["dem_material"] = {{"youngs_Pa", m.youngs_Pa},     {"poisson", m.poisson},
+                       {"restitution", m.restitution}, {"friction", m.friction},
+                       {"friction_compaction", m.friction_compaction}, {"rolling_friction", m.rolling_friction}};
   j["wall_time_s"] = wall;
   j["dump"] = std::filesystem::path(res.dump_path).filename().string();
   j["restart"] = std::filesystem::path(res.restart_path).filename().string();
@@ -161,6 +172,7 @@ Command add_pack(CLI::App& app) {
   sub->add_option("--out", args->out, "output folder")->capture_default_str();
   sub->add_option("--script", args->script, "LIGGGHTS packing script (default: liggghts_inputs/pack.in)");
   sub->add_flag("--quiet", args->quiet, "no LIGGGHTS screen output");
+  sub->add_flag("--presets", args->list_presets, "print the presets, one per line (name, then its distribution), and exit");
   return [args](MPI_Comm comm) { return run_pack(*args, comm); };
 }
 

@@ -169,7 +169,7 @@ void CoupledDrying::finish_start(const ParticleSet& gathered) {
   double rmin = HUGE_VAL;
   for (double r : gathered.radius) rmin = std::min(rmin, r);
   rebuild_tolerance_m_ = opt_.rebuild_displacement * rmin;
-  initial_bulk_ = packing_mechanics(initial_, dem_par_.youngs_Pa, dem_par_.poisson).bulk_volume_m3;
+  initial_bulk_ = packing_mechanics(initial_, dem_par_.material.youngs_Pa, dem_par_.material.poisson).bulk_volume_m3;
 }
 
 void CoupledDrying::set_up() {
@@ -280,7 +280,7 @@ bool CoupledDrying::advance(EventRecord& rec) {
     rec.max_displacement_m = max_displacement(current_, now);
     rec.displacement_since_build_m = max_displacement(built_all_, now);
     current_ = now;
-    rec.mechanics = packing_mechanics(now, dem_par_.youngs_Pa, dem_par_.poisson);
+    rec.mechanics = packing_mechanics(now, dem_par_.material.youngs_Pa, dem_par_.material.poisson);
     rec.volumetric_strain = initial_bulk_ > 0 ? rec.mechanics.bulk_volume_m3 / initial_bulk_ - 1.0 : 0.0;
     if (!opt_.two_way && rec.displacement_since_build_m > rebuild_tolerance_m_ && !warned_one_way_) {
       warned_one_way_ = true;

@@ -74,8 +74,7 @@ std::string as_string(const toml::node& n, const std::string& where) {
 template <class E, std::size_t N>
 E choice(const std::array<Choice<E>, N>& table, const toml::node& n, const std::string& where) {
   const std::string s = as_string(n, where);
-  for (const auto& c : table)
-    if (s == c.name) return c.value;
+  if (const auto* c = find_choice(table, s)) return c->value;
   throw Error(fmt::format("{} = \"{}\": use {}", where, s, choice_names(table)));
 }
 

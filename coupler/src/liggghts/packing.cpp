@@ -54,14 +54,35 @@ std::string distribution_include(const PackingRun& run, double growth, int seed)
 
 }  // namespace
 
+double packing_box_edge(const SizeDistribution& distribution, std::int64_t particles, double solid_fraction) {
+  return std::cbrt(static_cast<double>(particles) * distribution.mean_volume() / solid_fraction);
+}
+
 PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   int rank = 0;
   MPI_Comm_rank(comm, &rank);
   namespace fs = std::filesystem;
   if (!fs::exists(run.script))
     throw Error(fmt::format("{}: the LIGGGHTS packing script does not exist", run.script));
-  if (run.particles < 4) throw Error(fmt::format("--particles {}: a packing needs at least 4 particles", run.particles));
-  if (!(run.box_edge > 0)) throw Error("the box edge must be positive");
+  if (run.particles < 4) throw Error(fmt::format("{} particles: a packing needs at least 4", run.particles));
+  if (!(run.target_solid_fraction > 0.3 && run.target_solid_fraction < 0.74))
+    throw Error(fmt::format("target solid fraction {}: choose one between 0.3 and 0.74 (random packings jam near 0.62)",
+                            run.target_solid_fraction));
+  if (!(run.density > 0 && std::isfinite(run.density)))
+    throw Error(fmt::format("particle density {}: must be positive (kg/m^3)", run.density));
+  if (!(run.target_pressure_Pa > 0 && std::isfinite(run.target_pressure_Pa)))
+    throw Error(fmt::format("target pressure {}: the confining pressure that ends the compaction must be positive (Pa)",
+                            run.target_pressure_Pa));
+  if (!(run.gravity_m_s2 >= 0 && std::isfinite(run.gravity_m_s2)))
+    throw Error(fmt::format("gravity {}: must be a finite number >= 0 (m/s^2, along -z)", run.gravity_m_s2));
+  const DemMaterial& mat = run.material;
+  if (!(mat.youngs_Pa > 0 && mat.poisson > -1 && mat.poisson < 0.5 && mat.restitution > 0 && mat.restitution <= 1 &&
+        mat.friction >= 0 && mat.friction_compaction >= 0 && mat.rolling_friction >= 0))
+    throw Error(fmt::format("DEM material E {} Pa, nu {}, restitution {}, friction {} / {} (compaction), rolling "
+                            "friction {}: E > 0, -1 < nu < 0.5, 0 < restitution <= 1, frictions >= 0",
+                            mat.youngs_Pa, mat.poisson, mat.restitution, mat.friction, mat.friction_compaction,
+                            mat.rolling_friction));
+  const double box_edge = packing_box_edge(run.distribution, run.particles, run.target_solid_fraction);
   if (rank == 0) {
     std::error_code ec;
     fs::create_directories(run.out_dir, ec);
@@ -72,10 +93,7 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   // Inserted at 1/growth of the final radii: solid fraction ~ target / growth^3 ~ 8 %,
   // loose enough for insert/pack to place every particle without contacts.
   const double growth = 2.0;
-  // Soft next to glass (63 GPa), for the time step; stiff enough that the capillary load
-  // (~10 kPa) strains the packing by ~0.5 % (Hertz: strain ~ (p / E)^(2/3)) and the grains do
-  // not rearrange much under it
-  const double youngs = 1.0e8, poisson = 0.3;
+  const double youngs = mat.youngs_Pa, poisson = mat.poisson;
   double rmin = 1e300, mean_mass = 0;
   for (const auto& c : run.distribution.classes) {
     rmin = std::min(rmin, c.radius);
@@ -122,12 +140,16 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
       {"out", run.out_dir},
       {"distribution", dist_path},
       {"N", std::to_string(run.particles)},
-      {"L", fmt::format("{:.17g}", run.box_edge)},
+      {"L", fmt::format("{:.17g}", box_edge)},
       {"growth", fmt::format("{:.17g}", growth)},
       {"seed", std::to_string(seed)},
       {"dt", fmt::format("{:.6g}", dt)},
       {"youngs", fmt::format("{:.6g}", youngs)},
       {"poisson", fmt::format("{:.6g}", poisson)},
+      {"restitution", fmt::format("{:.6g}", mat.restitution)},
+      {"friction", fmt::format("{:.6g}", mat.friction)},
+      {"friction_compaction", fmt::format("{:.6g}", mat.friction_compaction)},
+      {"rolling_friction", fmt::format("{:.6g}", mat.rolling_friction)},
       {"damping", fmt::format("{:.6g}", damping)},
       {"coupling_damping", fmt::format("{:.6g}", coupling_damping)},
       {"ke_threshold", fmt::format("{:.6g}", ke_threshold)},
@@ -139,9 +161,9 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   if (rank == 0) {  // the contact model and time step, for scripts that continue from the restart
     std::ofstream f(run.out_dir + "/dem_settings.in");
     f << "# written by poredry pack: the DEM settings the packing was made with\n";
-    for (const char* k : {"dt", "youngs", "poisson", "damping", "coupling_damping", "skin", "ke_threshold", "gravity"})
+    for (const char* k : {"dt", "youngs", "poisson", "restitution", "friction", "rolling_friction", "damping",
+                          "coupling_damping", "skin", "ke_threshold", "gravity"})
       f << fmt::format("variable {} index {}\n", k, vars[k]);
-    f << "variable restitution index 0.3\nvariable friction index 0.5\nvariable rolling_friction index 0.1\n";
   }
   for (const auto& [k, v] : vars) {
     std::string cmd = fmt::format("variable {} index \"{}\"", k, v);
@@ -174,6 +196,8 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   if (auto* step = static_cast<long*>(lammps_extract_global(lmp, const_cast<char*>("ntimestep")))) out.steps = *step;
   liggghts_detail::unwatch_log();
   out.ke_threshold = ke_threshold;
+  out.box_edge = box_edge;
+  out.jammed = out.compacted_pressure_Pa >= run.target_pressure_Pa;
   return out;
 }
 

@@ -22,6 +22,13 @@ double SizeDistribution::volume_fraction_of_type(int t) const {
 
 std::vector<std::string> preset_names() { return {"mono", "bi30", "bi70", "poly"}; }
 
+std::string preset_descriptions() {
+  return "mono  one radius r_v\n"
+         "bi30  coarse:fine radius 2:1, coarse particles 30 % of the solid volume\n"
+         "bi70  coarse:fine radius 2:1, coarse particles 70 % of the solid volume\n"
+         "poly  uniform by number on [r_min, 3 r_min], 21 equally spaced classes\n";
+}
+
 namespace {
 
 // Rescales all radii so that the mean particle volume is (4/3) pi rv^3.
@@ -36,7 +43,7 @@ void scale_to_volume_equivalent(SizeDistribution& d, double rv) {
 
 SizeDistribution preset_distribution(const std::string& preset, double rv) {
   if (!(rv > 0) || !std::isfinite(rv))
-    throw Error(fmt::format("--radius {} m: the radius must be a positive length in metres", rv));
+    throw Error(fmt::format("volume-equivalent radius {} m: must be a positive length in metres", rv));
   SizeDistribution d;
   d.preset = preset;
   if (preset == "mono") {
