@@ -158,6 +158,10 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   nlohmann::json options = drying_options_json(cfg, dry.options());
   options["network_fingerprint"] = sc.net.fingerprint();
   if (a.resume) {
+    if (!std::filesystem::exists(ckpt_path))
+      throw Error(fmt::format("{}: no checkpoint to resume from (run with --checkpoint-every K, or stop a run with "
+                              "Ctrl-C, first)",
+                              ckpt_path));
     io::DryingCheckpoint c = io::read_checkpoint_h5(ckpt_path);
     if (c.n_pores != dry.n_pores() || std::abs(c.pore_volume_sum - volume_sum) > 1e-12 * volume_sum)
       throw Error(fmt::format("{}: written for a network of {} pores (volume {:.6g} m^3), this one has {} ({:.6g} m^3): "

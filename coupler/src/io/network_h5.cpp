@@ -510,7 +510,7 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
   QuietHdf5 quiet;
   require_regular_file(path, "checkpoint file");
   H5Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
-  if (file < 0) throw Error(fmt::format("{}: no checkpoint to resume from (run with --checkpoint-every K first)", path));
+  if (file < 0) throw Error(fmt::format("{}: not an HDF5 file (or it does not exist): no checkpoint to read", path));
   Reader rd{file, path};
   auto need = [&](const char* name) {
     if (H5Aexists(file, name) <= 0) throw Error(fmt::format("{}: attribute '{}' missing: not a poredry checkpoint", path, name));
