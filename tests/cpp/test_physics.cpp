@@ -261,3 +261,73 @@ TEST(Checkpoint, RestoredRunContinuesIdentically) {
     }
   }
 }
+
+// DESIGN.md section 9's independent reference: dry air at 20 C, 1 atm, lambda 0.0257 W/(m K),
+// delta 2.5e-5 m^2/s, Delta h_v 2.454e6 J/kg: the wet surface settles at 277.93 K (p_v* 859 Pa)
+// and evaporates at 0.365 of the isothermal rate (both given to the digits stated there).
+TEST(Scene, WetBulbTemperatureIsTheDesignsReference) {
+  DryingOptions o;
+  const double Ts = wet_bulb_temperature(o);
+  EXPECT_NEAR(Ts, 277.93, 0.005);
+  EXPECT_NEAR(water_saturation_pressure(Ts), 859.0, 0.5);
+  // the surface energy balance, written out here: lambda (T - Ts) = Dh delta P M / (R T) ln(P / (P - p_v*(Ts)))
+  const double P = o.pressure_Pa, T = o.temperature_K;
+  const double heat_in = o.air_conductivity_W_m_K * (T - Ts);
+  const double heat_out = o.latent_heat_J_kg * o.diffusivity_m2_s * P * o.molar_mass_kg_kmol /
+                          (o.gas_constant_J_kmol_K * T) * std::log(P / (P - water_saturation_pressure(Ts)));
+  EXPECT_NEAR(heat_in, heat_out, 1e-9 * heat_in);  // bisection to the last bit of Ts: ~1e-13
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  SceneAnalysis a = analyse_scene(net, o);
+  EXPECT_EQ(a.wet_bulb_temperature_K, Ts);
+  EXPECT_NEAR(a.wet_bulb_rate_factor, 0.365, 0.0005);
+  EXPECT_NEAR(a.wet_bulb_rate_factor,
+              std::log(P / (P - water_saturation_pressure(Ts))) / std::log(P / (P - o.saturation_pressure())), 1e-12);
+  EXPECT_TRUE(a.heat_matters());
+}
+
+TEST(Scene, WetBulbLimits) {
+  DryingOptions o;
+  o.air_conductivity_W_m_K = 1e6;  // heat arrives without a temperature difference: isothermal
+  EXPECT_NEAR(wet_bulb_temperature(o), o.temperature_K, 1e-4);
+  o = DryingOptions{};
+  o.relative_humidity = 0.999;  // nearly saturated air: almost no evaporation to cool
+  const double Ts = wet_bulb_temperature(o);
+  EXPECT_LT(Ts, o.temperature_K);
+  EXPECT_GT(Ts, o.temperature_K - 0.02);
+  o = DryingOptions{};
+  o.vapour_pressure_Pa = 1000.0;  // a liquid without p_v*(T)
+  EXPECT_TRUE(std::isnan(wet_bulb_temperature(o)));
+}
+
+// A vertical chain of n pores (the Stefan tube): n - 1 equal throats in series from the
+// bottom pore to the open top one, so the sample's conductance is g / (n - 1) with
+// g = pi r^4 / (8 mu L), and the drop that carries E0 / rho_l is E0 / rho_l (n - 1) / g.
+TEST(Scene, ViscousDropOfAChainIsPoiseuilleInSeries) {
+  const int n = 12;
+  const double L = 2e-4, A = 4e-8;
+  Network net = fixtures::stefan_tube(n, 1e-12, A, L, 1e-4);
+  DryingOptions o;
+  SceneAnalysis a = analyse_scene(net, o);
+  const double g = M_PI * std::pow(1e-4, 4) / (8 * o.liquid_viscosity_Pa_s * L);
+  const double e0 = free_surface_rate(o, A);
+  EXPECT_NEAR(a.viscous_pressure_drop_Pa, e0 / o.liquid_density_kg_m3 * (n - 1) / g, 1e-12 * a.viscous_pressure_drop_Pa);
+  EXPECT_TRUE(std::isinf(a.capillary_number));  // every threshold equal: no spread to compare with
+}
+
+TEST(Scene, CapillaryNumberOfTheFixtureAndOfFinePores) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions o;
+  SceneAnalysis a = analyse_scene(net, o);
+  // 100 um grains under a 1 mm layer: the flow costs a tiny fraction of the threshold spread
+  EXPECT_GT(a.capillary_number, 0.0);
+  EXPECT_LT(a.capillary_number, 1e-3);
+  EXPECT_FALSE(a.viscosity_matters());
+  // the drop is linear in mu and in the rate (a thinner layer, a faster drying)
+  DryingOptions v = o;
+  v.liquid_viscosity_Pa_s *= 1000;
+  v.boundary_layer_thickness_m /= 10;
+  SceneAnalysis b = analyse_scene(net, v);
+  EXPECT_NEAR(b.viscous_pressure_drop_Pa, 1e4 * a.viscous_pressure_drop_Pa, 1e-9 * b.viscous_pressure_drop_Pa);
+}

@@ -19,6 +19,16 @@ def test_scene_prints_numbers_and_what_the_config_has_on(tmp_path):
     assert kelvin[-3:] == ["no", "kelvin", "off"]
     assert "Kelvin radius l_K = 2 gamma M / (rho R T) = 1.08e-09 m" in out
     assert "gravity can stay off" in out
+    # heat from the air only: DESIGN.md section 9's wet-surface reference for dry air at 20 C
+    heat = next(l for l in out.splitlines() if l.startswith("heat:")).split()
+    assert float(heat[-4]) == 0.635 and heat[-2:] == ["yes", "isothermal"]  # 1 - 0.365
+    assert "a wet surface cools to 277.93 K (15.22 K below the air) and evaporates at 0.365" in out
+    capillary = next(l for l in out.splitlines() if l.startswith("capillary:")).split()
+    assert float(capillary[-4]) < 1e-3 and capillary[-2:] == ["no", "inviscid"]
+    cfg.write_text("[liquid]\nviscosity_Pa_s = 1.0e4\n[heat]\nair_conductivity_W_m_K = 1.0e6\n")
+    out = run(["scene", DUMP, "--config", cfg]).stdout  # tar-like liquid, heat arriving freely
+    assert next(l for l in out.splitlines() if l.startswith("capillary:")).split()[-2] == "yes"
+    assert next(l for l in out.splitlines() if l.startswith("heat:")).split()[-2] == "no"
 
 
 def test_auto_model_is_resolved_and_recorded(tmp_path):

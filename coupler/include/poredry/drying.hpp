@@ -25,6 +25,14 @@ inline constexpr std::array<Choice<SolverMode>, 4> kSolverModes{{{SolverMode::ex
 inline const char* to_string(SolverMode m) { return choice_name(kSolverModes, m); }
 inline const char* to_string(BoundaryLayerModel m) { return choice_name(kBoundaryLayerModels, m); }
 
+// The vapour variable (DESIGN.md section 4, Eq. 1 with the Stefan correction): the balance
+// is linear in u = ln((P - p_v) / (P - p_v,inf)), or in u = -(p_v - p_v,inf) / P for linear
+// Fick diffusion; both are 0 in the bulk air, so that u keeps the digits of the driving
+// difference in humid air.
+inline double vapour_u(double pv, double pinf, double P, bool stefan) {
+  return stefan ? std::log1p((pinf - pv) / (P - pinf)) : -(pv - pinf) / P;
+}
+
 // Physics and numerics of a drying run; filled from the [environment], [liquid], [vapour],
 // [boundary_layer] and [solver] tables of the config (io/config.cpp documents each key).
 struct DryingOptions {
@@ -52,17 +60,15 @@ struct DryingOptions {
   bool gravity = false;        // hydrostatic liquid pressure in the invasion thresholds
   double gravity_m_s2 = 9.81;  // along -z
   bool auto_physics = false;   // model = "auto": kelvin and gravity as analyse_scene says
+  // properties the scene analysis weighs heat and liquid flow with (DESIGN.md section 9)
+  double air_conductivity_W_m_K = 0.0257;  // lambda of the air in the boundary layer
+  double latent_heat_J_kg = 2.454e6;       // Delta h_v of water at 20 C
+  double liquid_viscosity_Pa_s = 1.002e-3;  // mu of water at 20 C
 
   double saturation_pressure() const;  // p_v*, Pa
   double bulk_vapour_pressure() const { return relative_humidity * saturation_pressure(); }
-  // The vapour variable (DESIGN.md section 4, Eq. 1 with the Stefan correction): the balance
-  // is linear in u = ln((P - p_v) / (P - p_v,inf)), or in u = -(p_v - p_v,inf) / P for linear
-  // Fick diffusion; both are 0 in the bulk air, so that u keeps the digits of the driving
-  // difference in humid air.
-  double vapour_u(double pv) const {
-    const double pinf = bulk_vapour_pressure();
-    return stefan ? std::log1p((pinf - pv) / (pressure_Pa - pinf)) : -(pv - pinf) / pressure_Pa;
-  }
+  // u of poredry::vapour_u for this run's air, and its inverse
+  double vapour_u(double pv) const { return poredry::vapour_u(pv, bulk_vapour_pressure(), pressure_Pa, stefan); }
   double vapour_pv(double u) const {
     const double pinf = bulk_vapour_pressure();
     return stefan ? pressure_Pa - (pressure_Pa - pinf) * std::exp(u) : pinf - u * pressure_Pa;
@@ -75,6 +81,16 @@ struct DryingOptions {
   // Throws poredry::Error naming the key when a value is impossible.
   void validate() const;
 };
+
+// Evaporation rate of a free liquid surface of area top_area under the boundary layer, kg/s
+// (DESIGN.md section 4: E0 = A_top (delta / s_BL) P M / (R T) (u_inf - u*), u of vapour_u).
+double free_surface_rate(const DryingOptions& opt, double top_area_m2);
+
+// The temperature a wet surface settles at when the heat of evaporation comes only from the
+// air through the boundary layer (DESIGN.md section 9), K: lambda (T_air - T_s) = Delta h_v
+// delta P M / (R T_air) (u_inf - u*(T_s)), the same layer for heat and vapour, gas
+// properties at T_air, water's p_v*(T_s). NaN when p_v* is given as a number (no p_v*(T)).
+double wet_bulb_temperature(const DryingOptions& opt);
 
 // The boundary-layer grid's default lateral cell size: twice the mean pore-to-pore
 // distance (about one mean particle diameter in a dense packing), m. Drying::options()
@@ -106,10 +122,21 @@ struct SceneAnalysis {
   double stefan_factor = 1;
   // s_BL against the dry sample's own resistance H / eps^1.5 (Bruggeman)
   double boundary_layer_to_sample_resistance = 0;
+  // heat: the wet-bulb temperature with heat from the air only, and the free-surface rate
+  // there over the isothermal one (wet_bulb_temperature; 1 when p_v*(T) is unknown)
+  double wet_bulb_temperature_K = 0, wet_bulb_rate_factor = 1;
+  // viscosity: the pressure drop that carries the free-surface rate E0 / rho_l through the
+  // saturated sample from its bottom to its top (throat conductances pi r^4 / (8 mu L),
+  // r the entry radius), against the spread P_e,90 - P_e,10 (Metzger, Irawan & Tsotsas)
+  double viscous_pressure_drop_Pa = 0, capillary_number = 0;
   static constexpr double bond_threshold = 0.1, kelvin_threshold = 0.01, stefan_threshold = 0.01;
+  static constexpr double heat_threshold = 0.01, capillary_threshold = 0.1;
   bool gravity_matters() const { return bond_number > bond_threshold; }
   bool kelvin_matters() const { return kelvin_effect > kelvin_threshold; }
   bool stefan_matters() const { return stefan_factor - 1 > stefan_threshold; }
+  // the isothermal rate is wrong by more than 1 % unless heat reaches the menisci otherwise
+  bool heat_matters() const { return 1 - wet_bulb_rate_factor > heat_threshold; }
+  bool viscosity_matters() const { return capillary_number > capillary_threshold; }
 };
 SceneAnalysis analyse_scene(const Network& net, const DryingOptions& opt);
 

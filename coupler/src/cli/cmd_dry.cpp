@@ -261,6 +261,10 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
   fmt::print("{:<58} {:>11.5g} {:>10.3g} {:>8} {:>14}\n", "Stefan: ln((P - p_inf)/(P - p_v*)) / ((p_v* - p_inf)/P)",
              s.stefan_factor, 1 + SceneAnalysis::stefan_threshold, yesno(s.stefan_matters()),
              fmt::format("stefan {}", onoff(o.stefan)));
+  fmt::print("{:<58} {:>11.3g} {:>10.3g} {:>8} {:>14}\n", "heat: 1 - E(T_wet bulb) / E(T_air), heat from the air only",
+             1 - s.wet_bulb_rate_factor, SceneAnalysis::heat_threshold, yesno(s.heat_matters()), "isothermal");
+  fmt::print("{:<58} {:>11.3g} {:>10.3g} {:>8} {:>14}\n", "capillary: dp_visc(E0) / (P_e,90 - P_e,10)", s.capillary_number,
+             SceneAnalysis::capillary_threshold, yesno(s.viscosity_matters()), "inviscid");
   fmt::print("{:<58} {:>11.3g} {:>10} {:>8} {:>14}\n", "boundary layer / sample: s_BL eps^1.5 / H",
              s.boundary_layer_to_sample_resistance, "-", "-",
              to_string(o.boundary_layer));
@@ -280,6 +284,22 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
                                     "kelvin can stay off");
   fmt::print("  Stefan: {}\n", s.stefan_matters() ? "the Stefan flow adds more than 1 % to the flux; keep stefan = true"
                                                   : "the Stefan correction is below 1 %; stefan = false changes little");
+  if (std::isfinite(s.wet_bulb_temperature_K))
+    fmt::print("  heat: with heat from the air alone a wet surface cools to {:.2f} K ({:.2f} K below the air) and "
+               "evaporates at {:.3f} of the isothermal rate; {}\n",
+               s.wet_bulb_temperature_K, o.temperature_K - s.wet_bulb_temperature_K, s.wet_bulb_rate_factor,
+               s.heat_matters() ? "the isothermal model (poredry's) holds only where heat reaches the menisci "
+                                  "otherwise (a heated support, radiation, a warm gas stream)"
+                                : "evaporative cooling changes the rate by less than 1 %");
+  else
+    fmt::print("  heat: p_v* is given as a number ([liquid] vapour_pressure_Pa), so its fall with temperature is "
+               "unknown: no wet-bulb estimate\n");
+  fmt::print("  viscosity: carrying the free-surface rate through the saturated sample takes {:.3g} Pa against a "
+             "threshold spread of {:.3g} Pa: {}\n",
+             s.viscous_pressure_drop_Pa, s.entry_pressure_p90_Pa - s.entry_pressure_p10_Pa,
+             s.viscosity_matters() ? "the liquid's friction would reorder the invasion (poredry's invasion is "
+                                     "inviscid: treat its sequence with care)"
+                                   : "the invasion is capillary; viscosity can stay off");
   const double r = s.boundary_layer_to_sample_resistance;
   fmt::print("  boundary layer: {}\n",
              r > 10 ? "the boundary layer dominates: the rate stays near E0 long after the surface dries; the "

@@ -531,9 +531,7 @@ double Drying::wet_u(double p_liquid) const {
   return opt_.vapour_u(opt_.saturation_pressure() * std::exp(p_liquid / opt_.kelvin_pressure_Pa()));
 }
 
-double Drying::free_surface_rate() const {
-  return impl_->top_area * impl_->c / opt_.boundary_layer_thickness_m * (impl_->u_bulk - impl_->u_star);
-}
+double Drying::free_surface_rate() const { return poredry::free_surface_rate(opt_, impl_->top_area); }
 
 VapourProblem Drying::vapour_problem() const {
   const Impl& m = *impl_;

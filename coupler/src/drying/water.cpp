@@ -1,5 +1,6 @@
 // Water's saturation pressure and the options' checks that depend on it.
 #include <cmath>
+#include <limits>
 
 #include <fmt/format.h>
 
@@ -18,6 +19,28 @@ double water_saturation_pressure(double T) {
 double water_boiling_temperature(double P) {
   // 700 K is far above water's critical point: the bracket holds every pressure Buck covers
   return bisect(kBuckLowestTemperature_K, 700.0, [&](double T) { return water_saturation_pressure(T) < P; });
+}
+
+double free_surface_rate(const DryingOptions& opt, double top_area) {
+  const double c = opt.diffusivity_m2_s * opt.pressure_Pa * opt.molar_mass_kg_kmol /
+                   (opt.gas_constant_J_kmol_K * opt.temperature_K);
+  return top_area * c / opt.boundary_layer_thickness_m * (0.0 - opt.vapour_u(opt.saturation_pressure()));
+}
+
+double wet_bulb_temperature(const DryingOptions& opt) {
+  if (opt.vapour_pressure_Pa > 0) return std::numeric_limits<double>::quiet_NaN();
+  const double T = opt.temperature_K;
+  const double vapour = opt.latent_heat_J_kg * opt.diffusivity_m2_s * opt.pressure_Pa * opt.molar_mass_kg_kmol /
+                        (opt.gas_constant_J_kmol_K * T);
+  const double P = opt.pressure_Pa, pinf = opt.bulk_vapour_pressure();  // the air's, at T_air
+  // does a surface at Ts gain more heat from the air than its evaporation takes? Yes at the
+  // bracket's cold end (below the dew point it even condenses), no at T_air in unsaturated
+  // air: the balance lies between. The vapour variable is vapour_u's, with the air's p_v,inf.
+  auto gains_heat = [&](double Ts) {
+    const double pv = water_saturation_pressure(Ts);
+    return opt.air_conductivity_W_m_K * (T - Ts) > vapour * (0.0 - vapour_u(pv, pinf, P, opt.stefan));
+  };
+  return bisect(kBuckLowestTemperature_K, T, gains_heat);
 }
 
 double DryingOptions::saturation_pressure() const {
