@@ -40,6 +40,7 @@ OPTIONS = [  # (name, config text)
     ("grid cell 2x", "cell:2"),
     ("grid cell 4x", "cell:4"),
     ("entry radius msp (other model)", "msp"),
+    ("meniscus throat (other model)", '[vapour]\nmeniscus = "throat"\n'),
     ("kelvin on (extra physics)", "[physics]\nkelvin = true\n"),
     ("gravity on (extra physics)", "[physics]\ngravity = true\n"),
 ]

@@ -29,6 +29,7 @@ FILE_TO_OPENPNM = {
     "throat.area": "throat.cross_sectional_area",
     "throat.facet_void_area": "throat.facet_void_area",
     "throat.radius": "throat.radius",
+    "throat.centre_to_facet": "throat.centre_to_facet",
     "throat.length": "throat.length",
     "throat.entry_pressure": "throat.entry_pressure",
 }
@@ -139,6 +140,8 @@ def from_openpnm(pn, path, *, box_lo=None, box_hi=None):
         out["pore.walls"] = np.asarray(pn["pore.walls"]).astype(np.uint8)
     if "throat.facet_void_area" in pn.keys():
         out["throat.facet_void_area"] = _array(pn, "throat.facet_void_area", n_throats)
+    if "throat.centre_to_facet" in pn.keys():  # where a meniscus in the throat sits
+        out["throat.centre_to_facet"] = _array(pn, "throat.centre_to_facet", n_throats, 2)
 
     attrs = {"box_lo": lo, "box_hi": hi, "units": "SI (m, m^2, m^3, Pa)"}
     params = pn.params if hasattr(pn, "params") else {}

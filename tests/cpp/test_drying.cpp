@@ -68,6 +68,39 @@ INSTANTIATE_TEST_SUITE_P(Models, StefanTube,
                          ::testing::Combine(::testing::Values(BoundaryLayerModel::grid, BoundaryLayerModel::column),
                                             ::testing::Bool()));
 
+// The meniscus in the throat ([vapour] meniscus = "throat"): the front meniscus of the tube
+// sits in the throat below the last empty pore, 0.3 L below that pore's centre, and the
+// surface pore's at its open face. Pore 0 empties through the layer alone (s_BL), pore k >= 1
+// through ds + s_BL + (k - 1) L + 0.3 L.
+TEST_P(StefanTube, MeniscusInTheThroat) {
+  auto [bl, stefan] = GetParam();
+  const int n = 30;
+  const double V = 2e-12, A = 4e-8, L = 1.5e-4, ds = 5e-5;
+  Network net = fixtures::stefan_tube(n, V, A, L, ds);
+  net.throat_centre_to_facet.assign(n - 1, {0.3 * L, 0.7 * L});  // conns[0] is the upper pore
+  DryingOptions o;
+  o.boundary_layer = bl;
+  o.stefan = stefan;
+  o.relative_humidity = 0.3;
+  o.boundary_layer_thickness_m = 7e-4;
+  o.boundary_layer_cell_size_m = std::sqrt(A);
+  o.meniscus = MeniscusPosition::throat;
+  Drying d(net, o);
+  auto rec = dry_all(d);
+  ASSERT_EQ(rec.size(), static_cast<std::size_t>(n));
+  const double per_length = o.liquid_density_kg_m3 * V * o.gas_constant_J_kmol_K * o.temperature_K /
+                            (A * o.diffusivity_m2_s * o.pressure_Pa * o.molar_mass_kg_kmol * duration_factor(o));
+  const double s_bl = o.boundary_layer_thickness_m;
+  double prev = 0;
+  for (int k = 0; k < n; ++k) {
+    EXPECT_EQ(rec[k].emptied_pore, k);
+    const double path = k == 0 ? s_bl : ds + s_bl + (k - 1) * L + 0.3 * L;
+    EXPECT_NEAR((rec[k].time_s - prev) / (per_length * path), 1.0, 1e-9) << "pore " << k;
+    prev = rec[k].time_s;
+  }
+  EXPECT_LT(std::abs(d.mass_balance_error()), 1e-13);
+}
+
 TEST(Drying, FreeSurfaceRateIsReachedForThickBoundaryLayers) {
   // Fully wet surface: E = E0 s_BL / (s_BL + d), d ~ the depth of the surface pores' centres
   // (a quarter diameter in a dense packing): within 3 % from 20 diameters on.
@@ -282,4 +315,92 @@ TEST(Drying, LocalSolvesApproximateTheExactRun) {
   EXPECT_LT(err[1], err[0]);
   EXPECT_LT(err[0], 0.30);
   EXPECT_LT(err[1], 0.082);
+}
+
+namespace {
+std::vector<JumpRecord> dry_with(const Network& net, DryingOptions o) {
+  Drying d(net, o);
+  auto rec = dry_all(d);
+  EXPECT_EQ(d.stop_reason(), "dry: every pore is empty");
+  EXPECT_LT(std::abs(d.mass_balance_error()), 1e-12);
+  return rec;
+}
+void expect_same_run(const std::vector<JumpRecord>& a, const std::vector<JumpRecord>& b, double time_tol) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ASSERT_EQ(a[k].emptied_pore, b[k].emptied_pore) << "jump " << k;
+    ASSERT_NEAR(a[k].time_s, b[k].time_s, time_tol * b[k].time_s) << "jump " << k;
+  }
+}
+}  // namespace
+
+// The throat meniscus changes a gas pore's links as its neighbours empty (a downdate of the
+// factor before each row-add): the exact mode must still equal the reference, which
+// assembles and factorises every state afresh (1e-9: measured about 1e-12), over the first
+// 600 jumps (a quarter of the drying; the reference's refactorisations make the whole run
+// take 35 s).
+TEST(Meniscus, ThroatExactEqualsReference) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/mono500.dump");
+  Network net = build_network(ps, {});
+  ASSERT_EQ(net.throat_centre_to_facet.size(), net.n_throats());
+  for (std::size_t t = 0; t < net.n_throats(); ++t) {  // the split is the facet's, within [0.05, 0.95] L
+    const auto& d = net.throat_centre_to_facet[t];
+    EXPECT_NEAR(d[0] + d[1], net.throat_length[t], 1e-12 * net.throat_length[t]);
+    EXPECT_GE(d[0], 0.05 * net.throat_length[t] * (1 - 1e-12));
+    EXPECT_GE(d[1], 0.05 * net.throat_length[t] * (1 - 1e-12));
+  }
+  for (auto bl : {BoundaryLayerModel::grid, BoundaryLayerModel::column}) {
+    DryingOptions o;
+    o.meniscus = MeniscusPosition::throat;
+    o.boundary_layer = bl;
+    auto first_jumps = [&](const DryingOptions& opt) {
+      Drying d(net, opt);
+      std::vector<JumpRecord> out;
+      JumpRecord r;
+      while (out.size() < 600 && d.step(r)) out.push_back(r);
+      return out;
+    };
+    auto exact = first_jumps(o);
+    o.mode = SolverMode::reference;
+    expect_same_run(exact, first_jumps(o), 1e-9);
+  }
+}
+
+// With every gas-side length the full one and the surface pores at the top face, the throat
+// meniscus is the pore-centre one: the same run (times to round-off of A / L * L / L).
+TEST(Meniscus, FullLengthsAreThePoreCentreRun) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/mono500.dump");
+  Network net = build_network(ps, {});
+  for (std::size_t t = 0; t < net.n_throats(); ++t)
+    net.throat_centre_to_facet[t] = {net.throat_length[t], net.throat_length[t]};
+  for (auto& d : net.pore_surface_distance) d = 0.0;
+  for (auto bl : {BoundaryLayerModel::grid, BoundaryLayerModel::column}) {
+    DryingOptions o;
+    o.boundary_layer = bl;
+    auto centre = dry_with(net, o);
+    o.meniscus = MeniscusPosition::throat;
+    expect_same_run(dry_with(net, o), centre, 1e-12);
+  }
+}
+
+// Shorter links to the menisci: every pore evaporates faster, so the drying is shorter; and a
+// network without the facet split is refused, naming what is missing.
+TEST(Meniscus, ThroatDriesFasterAndNeedsTheFacetSplit) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions o;
+  const double centre = dry_with(net, o).back().time_s;
+  o.meniscus = MeniscusPosition::throat;
+  const double throat = dry_with(net, o).back().time_s;
+  std::printf("drying time: meniscus at the pore centre %.6g s, in the throat %.6g s (%.3f)\n", centre, throat,
+              throat / centre);
+  EXPECT_LT(throat, centre);
+  EXPECT_GT(throat, 0.5 * centre);
+  net.throat_centre_to_facet.clear();
+  try {
+    Drying d(net, o);
+    FAIL() << "no error without throat.centre_to_facet";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("throat.centre_to_facet"), std::string::npos) << e.what();
+  }
 }

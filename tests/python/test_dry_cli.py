@@ -88,22 +88,19 @@ def test_snapshots_hold_the_vapour_problem(dried):
         assert np.abs(net[pore_gas]).max() < 1e-9 * scale
 
 
-@pytest.mark.parametrize("step", ["step_000000", "step_000500", "step_001500"])
-def test_a_snapshot_is_re_solved_from_the_file_alone(dried, step):
-    """DESIGN.md section 7: the vapour problem in snapshots.h5 is complete. From the file's
-    conductances, bulk links, fixed values and transform only, scipy's sparse solve gives the
-    saved field to 1e-10 of p_v* (measured: 1e-10 Pa, 4e-14 of p_v*). The saved field is
-    that of the saved state (after the step's Haines jump), solved for the snapshot; the run
-    itself is the one without snapshots (its frozen reference, dry_mono500)."""
+def resolve_snapshot(run_dir, step):
+    """The largest difference, over p_v*, between a snapshot's saved vapour field and scipy's
+    sparse solve of the problem the file states (conductances, bulk links, fixed values,
+    transform)."""
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
-    with h5py.File(dried / "run" / "snapshots.h5") as f:
+    with h5py.File(run_dir / "snapshots.h5") as f:
         g = f[step]
         conns, gc = g["vapour.conns"][:], g["vapour.conductance"][:]
         gb, fixed, pv = g["vapour.bulk_conductance"][:], g["vapour.dirichlet"][:], g["vapour.pv"][:]
         P, pinf = float(g.attrs["vapour.pressure_Pa"]), float(g.attrs["vapour.bulk_pv"])
         assert g.attrs["vapour.u"].startswith("ln((P - p_v) / (P - p_v,inf))")
-    pstar = json.loads((dried / "run" / "summary.json").read_text())["options"]["vapour_pressure_Pa"]
+    pstar = json.loads((run_dir / "summary.json").read_text())["options"]["vapour_pressure_Pa"]
     n = pv.shape[0]
     assert gb.shape == (n,) and (gb >= 0).all() and gb.max() > 0 and pinf == 0.0
     u = np.log((P - pv) / (P - pinf))
@@ -115,9 +112,34 @@ def test_a_snapshot_is_re_solved_from_the_file_alone(dried, step):
     fix = np.where(fixed)[0]
     u_free = spla.spsolve(a[free][:, free].tocsc(), -a[free][:, fix] @ u[fix])
     pv_free = P - (P - pinf) * np.exp(u_free)
-    assert np.abs(pv_free - pv[free]).max() <= 1e-10 * pstar
+    return np.abs(pv_free - pv[free]).max() / pstar
+
+
+@pytest.mark.parametrize("step", ["step_000000", "step_000500", "step_001500"])
+def test_a_snapshot_is_re_solved_from_the_file_alone(dried, step):
+    """DESIGN.md section 7: the vapour problem in snapshots.h5 is complete. From the file's
+    conductances, bulk links, fixed values and transform only, scipy's sparse solve gives the
+    saved field to 1e-10 of p_v* (measured: 1e-10 Pa, 4e-14 of p_v*). The saved field is
+    that of the saved state (after the step's Haines jump), solved for the snapshot; the run
+    itself is the one without snapshots (its frozen reference, dry_mono500)."""
+    assert resolve_snapshot(dried / "run", step) <= 1e-10
     bad = reference.compare("dry_mono500", reference.drying_quantities(dried / "run"))
     assert not bad, "\n".join(bad)
+
+
+def test_a_throat_meniscus_snapshot_states_its_shorter_links(tmp_path):
+    """With the meniscus in the throat a link's conductance depends on the states of its two
+    ends; the snapshot writes each link as the saved state has it, so the file alone still
+    re-solves to 1e-10 of p_v* (both grid and column layers)."""
+    for model in ("grid", "column"):
+        cfg = tmp_path / f"{model}.toml"
+        cfg.write_text(f'[vapour]\nmeniscus = "throat"\n[boundary_layer]\nmodel = "{model}"\n')
+        out = tmp_path / model
+        run(["dry", FIXTURE, "--config", cfg, "--out", out, "--snapshot-every", 700, "--quiet"])
+        s = json.loads((out / "summary.json").read_text())
+        assert s["options"]["meniscus"] == "throat" and abs(s["mass_balance_error"]) < 1e-12
+        for step in ("step_000700", "step_001400"):
+            assert resolve_snapshot(out, step) <= 1e-10, (model, step)
 
 
 def test_the_config_reference_is_the_parsers_key_table():

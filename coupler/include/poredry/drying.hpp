@@ -22,6 +22,14 @@ inline constexpr std::array<Choice<SolverMode>, 4> kSolverModes{{{SolverMode::ex
                                                                  {SolverMode::reference, "reference"},
                                                                  {SolverMode::batched, "batched"},
                                                                  {SolverMode::local, "local"}}};
+// Where a wet interface pore's meniscus sits for the vapour (DESIGN.md section 9): at its
+// centre (the paper's Eq. 1, links of full centre-to-centre length) or in the throat to its
+// gas neighbour (links from the gas node's centre to the facet, network throat_centre_to_facet;
+// a surface pore's at its open face).
+enum class MeniscusPosition { pore_centre, throat };
+inline constexpr std::array<Choice<MeniscusPosition>, 2> kMeniscusPositions{
+    {{MeniscusPosition::pore_centre, "pore_centre"}, {MeniscusPosition::throat, "throat"}}};
+inline const char* to_string(MeniscusPosition m) { return choice_name(kMeniscusPositions, m); }
 inline const char* to_string(SolverMode m) { return choice_name(kSolverModes, m); }
 inline const char* to_string(BoundaryLayerModel m) { return choice_name(kBoundaryLayerModels, m); }
 
@@ -44,6 +52,7 @@ struct DryingOptions {
   double vapour_pressure_Pa = 0.0;  // 0: from temperature_K (water, Buck 1996)
   double diffusivity_m2_s = 2.5e-5;
   bool stefan = true;
+  MeniscusPosition meniscus = MeniscusPosition::pore_centre;
   double molar_mass_kg_kmol = 18.015;
   double gas_constant_J_kmol_K = 8314.46;
   BoundaryLayerModel boundary_layer = BoundaryLayerModel::grid;

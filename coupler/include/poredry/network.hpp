@@ -71,6 +71,10 @@ struct Network {
   std::vector<double> throat_facet_void_area;          // m^2, A_tri - sum theta R^2 / 2, unclamped
   std::vector<double> throat_radius;                   // m, entry radius (inscribed or msp)
   std::vector<double> throat_length;                   // m, |c_i - c_j|, floored
+  // m, the length on either side of the facet: from conns[0]'s and conns[1]'s centre to
+  // where the centre line crosses the facet's plane (sum: throat_length). Optional: where a
+  // meniscus sits in the throat ([vapour] meniscus = "throat").
+  std::vector<std::array<double, 2>> throat_centre_to_facet;
   std::vector<double> throat_entry_pressure;           // Pa
   // scalars
   double hull_volume = 0;   // m^3, sum of the tetrahedra

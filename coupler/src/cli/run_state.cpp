@@ -32,6 +32,7 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
           {"molar_mass_kg_kmol", o.molar_mass_kg_kmol},
           {"gas_constant_J_kmol_K", o.gas_constant_J_kmol_K},
           {"stefan", o.stefan},
+          {"meniscus", to_string(o.meniscus)},
           {"boundary_layer", to_string(o.boundary_layer)},
           {"boundary_layer_thickness_m", o.boundary_layer_thickness_m},
           {"boundary_layer_cell_size_m", o.boundary_layer_cell_size_m},

@@ -36,7 +36,7 @@ void add_boundary_layer_columns(const Network& net, const std::vector<std::uint8
     if (open[p]) g.bulk[p] = c * net.pore_surface_area[p] / (net.pore_surface_distance[p] + s_bl);
 }
 
-std::int64_t add_boundary_layer_grid(const Network& net, const std::vector<std::uint8_t>& open, double c, double s_bl,
+BoundaryLayerGrid add_boundary_layer_grid(const Network& net, const std::vector<std::uint8_t>& open, double c, double s_bl,
                                      double h, VapourLinks& g) {
   const std::int64_t np = static_cast<std::int64_t>(net.n_pores());
   const double lx = net.box_hi[0] - net.box_lo[0], ly = net.box_hi[1] - net.box_lo[1];
@@ -90,7 +90,7 @@ std::int64_t add_boundary_layer_grid(const Network& net, const std::vector<std::
         if (ox > 0 && oy > 0) g.link(p, node(i, j, 0), g_total * ox * oy / covered);
       }
   }
-  return nodes;
+  return {nodes, dz[0]};
 }
 
 }  // namespace poredry::drying

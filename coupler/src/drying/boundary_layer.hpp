@@ -34,8 +34,13 @@ void add_boundary_layer_columns(const Network& net, const std::vector<std::uint8
 
 // grid: square columns of side about cell_size_m over the top face, layers from
 // layer_thicknesses, the top layer linked to the bulk air; returns the number of grid nodes
-// (numbered after the pores). Refuses a grid of more than kMaxBoundaryLayerNodes.
-std::int64_t add_boundary_layer_grid(const Network& net, const std::vector<std::uint8_t>& open, double c, double s_bl,
+// (numbered after the pores) and the bottom layer's thickness. Refuses a grid of more than
+// kMaxBoundaryLayerNodes.
+struct BoundaryLayerGrid {
+  std::int64_t nodes = 0;
+  double first_layer_m = 0;
+};
+BoundaryLayerGrid add_boundary_layer_grid(const Network& net, const std::vector<std::uint8_t>& open, double c, double s_bl,
                                      double cell_size_m, VapourLinks& g);
 
 }  // namespace poredry::drying

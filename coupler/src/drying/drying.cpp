@@ -31,6 +31,8 @@ struct Drying::Impl {
   std::int64_t build_vapour_graph(const Network& net, const OpenThroats& nb, DryingOptions& opt);
   void cluster_rates();
   void empty_pore(std::int64_t p, bool track_changes);
+  void throat_menisci(const Network& net, const OpenThroats& nb, const DryingOptions& opt);
+  double first_layer_ = 0;  // grid: the bottom layer's thickness, m
   struct Cluster {
     bool alive = false;
     std::int64_t size = 0;
@@ -261,6 +263,35 @@ void Drying::Impl::connect_liquid(const Network& net, const OpenThroats& nb) {
   }
 }
 
+// The links of a meniscus in the throat: from the gas side's centre to the facet (a pore's
+// share of throat_centre_to_facet), a surface pore's to the layer from its open face (the
+// grid link less the pore's depth below the face; the column's bulk link less it too).
+void Drying::Impl::throat_menisci(const Network& net, const OpenThroats& nb, const DryingOptions& opt) {
+  graph.g_gas_wet = graph.g;
+  graph.g_wet_gas = graph.g;
+  graph.bulk_wet = graph.bulk;
+  for (std::int64_t p = 0; p < np; ++p) {
+    std::size_t k = 0;
+    for (std::int64_t e = graph.start[p]; e < graph.start[p + 1]; ++e) {
+      const std::int64_t q = graph.adj[e];
+      if (q < np) {  // a throat: the links list nb[p] in order
+        const std::size_t t = nb[p][k++].second;
+        const bool first = net.throat_conns[t][0] == p;
+        const double d_p = net.throat_centre_to_facet[t][first ? 0 : 1], d_q = net.throat_centre_to_facet[t][first ? 1 : 0];
+        graph.g_gas_wet[e] = c * net.throat_area[t] / d_p;
+        graph.g_wet_gas[e] = c * net.throat_area[t] / d_q;
+      } else {  // to the grid: the pore's part of the link ends at its open face
+        const double full = net.pore_surface_distance[p] + 0.5 * first_layer_;
+        graph.g_wet_gas[e] = graph.g[e] * full / (0.5 * first_layer_);
+        for (std::int64_t f = graph.start[q]; f < graph.start[q + 1]; ++f)
+          if (graph.adj[f] == p) graph.g_gas_wet[f] = graph.g_wet_gas[e];
+      }
+    }
+    if (graph.bulk[p] > 0)  // column model
+      graph.bulk_wet[p] = c * net.pore_surface_area[p] / opt.boundary_layer_thickness_m;
+  }
+}
+
 // Pores, then the boundary layer's nodes (DESIGN.md section 4, Eq. 1): conductance c A / L
 // per open throat; returns the number of boundary-layer nodes. opt: the grid's cell size is
 // filled in when it was left to the default.
@@ -270,6 +301,11 @@ std::int64_t Drying::Impl::build_vapour_graph(const Network& net, const OpenThro
   vg.bulk.assign(np, 0.0);
   for (std::int64_t p = 0; p < np; ++p)
     for (auto [q, t] : nb[p]) vg.links[p].push_back({q, c * net.throat_area[t] / net.throat_length[t]});
+  const bool throat = opt.meniscus == MeniscusPosition::throat;
+  if (throat && net.throat_centre_to_facet.empty())
+    throw Error("[vapour] meniscus = \"throat\" needs where each throat's facet lies between its pores "
+                "(throat.centre_to_facet): this network has none; build it again with this version of poredry "
+                "network, or use meniscus = \"pore_centre\"");
   top_area = (net.box_hi[0] - net.box_lo[0]) * (net.box_hi[1] - net.box_lo[1]);
   std::vector<std::uint8_t> open(np);
   for (std::int64_t p = 0; p < np; ++p) open[p] = std::isfinite(surface_pe[p]);
@@ -279,7 +315,10 @@ std::int64_t Drying::Impl::build_vapour_graph(const Network& net, const OpenThro
     drying::add_boundary_layer_columns(net, open, c, s_bl, vg);
   } else {
     if (!(opt.boundary_layer_cell_size_m > 0)) opt.boundary_layer_cell_size_m = default_cell_size_m(net);
-    layer_nodes = drying::add_boundary_layer_grid(net, open, c, s_bl, opt.boundary_layer_cell_size_m, vg);
+    const drying::BoundaryLayerGrid grid =
+        drying::add_boundary_layer_grid(net, open, c, s_bl, opt.boundary_layer_cell_size_m, vg);
+    layer_nodes = grid.nodes;
+    first_layer_ = grid.first_layer_m;
   }
   const std::int64_t n = np + layer_nodes;
   graph.n = n;
@@ -291,6 +330,7 @@ std::int64_t Drying::Impl::build_vapour_graph(const Network& net, const OpenThro
       graph.g.push_back(g);
     }
   graph.bulk = std::move(vg.bulk);
+  if (throat) throat_menisci(net, nb, opt);
   return layer_nodes;
 }
 
@@ -547,15 +587,15 @@ VapourProblem Drying::vapour_problem() const {
   VapourProblem vp;
   for (std::int64_t i = 0; i < m.graph.n; ++i)
     for (std::int64_t e = m.graph.start[i]; e < m.graph.start[i + 1]; ++e)
-      if (m.graph.adj[e] > i) {
+      if (m.graph.adj[e] > i) {  // as the current states make it (the meniscus position)
         vp.conns.push_back({i, m.graph.adj[e]});
-        vp.conductance.push_back(m.graph.g[e]);
+        vp.conductance.push_back(m.graph.link(e, m.gas[i], m.gas[m.graph.adj[e]]));
       }
   for (std::int64_t i = 0; i < m.graph.n; ++i) {
     vp.pv.push_back(opt_.vapour_pv(u[i]));
     vp.dirichlet.push_back(m.gas[i] ? 0 : 1);
   }
-  vp.bulk_conductance.assign(m.graph.bulk.begin(), m.graph.bulk.begin() + m.graph.n);
+  for (std::int64_t i = 0; i < m.graph.n; ++i) vp.bulk_conductance.push_back(m.gas[i] ? m.graph.bulk[i] : m.graph.bulk_from_wet(i));
   vp.bulk_pv_Pa = opt_.bulk_vapour_pressure();
   vp.pressure_Pa = opt_.pressure_Pa;
   vp.stefan = opt_.stefan;
@@ -603,10 +643,10 @@ void Drying::Impl::cluster_rates() {
     }
     interface_list[keep++] = p;
     const double up = u[p];  // u* (with Kelvin, that of p's meniscus)
-    double f = graph.bulk[p] * (u_bulk - up);
+    double f = graph.bulk_from_wet(p) * (u_bulk - up);
     for (std::int64_t e = graph.start[p]; e < graph.start[p + 1]; ++e) {
       std::int64_t j = graph.adj[e];
-      if (gas[j]) f += graph.g[e] * (u[j] - up);
+      if (gas[j]) f += graph.from_wet(e) * (u[j] - up);
     }
     rate[label[p]] += f;
   }

@@ -38,7 +38,7 @@ void build_rhs(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, doub
     }
     double s = gr.bulk[i] * u_bulk;
     for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e)
-      if (!gas[gr.adj[e]]) s += gr.g[e] * u[gr.adj[e]];
+      if (!gas[gr.adj[e]]) s += gr.to_wet(e) * u[gr.adj[e]];
     b[compact ? (*compact)[i] : i] = s;
   }
 }
@@ -52,14 +52,16 @@ void residual(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, doubl
       continue;
     }
     double s = gr.bulk[i] * (u_bulk - u[i]);
-    for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e) s += gr.g[e] * (u[gr.adj[e]] - u[i]);
+    for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e)
+      s += (gas[gr.adj[e]] ? gr.g[e] : gr.to_wet(e)) * (u[gr.adj[e]] - u[i]);
     r[i] = s;
   }
 }
 
-double diagonal(const VapourGraph& gr, std::int64_t i) {
+// of a gas node's row: its links to gas neighbours and to the menisci of wet ones
+double diagonal(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, std::int64_t i) {
   double d = gr.bulk[i];
-  for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e) d += gr.g[e];
+  for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e) d += gas[gr.adj[e]] ? gr.g[e] : gr.to_wet(e);
   // a gas node with no link at all (a pore behind closed throats only, which a rebuilt
   // network of moved particles can leave dry) exchanges nothing: a unit row keeps the system
   // definite and holds it at the bulk value (its right-hand side is 0)
@@ -87,7 +89,7 @@ class Reference : public VapourSolver {
     for (std::int64_t i = 0; i < gr_.n; ++i) {
       if (!gas[i]) continue;
       ti[k] = tj[k] = static_cast<int>(compact[i]);
-      tx[k++] = diagonal(gr_, i);
+      tx[k++] = diagonal(gr_, gas, i);
       for (std::int64_t e = gr_.start[i]; e < gr_.start[i + 1]; ++e) {
         std::int64_t j = gr_.adj[e];
         if (gas[j] && j < i) {  // lower triangle
@@ -134,7 +136,7 @@ class RowAdd : public VapourSolver {
     std::size_t k = 0;
     for (std::int64_t i = 0; i < n; ++i) {
       ti[k] = tj[k] = static_cast<int>(i);
-      tx[k++] = gas_[i] ? diagonal(gr, i) : 1.0;
+      tx[k++] = gas_[i] ? diagonal(gr, gas_, i) : 1.0;
       for (std::int64_t e = gr.start[i]; e < gr.start[i + 1]; ++e) {
         std::int64_t j = gr.adj[e];
         if (j < i) {
@@ -175,9 +177,10 @@ class RowAdd : public VapourSolver {
     if (gas_[k]) return;
     gas_[k] = 1;
     update_rhs(k);
+    if (!gr_.g_gas_wet.empty()) shorten_links_to(k);
     // column k of the new matrix, in the factor's permuted order
     std::vector<std::pair<int, double>> col;
-    col.emplace_back(static_cast<int>(iperm_[k]), diagonal(gr_, k));
+    col.emplace_back(static_cast<int>(iperm_[k]), diagonal(gr_, gas_, k));
     for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e)
       if (gas_[gr_.adj[e]]) col.emplace_back(static_cast<int>(iperm_[gr_.adj[e]]), -gr_.g[e]);
     std::sort(col.begin(), col.end());
@@ -247,6 +250,12 @@ class RowAdd : public VapourSolver {
     cholmod_free_dense(&dx, &cm_.c);
     cholmod_free_dense(&r, &cm_.c);
   }
+  // the edge from j to k (k a neighbour of j)
+  std::int64_t edge(std::int64_t j, std::int64_t k) const {
+    for (std::int64_t e = gr_.start[j]; e < gr_.start[j + 1]; ++e)
+      if (gr_.adj[e] == k) return e;
+    throw Error(fmt::format("internal: vapour graph node {} does not list its neighbour {}", j, k));
+  }
   // node k turned to gas: its row of the right-hand side, and its gas neighbours lose it
   // as a Dirichlet neighbour
   void update_rhs(std::int64_t k) {
@@ -256,11 +265,45 @@ class RowAdd : public VapourSolver {
     for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e) {
       std::int64_t j = gr_.adj[e];
       if (gas_[j])
-        b[j] -= gr_.g[e] * u_star_;
+        b[j] -= (gr_.g_gas_wet.empty() ? gr_.g[e] : gr_.to_wet(edge(j, k))) * u_star_;
       else
-        bk += gr_.g[e] * u_star_;
+        bk += gr_.to_wet(e) * u_star_;
     }
     b[k] = bk;
+  }
+  // Meniscus in the throat: a gas neighbour j of k had the short link to k's meniscus in its
+  // diagonal and has the full one to k's centre now; the change of j's diagonal is a rank-one
+  // downdate of the factor (CHOLMOD's updown, rows in the factor's order), made before k's
+  // row is added. The matrix stays diagonally dominant in between: definite.
+  void shorten_links_to(std::int64_t k) {
+    std::vector<std::pair<int, double>> down, up;
+    for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e) {
+      const std::int64_t j = gr_.adj[e];
+      if (!gas_[j] || j == k) continue;
+      const std::int64_t f = edge(j, k);
+      const double change = gr_.g[f] - gr_.to_wet(f);
+      if (change < 0) down.emplace_back(static_cast<int>(iperm_[j]), std::sqrt(-change));
+      else if (change > 0) up.emplace_back(static_cast<int>(iperm_[j]), std::sqrt(change));
+    }
+    for (auto* part : {&down, &up}) {
+      if (part->empty()) continue;
+      std::sort(part->begin(), part->end());
+      const std::size_t m = part->size();
+      cholmod_sparse* c = cholmod_allocate_sparse(gr_.n, m, m, 1, 1, 0, CHOLMOD_REAL, &cm_.c);
+      auto* p = static_cast<int*>(c->p);
+      auto* ci = static_cast<int*>(c->i);
+      auto* cx = static_cast<double*>(c->x);
+      for (std::size_t q = 0; q < m; ++q) {
+        p[q] = static_cast<int>(q);
+        ci[q] = (*part)[q].first;
+        cx[q] = (*part)[q].second;
+      }
+      p[m] = static_cast<int>(m);
+      cholmod_updown(part == &up ? 1 : 0, c, l_, &cm_.c);
+      cholmod_free_sparse(&c, &cm_.c);
+      if (cm_.c.status != CHOLMOD_OK)
+        throw Error(fmt::format("vapour system: CHOLMOD update of the links to node {} failed", k));
+    }
   }
 
   bool rhs_ready_ = false;
@@ -285,8 +328,8 @@ VapourGraph scaled(const VapourGraph& g) {
   for (double v : g.g) mean += v;
   mean = g.g.empty() ? 1.0 : mean / g.g.size();
   if (!(mean > 0)) mean = 1.0;
-  for (double& v : s.g) v /= mean;
-  for (double& v : s.bulk) v /= mean;
+  for (auto* a : {&s.g, &s.bulk, &s.g_gas_wet, &s.g_wet_gas, &s.bulk_wet})
+    for (double& v : *a) v /= mean;
   return s;
 }
 
@@ -359,8 +402,9 @@ void local_solve(const VapourGraph& graph, const std::vector<std::uint8_t>& gas,
         diag += graph.g[e];
         t.emplace_back(r, local_index[j], -graph.g[e]);
       } else {  // held: wet (u*), or gas outside the neighbourhood
-        diag += graph.g[e];
-        b[r] += graph.g[e] * u[j];
+        const double g = gas[j] ? graph.g[e] : graph.to_wet(e);
+        diag += g;
+        b[r] += g * u[j];
       }
     }
     t.emplace_back(r, r, diag);

@@ -10,10 +10,24 @@ namespace poredry::drying {
 
 // Graph of the vapour problem in compressed rows: neighbours of node i are
 // adj[start[i] .. start[i+1]), with conductances g; bulk[i] links node i to the bulk air.
+// With the meniscus in the throat ([vapour] meniscus = "throat") a link between a gas and a
+// wet node is shorter than between two gas nodes (from the gas node's centre to the
+// meniscus): per directed edge e = (i, j), g_gas_wet[e] when i is gas and j wet, g_wet_gas[e]
+// when i is wet and j gas, and bulk_wet[i] for a wet node's link to the air. Empty: the
+// meniscus at the pore centre, every link g (and bulk) whatever the state.
 struct VapourGraph {
   std::int64_t n = 0;
   std::vector<std::int64_t> start, adj;
   std::vector<double> g, bulk;
+  std::vector<double> g_gas_wet, g_wet_gas, bulk_wet;
+  // node i gas, its neighbour along e wet; node i wet, its neighbour gas; node i wet, the air
+  double to_wet(std::int64_t e) const { return g_gas_wet.empty() ? g[e] : g_gas_wet[e]; }
+  double from_wet(std::int64_t e) const { return g_wet_gas.empty() ? g[e] : g_wet_gas[e]; }
+  double bulk_from_wet(std::int64_t i) const { return bulk_wet.empty() ? bulk[i] : bulk_wet[i]; }
+  // the conductance of e = (i, j) as the states of i and j make it
+  double link(std::int64_t e, bool i_gas, bool j_gas) const {
+    return i_gas == j_gas ? g[e] : i_gas ? to_wet(e) : from_wet(e);
+  }
 };
 
 class VapourSolver {

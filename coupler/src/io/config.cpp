@@ -106,6 +106,8 @@ const std::vector<Key>& schema() {
          if (!v) throw Error(fmt::format("{}: expected true or false", w));
          c.drying.stefan = *v;
        }},
+      {"vapour", "meniscus", "\"pore_centre\"", "where a wet pore's meniscus meets the vapour: \"pore_centre\" (the paper's Eq. 1: a wet interface pore at p_v* at its centre) or \"throat\" (at the facet to its gas neighbour, a surface pore's at its open face: shorter links)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.meniscus = choice(kMeniscusPositions, n, w); }},
       {"vapour", "molar_mass_kg_kmol", "18.015", "molar mass of the vapour [kg/kmol]",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.molar_mass_kg_kmol = positive_ranged(n, w, 1.0, 1e4, "kg/kmol", "; water is 18.015"); }},
       {"boundary_layer", "model", "\"grid\"", "\"grid\": lateral grid of gas nodes up to the thickness; \"column\": one resistance per surface pore",

@@ -303,6 +303,8 @@ void write_network_h5(const std::string& path, const Network& net) {
       write_dataset(file, path, "throat.facet_void_area", H5T_NATIVE_DOUBLE, net.throat_facet_void_area.data(), {nt});
     write_dataset(file, path, "throat.radius", H5T_NATIVE_DOUBLE, net.throat_radius.data(), {nt});
     write_dataset(file, path, "throat.length", H5T_NATIVE_DOUBLE, net.throat_length.data(), {nt});
+    if (!net.throat_centre_to_facet.empty())
+      write_dataset(file, path, "throat.centre_to_facet", H5T_NATIVE_DOUBLE, flat(net.throat_centre_to_facet), {nt, 2});
     write_dataset(file, path, "throat.entry_pressure", H5T_NATIVE_DOUBLE, net.throat_entry_pressure.data(), {nt});
     write_attr(file, "hull_volume", net.hull_volume);
     write_attr(file, "solid_volume", net.solid_volume);
@@ -392,6 +394,12 @@ Network read_network_h5(const std::string& path) {
   if (rd.has("throat.facet_void_area")) net.throat_facet_void_area = rd.doubles("throat.facet_void_area", nt);
   net.throat_radius = rd.doubles("throat.radius", nt);
   net.throat_length = rd.doubles("throat.length", nt);
+  if (rd.has("throat.centre_to_facet")) {
+    auto d = rd.read<double>("throat.centre_to_facet", 2, &rows);
+    rd.expect_rows("throat.centre_to_facet", rows, nt);
+    net.throat_centre_to_facet.resize(nt);
+    std::memcpy(net.throat_centre_to_facet.data(), d.data(), d.size() * sizeof(double));
+  }
   net.throat_entry_pressure = rd.doubles("throat.entry_pressure", nt);
 
   // the void volume is the sum of the pores; a stored attribute must agree (validate)

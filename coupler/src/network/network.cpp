@@ -28,6 +28,7 @@ void Network::validate(const std::string& source) const {
   rows(throat_entry_pressure.size(), nt, "throat.entry_pressure");
   if (!pore_walls.empty()) rows(pore_walls.size(), np, "pore.walls");
   if (!throat_facet_void_area.empty()) rows(throat_facet_void_area.size(), nt, "throat.facet_void_area");
+  if (!throat_centre_to_facet.empty()) rows(throat_centre_to_facet.size(), nt, "throat.centre_to_facet");
 
   auto bad = [&](const char* name, std::size_t i, double v, const char* need) {
     return Error(fmt::format("{}: {}[{}] = {}: must be {}", source, name, i, v, need));
@@ -82,6 +83,13 @@ void Network::validate(const std::string& source) const {
       throw bad("throat.entry_pressure", t, throat_entry_pressure[t], "> 0 (Pa; inf for a closed throat)");
     if (!throat_facet_void_area.empty() && !std::isfinite(throat_facet_void_area[t]))
       throw bad("throat.facet_void_area", t, throat_facet_void_area[t], "finite (m^2)");
+    if (!throat_centre_to_facet.empty()) {
+      const auto& d = throat_centre_to_facet[t];
+      if (!(d[0] > 0 && d[1] > 0 && std::abs(d[0] + d[1] - throat_length[t]) <= 1e-9 * throat_length[t]))
+        throw Error(fmt::format("{}: throat.centre_to_facet row {} = ({}, {}) m: both must be > 0 and sum to "
+                                "throat.length {} m",
+                                source, t, d[0], d[1], throat_length[t]));
+    }
   }
   std::sort(pairs.begin(), pairs.end());
   for (std::size_t k = 1; k < pairs.size(); ++k)
@@ -122,6 +130,7 @@ std::string Network::fingerprint() const {
   f.array(throat_facet_void_area);
   f.array(throat_radius);
   f.array(throat_length);
+  f.array(throat_centre_to_facet);
   f.array(throat_entry_pressure);
   f.bytes(box_lo.data(), sizeof box_lo);
   f.bytes(box_hi.data(), sizeof box_hi);

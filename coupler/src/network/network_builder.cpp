@@ -151,6 +151,7 @@ class NetworkBuilder {
   };
   struct ThroatShape {
     double void_area = 0, raw_area = 0, inscribed = 0, msp = 0;
+    Vec3 plane_point{0, 0, 0}, plane_normal{0, 0, 0};  // the facet's plane (normal 0: unknown)
   };
 
   Vertex vertex_of(RT::Vertex_handle v) const;
@@ -359,6 +360,8 @@ NetworkBuilder::ThroatShape NetworkBuilder::interior_throat(const std::vector<Ve
   out.raw_area = fg.raw_void_area;
   out.inscribed = g::inscribed_radius(x, r);
   if (opt_.entry_radius == EntryRadius::msp && out.inscribed > 0) out.msp = g::msp_radius(x, r);
+  out.plane_point = x[0];
+  out.plane_normal = g::cross(g::sub(x[1], x[0]), g::sub(x[2], x[0]));
   return out;
 }
 
@@ -398,7 +401,21 @@ NetworkBuilder::ThroatShape NetworkBuilder::wall_throat(const std::vector<Vertex
   out.inscribed = throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::inscribed);
   if (opt_.entry_radius == EntryRadius::msp && out.inscribed > 0)
     out.msp = throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::msp);
+  if (real.size() == 2) {  // the strip face: through both centres, along the wall's normal
+    out.plane_point = real[0].x;
+    out.plane_normal = g::cross(g::sub(real[1].x, real[0].x), box_.normal(faces[0]));
+  }  // a box-edge corner facet: no plane taken, the length is split in half
   return out;
+}
+
+// Where the line between the two pore centres crosses the facet's plane, as the fraction t
+// of the way from a to b, kept in [0.05, 0.95]: a power centre may lie outside its cell (an
+// obtuse cell), and a meniscus is never at a pore's centre. Half-way when the plane is
+// unknown or parallel to the line.
+double facet_fraction(const Vec3& a, const Vec3& b, const Vec3& point, const Vec3& normal) {
+  const double along = g::dot(normal, g::sub(b, a));
+  if (!(std::abs(along) > 1e-12 * g::norm(normal) * g::norm(g::sub(b, a)))) return 0.5;
+  return std::clamp(g::dot(normal, g::sub(point, a)) / along, 0.05, 0.95);
 }
 
 void NetworkBuilder::add_throats(const RT& rt, Network& net) {
@@ -425,6 +442,8 @@ void NetworkBuilder::add_throats(const RT& rt, Network& net) {
       const ThroatShape shape = faces.empty() ? interior_throat(real) : wall_throat(real, faces);
       double len = floored_length(g::norm(g::sub(net.pore_centre[a], net.pore_centre[b])), real);
       double rad = entry_radius(shape.inscribed, shape.msp);
+      const double t = facet_fraction(net.pore_centre[a], net.pore_centre[b], shape.plane_point, shape.plane_normal);
+      net.throat_centre_to_facet.push_back({t * len, len - t * len});
       net.throat_conns.push_back({a, b});
       net.throat_area.push_back(shape.void_area);
       net.throat_facet_void_area.push_back(shape.raw_area);
