@@ -335,7 +335,9 @@ def test_a_two_rank_run_stops_with_its_results_saved(packed, tmp_path, how):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[coupling]\nmode = "one-way"\njumps_per_event = 20\noutput_every = 5\n')
     out = tmp_path / "o"
-    mca = ["--mca", "odls_base_sigkill_timeout", "20"] if how == "Ctrl-C of mpirun" else []
+    # 60 s from mpirun's SIGTERM to its SIGKILL: an event under a loaded CI machine (two test
+    # workers beside these two ranks) must fit with the saving (20 s once did not)
+    mca = ["--mca", "odls_base_sigkill_timeout", "60"] if how == "Ctrl-C of mpirun" else []
     proc = subprocess.Popen(["mpirun", *mca, "-np", "2", str(BIN), "couple", "--in", str(SCRIPT), "--config", str(cfg),
                              "--out", str(out), "--var", "pack", str(packed), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, **MPI_ENV))
@@ -347,7 +349,8 @@ def test_a_two_rank_run_stops_with_its_results_saved(packed, tmp_path, how):
         (out / "STOP").touch()
     else:
         proc.send_signal(signal.SIGUSR1 if how == "SIGUSR1 to mpirun" else signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=240)
+    assert (out / "summary.json").exists(), (proc.returncode, err[-3000:])
     s = json.loads((out / "summary.json").read_text())
     assert s["stop_reason"] == "interrupted", err
     assert (out / "checkpoint.h5").exists() and (out / "checkpoint.restart").exists()
