@@ -18,7 +18,10 @@ def run(args, ranks=None, check=True, timeout=600, **kw):
     env = dict(os.environ, **MPI_ENV)
     if ranks:
         cmd = ["mpirun", "-np", str(ranks), *cmd]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout, **kw)
+    # LIGGGHTS' Error::one can write bytes of freed memory after its ERROR line: decode them
+    # as escapes so the test sees the message instead of a UnicodeDecodeError
+    proc = subprocess.run(cmd, capture_output=True, text=True, encoding="utf-8", errors="backslashreplace", env=env,
+                          timeout=timeout, **kw)
     if check and proc.returncode != 0:
         raise AssertionError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
     return proc

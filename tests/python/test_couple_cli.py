@@ -340,7 +340,8 @@ def test_a_two_rank_run_stops_with_its_results_saved(packed, tmp_path, how):
     mca = ["--mca", "odls_base_sigkill_timeout", "60"] if how == "Ctrl-C of mpirun" else []
     proc = subprocess.Popen(["mpirun", *mca, "-np", "2", str(BIN), "couple", "--in", str(SCRIPT), "--config", str(cfg),
                              "--out", str(out), "--var", "pack", str(packed), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, **MPI_ENV))
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, errors="backslashreplace",
+                            env=dict(os.environ, **MPI_ENV))
     deadline = time.time() + 120
     while not (out / "coupling.csv.tmp").exists() or len((out / "coupling.csv.tmp").read_text().splitlines()) < 4:
         assert time.time() < deadline and proc.poll() is None, proc.communicate()
