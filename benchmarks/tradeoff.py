@@ -43,6 +43,7 @@ OPTIONS = [  # (name, config text)
     ("meniscus throat (other model)", '[vapour]\nmeniscus = "throat"\n'),
     ("kelvin on (extra physics)", "[physics]\nkelvin = true\n"),
     ("gravity on (extra physics)", "[physics]\ngravity = true\n"),
+    ("viscosity on (extra physics)", "[physics]\nviscosity = true\n"),
 ]
 
 
@@ -148,7 +149,7 @@ def plot(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    families = ["batched", "local", "grid", "column", "entry", "kelvin", "gravity"]
+    families = ["batched", "local", "grid", "column", "entry", "meniscus", "kelvin", "gravity", "viscosity"]
     colours = dict(zip(families, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
     fig, ax = plt.subplots(figsize=(8, 5.5))
     seen = set()

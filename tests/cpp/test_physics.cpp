@@ -186,6 +186,7 @@ TEST(Scene, AutoTurnsOnWhatMatters) {
     Drying d(net, o);
     EXPECT_FALSE(d.options().kelvin);
     EXPECT_FALSE(d.options().gravity);
+    EXPECT_FALSE(d.options().viscosity);
   }
   auto scaled = [&](double f) {
     ParticleSet s = ps;
@@ -208,6 +209,19 @@ TEST(Scene, AutoTurnsOnWhatMatters) {
     Drying d(net, o);
     EXPECT_FALSE(d.options().kelvin);
     EXPECT_TRUE(d.options().gravity);
+    // Ca does not depend on the size under the same layer (rate ~ s^2, conductance ~ s^3,
+    // thresholds ~ 1/s)
+    EXPECT_FALSE(d.options().viscosity);
+  }
+  {  // a liquid 1e4 times water's viscosity under a 0.1 mm layer: Ca ~ 2
+    Network net = build_network(ps, {});
+    DryingOptions thick = o;
+    thick.liquid_viscosity_Pa_s = 10.0;
+    thick.boundary_layer_thickness_m = 1e-4;
+    Drying d(net, thick);
+    EXPECT_FALSE(d.options().kelvin);
+    EXPECT_FALSE(d.options().gravity);
+    EXPECT_TRUE(d.options().viscosity);
   }
 }
 
@@ -236,7 +250,10 @@ TEST(Checkpoint, RestoredRunContinuesIdentically) {
   DryingOptions local;
   local.mode = SolverMode::local;
   local.full_solve_every = 40;
-  for (const DryingOptions& o : {DryingOptions{}, batched, kelvin, local}) {
+  DryingOptions viscous;  // a liquid 1e4 times water's viscosity: the flow reorders the invasion
+  viscous.viscosity = true;
+  viscous.liquid_viscosity_Pa_s = 10.0;
+  for (const DryingOptions& o : {DryingOptions{}, batched, kelvin, local, viscous}) {
     Drying full(net, o);
     std::vector<JumpRecord> ref;
     JumpRecord r;
@@ -330,4 +347,112 @@ TEST(Scene, CapillaryNumberOfTheFixtureAndOfFinePores) {
   v.boundary_layer_thickness_m /= 10;
   SceneAnalysis b = analyse_scene(net, v);
   EXPECT_NEAR(b.viscous_pressure_drop_Pa, 1e4 * a.viscous_pressure_drop_Pa, 1e-9 * b.viscous_pressure_drop_Pa);
+}
+
+// Surface pores E (wide open face, a threshold never reached), A and B (open faces of 1e-20
+// m^2, so E does all the evaporating, Q m^3/s) with thresholds P and P + delta; throats E-A
+// and E-B (resistances R_A = 256 R_B) carry liquid but never open. Inviscid, A empties
+// first and B keeps all its liquid. With viscosity A's receding meniscus alone supplies E
+// while B, beyond E, holds: R_A Q <= delta. Below that both recede, p_E the same from
+// either side: Q_A = (delta + R_B Q) / (R_A + R_B), Q_B = Q - Q_A, and of two equal pores B
+// empties first exactly when Q_B > Q_A, delta < (R_A - R_B) Q / 2. (A's and B's own
+// evaporation changes these by 1e-12.)
+TEST(Viscosity, TwoBranchesSwitchAtTheAnalyticCrossovers) {
+  const double P = 1000.0, rA = 5e-6, rB = 2e-5, L = 3e-4, V = 1e-12;
+  auto make = [&](double delta) {
+    Network net;
+    net.box_lo = {0, 0, 0};
+    net.box_hi = {1e-3, 1e-3, 1e-3};
+    const double x[3] = {0.5e-3, 0.2e-3, 0.8e-3};  // E, A, B
+    const double pe[3] = {1e6, P, P + delta};
+    for (int k = 0; k < 3; ++k) {
+      net.pore_volume.push_back(V);
+      net.pore_centre.push_back({x[k], 0.5e-3, 0.95e-3});
+      net.pore_spheres.push_back({-1, -1, -1, -1});
+      net.pore_surface.push_back(true);
+      net.pore_surface_area.push_back(k == 0 ? 1e-8 : 1e-20);
+      net.pore_surface_distance.push_back(5e-5);
+      net.pore_surface_entry_pressure.push_back(pe[k]);
+    }
+    auto throat = [&](std::int64_t a, std::int64_t b, double r) {
+      net.throat_conns.push_back({a, b});
+      net.throat_area.push_back(M_PI * r * r);
+      net.throat_radius.push_back(r);
+      net.throat_length.push_back(L);
+      net.throat_entry_pressure.push_back(1e9);
+    };
+    throat(0, 1, rA);
+    throat(0, 2, rB);
+    net.void_volume = 3 * V;
+    return net;
+  };
+  DryingOptions v;
+  v.viscosity = true;
+  const double RA = 8 * v.liquid_viscosity_Pa_s * L / (M_PI * std::pow(rA, 4)), RB = RA / 256;
+  JumpRecord r;
+  // Q from the first step (the rates do not depend on the thresholds)
+  Drying probe(make(0.0), v);
+  ASSERT_TRUE(probe.step(r));
+  const double Q = r.evaporation_rate_kg_s / v.liquid_density_kg_m3;
+  EXPECT_GT(RA * Q, 1.0);  // Pa: a drop the thresholds resolve, not round-off
+  struct Case {
+    double delta;
+    std::int64_t first;
+    double b_left;  // B's liquid when the first pore has emptied, m^3
+  };
+  auto share = [&](double delta) {  // B's liquid when A empties, both receding
+    const double qa = (delta + RB * Q) / (RA + RB);
+    return V * (1 - (Q - qa) / qa);
+  };
+  const double together = (RA - RB) * Q / 2, alone = RA * Q;
+  for (const Case& k : {Case{0.9 * together, 2, -1.0}, Case{1.1 * together, 1, share(1.1 * together)},
+                        Case{0.9 * alone, 1, share(0.9 * alone)}, Case{1.1 * alone, 1, V}}) {
+    Network net = make(k.delta);
+    Drying d(net, v);
+    ASSERT_TRUE(d.step(r));
+    EXPECT_EQ(r.emptied_pore, k.first) << "delta = " << k.delta / Q << " Q";
+    if (k.b_left >= 0) EXPECT_NEAR(d.liquid_volume()[2] / k.b_left, 1.0, 1e-9) << "delta = " << k.delta / Q << " Q";
+    while (d.step(r)) {
+    }
+    EXPECT_LT(std::abs(d.mass_balance_error()), 1e-12);
+    Drying inviscid(net, {});
+    ASSERT_TRUE(inviscid.step(r));
+    EXPECT_EQ(r.emptied_pore, 1);  // capillarity alone: the lower threshold first, B untouched
+    EXPECT_EQ(inviscid.liquid_volume()[2], V);
+  }
+}
+
+// Ca -> 0 is the inviscid run to the last bit of the sequence; a real flow reorders it.
+TEST(Viscosity, VanishingFlowIsTheInviscidRunAndRealFlowReordersIt) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  std::vector<std::int64_t> plain, faint, glycerol;
+  DryingOptions o;
+  Drying ref(net, o);
+  std::vector<double> times;
+  JumpRecord r;
+  while (ref.step(r)) plain.push_back(r.emptied_pore), times.push_back(r.time_s);
+  // mu = 1e-20 Pa s: drops of ~1e-18 Pa, below the last bit of every threshold (~1e-13 Pa)
+  DryingOptions v = o;
+  v.viscosity = true;
+  v.liquid_viscosity_Pa_s = 1e-20;
+  Drying d(net, v);
+  std::size_t k = 0;
+  while (d.step(r)) {
+    ASSERT_LT(k, plain.size());
+    ASSERT_EQ(r.emptied_pore, plain[k]) << "jump " << k;
+    ASSERT_NEAR(r.time_s / times[k], 1.0, 1e-12) << "jump " << k;
+    ++k;
+  }
+  EXPECT_EQ(k, plain.size());
+  EXPECT_EQ(d.stop_reason(), ref.stop_reason());
+  // mu = 10 Pa s (Ca ~ 0.2): the same pores empty, in another order, and mass is conserved
+  v.liquid_viscosity_Pa_s = 10.0;
+  EXPECT_GT(analyse_scene(net, v).capillary_number, 0.1);
+  Drying g(net, v);
+  std::int64_t moved = 0;
+  k = 0;
+  while (g.step(r)) moved += k < plain.size() && r.emptied_pore != plain[k], ++k;
+  EXPECT_GT(moved, static_cast<std::int64_t>(plain.size() / 10));
+  EXPECT_LT(std::abs(g.mass_balance_error()), 1e-12);
 }

@@ -68,7 +68,11 @@ struct DryingOptions {
   bool kelvin = false;         // meniscus vapour pressure p_v* exp(p_l M / (rho R T)), p_l < 0
   bool gravity = false;        // hydrostatic liquid pressure in the invasion thresholds
   double gravity_m_s2 = 9.81;  // along -z
-  bool auto_physics = false;   // model = "auto": kelvin and gravity as analyse_scene says
+  // viscous flow in each liquid cluster (DESIGN.md section 9): Poiseuille throats carry the
+  // evaporated liquid from the cluster's weakest meniscus to the others, and a pore fails
+  // on its threshold less the viscous drop to it
+  bool viscosity = false;
+  bool auto_physics = false;   // model = "auto": kelvin, gravity and viscosity as analyse_scene says
   // properties the scene analysis weighs heat and liquid flow with (DESIGN.md section 9)
   double air_conductivity_W_m_K = 0.0257;  // lambda of the air in the boundary layer
   double latent_heat_J_kg = 2.454e6;       // Delta h_v of water at 20 C

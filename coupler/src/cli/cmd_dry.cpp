@@ -247,6 +247,7 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
   auto yesno = [](bool b) { return b ? "yes" : "no"; };
   const bool kelvin_on = o.auto_physics ? s.kelvin_matters() : o.kelvin;
   const bool gravity_on = o.auto_physics ? s.gravity_matters() : o.gravity;
+  const bool viscosity_on = o.auto_physics ? s.viscosity_matters() : o.viscosity;
   fmt::print("scene {}: {} pores, {} open throats, sample height {:.4g} m, porosity {:.4f}\n",
              a.network.empty() ? a.dump : a.network, net.n_pores(), s.open_throats, s.sample_height_m, s.porosity);
   fmt::print("entry pressures of the open throats: P10 {:.4g} Pa, median {:.4g} Pa, P90 {:.4g} Pa, P95 {:.4g} Pa\n",
@@ -264,7 +265,8 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
   fmt::print("{:<58} {:>11.3g} {:>10.3g} {:>8} {:>14}\n", "heat: 1 - E(T_wet bulb) / E(T_air), heat from the air only",
              1 - s.wet_bulb_rate_factor, SceneAnalysis::heat_threshold, yesno(s.heat_matters()), "isothermal");
   fmt::print("{:<58} {:>11.3g} {:>10.3g} {:>8} {:>14}\n", "capillary: dp_visc(E0) / (P_e,90 - P_e,10)", s.capillary_number,
-             SceneAnalysis::capillary_threshold, yesno(s.viscosity_matters()), "inviscid");
+             SceneAnalysis::capillary_threshold, yesno(s.viscosity_matters()),
+             fmt::format("viscosity {}", onoff(viscosity_on)));
   fmt::print("{:<58} {:>11.3g} {:>10} {:>8} {:>14}\n", "boundary layer / sample: s_BL eps^1.5 / H",
              s.boundary_layer_to_sample_resistance, "-", "-",
              to_string(o.boundary_layer));
@@ -297,8 +299,8 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
   fmt::print("  viscosity: carrying the free-surface rate through the saturated sample takes {:.3g} Pa against a "
              "threshold spread of {:.3g} Pa: {}\n",
              s.viscous_pressure_drop_Pa, s.entry_pressure_p90_Pa - s.entry_pressure_p10_Pa,
-             s.viscosity_matters() ? "the liquid's friction would reorder the invasion (poredry's invasion is "
-                                     "inviscid: treat its sequence with care)"
+             s.viscosity_matters() ? "the liquid's friction reorders the invasion (menisci far from the draining "
+                                     "pore fail first); turn viscosity on"
                                    : "the invasion is capillary; viscosity can stay off");
   const double r = s.boundary_layer_to_sample_resistance;
   fmt::print("  boundary layer: {}\n",
@@ -308,8 +310,9 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
                          "diffusion"
                        : "boundary layer and sample resistances are comparable: both shape the drying curve, use the "
                          "grid model");
-  if (o.auto_physics) fmt::print("model = \"auto\": a run of this config has kelvin {} and gravity {}\n", onoff(kelvin_on),
-                                 onoff(gravity_on));
+  if (o.auto_physics)
+    fmt::print("model = \"auto\": a run of this config has kelvin {}, gravity {} and viscosity {}\n", onoff(kelvin_on),
+               onoff(gravity_on), onoff(viscosity_on));
   return 0;
 }
 

@@ -47,7 +47,9 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
           {"physics_model", o.auto_physics ? "auto" : "paper"},
           {"kelvin", o.kelvin},
           {"gravity", o.gravity},
-          {"gravity_m_s2", o.gravity ? o.gravity_m_s2 : 0.0}};
+          {"gravity_m_s2", o.gravity ? o.gravity_m_s2 : 0.0},
+          {"viscosity", o.viscosity},
+          {"viscosity_Pa_s", o.viscosity ? o.liquid_viscosity_Pa_s : 0.0}};
 }
 
 void check_same_options(const std::string& checkpoint, const std::string& then_json, const nlohmann::json& now) {

@@ -6,7 +6,10 @@
 #include <limits>
 #include <numeric>
 #include <queue>
+#include <tuple>
 
+#include <Eigen/Dense>
+#include <Eigen/SparseCholesky>
 #include <fmt/format.h>
 
 #include "poredry/error.hpp"
@@ -32,6 +35,11 @@ struct Drying::Impl {
   void cluster_rates();
   void empty_pore(std::int64_t p, bool track_changes);
   void throat_menisci(const Network& net, const OpenThroats& nb, const DryingOptions& opt);
+  struct Drain {
+    std::int64_t pore;
+    double rate;  // kg/s
+  };
+  void viscous_drainage(std::int64_t c, std::int64_t first, double rho, std::vector<Drain>& out);
   double first_layer_ = 0;  // grid: the bottom layer's thickness, m
   struct Cluster {
     bool alive = false;
@@ -50,6 +58,12 @@ struct Drying::Impl {
   std::vector<std::int64_t> tstart, tadj;
   std::vector<double> tpe;
   std::vector<double> surface_pe;  // inf when not a surface pore
+  // viscosity: per liquid link (parallel to tadj) its throat's Poiseuille conductance
+  // pi r^4 / (8 mu L), m^3/(s Pa); per pore the rate its menisci evaporate this step, kg/s,
+  // and its liquid's piezometric level p (Pa) in the last solve of its cluster (NaN: none)
+  double mu = 0;
+  std::vector<double> thyd, pore_rate, viscous_level;
+  std::vector<std::int64_t> members_, vindex_;  // scratch of viscous_entry
   std::vector<std::uint8_t> gas;   // per node
   std::vector<double> u;           // per node
   double u_star = 0, u_bulk = 0, c = 0;
@@ -85,6 +99,9 @@ struct Drying::Impl {
     }
   }
 
+  // the pore cluster c drains: its partly drained one, else the one of least threshold
+  // (with viscosity no pore is kept as partial: the drainage decides afresh at every step
+  // which menisci recede, starting from the one of least threshold)
   std::int64_t entry_pore(std::int64_t c) const {
     const Cluster& cl = clusters[c];
     if (cl.partial >= 0) return cl.partial;
@@ -247,6 +264,12 @@ void Drying::Impl::connect_liquid(const Network& net, const OpenThroats& nb) {
   tadj.resize(tstart[np]);
   tpe.resize(tstart[np]);
   surface_pe.assign(np, kInf);
+  if (mu > 0) {
+    thyd.assign(tstart[np], 0.0);
+    pore_rate.assign(np, 0.0);
+    viscous_level.assign(np, std::numeric_limits<double>::quiet_NaN());
+    vindex_.assign(np, -1);
+  }
   // gravity: a meniscus at height z holds while -p_l(z) < P_e with p_l(z) = p_l,top - rho g
   // (z - z_top) in a hydrostatic cluster, so the throat that fails first is the one of least
   // P_e + rho g (z_top - z): the thresholds carry the head below the top face (throat height:
@@ -258,6 +281,15 @@ void Drying::Impl::connect_liquid(const Network& net, const OpenThroats& nb) {
       tadj[tstart[p] + k] = q;
       const double z = 0.5 * (net.pore_centre[p][2] + net.pore_centre[q][2]);
       tpe[tstart[p] + k] = net.throat_entry_pressure[nb[p][k].second] + rho_g * (z_top - z);
+      if (mu > 0) {
+        const std::size_t t = nb[p][k].second;
+        const double g = M_PI * std::pow(net.throat_radius[t], 4) / (8 * mu * net.throat_length[t]);
+        if (!(g > 0 && std::isfinite(g)))
+          throw Error(fmt::format("throat {} (pores {} and {}) is open but has radius {} m and length {} m: no "
+                                  "hydraulic conductance for [physics] viscosity",
+                                  t, p, q, net.throat_radius[t], net.throat_length[t]));
+        thyd[tstart[p] + k] = g;
+      }
     }
     if (net.pore_surface[p] && net.pore_surface_area[p] > 0) surface_pe[p] = net.pore_surface_entry_pressure[p];
   }
@@ -343,6 +375,7 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
     SceneAnalysis a = analyse_scene(net, opt_);
     opt_.kelvin = a.kelvin_matters();
     opt_.gravity = a.gravity_matters();
+    opt_.viscosity = a.viscosity_matters();
   }
   m.np = np;
   const double P = opt_.pressure_Pa, T = opt_.temperature_K;
@@ -357,6 +390,7 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
 
   const OpenThroats nb = open_throats(net);
   m.rho_g = opt_.gravity ? opt_.liquid_density_kg_m3 * opt_.gravity_m_s2 : 0.0;
+  m.mu = opt_.viscosity ? opt_.liquid_viscosity_Pa_s : 0.0;
   m.connect_liquid(net, nb);
   n_bl_ = m.build_vapour_graph(net, nb, opt_);
   const std::int64_t n = m.graph.n;
@@ -440,8 +474,9 @@ void Drying::rebuild_clusters() {
       std::int64_t x = stack.back();
       stack.pop_back();
       ++m.clusters[c].size;
-      // only the pore a cluster drains is ever partly empty
-      if (liquid_[x] < net_.pore_volume[x]) m.clusters[c].partial = x;
+      // only the pore a cluster drains is ever partly empty (inviscid: with viscosity
+      // several may recede together, and each step decides afresh)
+      if (!opt_.viscosity && liquid_[x] < net_.pore_volume[x]) m.clusters[c].partial = x;
       for (std::int64_t e = m.tstart[x]; e < m.tstart[x + 1]; ++e)
         if (m.label[m.tadj[e]] < 0 && !m.gas[m.tadj[e]]) {
           m.label[m.tadj[e]] = c;
@@ -543,6 +578,9 @@ std::vector<double> Drying::liquid_pressures() const {
   for (std::int64_t i = 0; i < m.np; ++i) {
     if (m.label[i] < 0) continue;
     p[i] = m.liquid_pressure(pc[m.label[i]], net_.pore_centre[i][2]);
+    // viscosity: the field of the cluster's last flow solve (before that step's jump)
+    if (!m.viscous_level.empty() && p[i] != 0.0 && std::isfinite(m.viscous_level[i]))
+      p[i] = m.viscous_level[i] + m.rho_g * (m.z_top - net_.pore_centre[i][2]);
   }
   return p;
 }
@@ -649,8 +687,152 @@ void Drying::Impl::cluster_rates() {
       if (gas[j]) f += graph.from_wet(e) * (u[j] - up);
     }
     rate[label[p]] += f;
+    if (!pore_rate.empty()) pore_rate[p] = f;
   }
   interface_list.resize(keep);
+}
+
+// Viscous drainage (DESIGN.md section 9). The liquid cluster c evaporates flows through
+// Poiseuille throats from its receding menisci to the others: at every other pore j
+// sum_k g_jk (p_k - p_j) = e_j / rho (e_j its menisci's rate), and a receding meniscus d
+// sits at its threshold, p_d = -T_d (thresholds carry the gravity head, so p is the
+// piezometric level). A meniscus holds while p_j >= -T_j; a receding one supplies
+// Q_d = e_d + rho sum_k g_dk (p_d - p_k) >= 0. The set of receding menisci that satisfies
+// both (a linear complementarity problem with an M-matrix: one solution) is found from the
+// inviscid entry pore `first` by adding the worst failing meniscus or dropping the most
+// negative supply, one at a time. With vanishing flow it is {first} (the inviscid choice,
+// bit for bit); where two menisci cannot each carry the flow alone they recede together.
+// Appends (pore, supply in kg/s) of the receding menisci to `out`.
+//
+// Numerics: one factor per cluster and step, of the network held at `first` alone; each
+// further receding meniscus s is a unit inflow lambda_s (its supply / rho) whose response
+// A^-1 e_s comes from that factor, and the lambdas that put every s at its level solve a
+// small dense system. The unknowns are w = p + T_first, the drops themselves, so that
+// g (w_d - w_k) keeps its digits when g is huge and the drops tiny (mu -> 0).
+void Drying::Impl::viscous_drainage(std::int64_t c, std::int64_t first, double rho, std::vector<Drain>& out) {
+  const std::size_t out_begin = out.size();
+  members_.assign(1, first);
+  vindex_[first] = 0;
+  for (std::size_t h = 0; h < members_.size(); ++h) {
+    const std::int64_t x = members_[h];
+    for (std::int64_t e = tstart[x]; e < tstart[x + 1]; ++e) {
+      const std::int64_t y = tadj[e];
+      if (label[y] == c && vindex_[y] < 0) {
+        vindex_[y] = static_cast<std::int64_t>(members_.size());
+        members_.push_back(y);
+      }
+    }
+  }
+  const std::int64_t n = static_cast<std::int64_t>(members_.size());
+  auto evaporating = [&](std::int64_t x) { return in_interface[x] ? pore_rate[x] : 0.0; };
+  const double base = threshold[first];
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(n);  // w = p + T_first, Pa; index 0 is `first`
+  std::vector<std::int64_t> extra;               // receding besides first: member indices
+  std::vector<double> supply;                    // kg/s of first, then of each extra
+  if (n > 1) {
+    // unknowns 1..n-1 (member k is unknown k - 1)
+    std::vector<Eigen::Triplet<double>> t;
+    t.reserve(static_cast<std::size_t>(7 * n));
+    Eigen::VectorXd b(n - 1);
+    for (std::int64_t k = 1; k < n; ++k) {
+      const std::int64_t x = members_[k];
+      double diag = 0;
+      for (std::int64_t e = tstart[x]; e < tstart[x + 1]; ++e) {
+        const std::int64_t y = tadj[e];
+        if (label[y] != c) continue;
+        diag += thyd[e];
+        if (vindex_[y] > 0) t.emplace_back(k - 1, vindex_[y] - 1, -thyd[e]);
+      }
+      t.emplace_back(k - 1, k - 1, diag);
+      b[k - 1] = -evaporating(x) / rho;
+    }
+    Eigen::SparseMatrix<double> a(n - 1, n - 1);
+    a.setFromTriplets(t.begin(), t.end());
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(a);
+    auto solve = [&](const Eigen::VectorXd& rhs) {
+      Eigen::VectorXd x;
+      if (ldlt.info() == Eigen::Success) x = ldlt.solve(rhs);
+      if (ldlt.info() != Eigen::Success || !x.allFinite())
+        throw Error(fmt::format("the liquid flow in a cluster of {} pores could not be solved ([physics] viscosity)", n));
+      return x;
+    };
+    const Eigen::VectorXd w0 = solve(b);
+    std::vector<Eigen::VectorXd> response;  // A^-1 e_s per extra s
+    Eigen::VectorXd lambda;
+    const std::int64_t max_changes = 2 * n + 10;
+    for (std::int64_t change = 0;; ++change) {
+      const std::size_t m = extra.size();
+      if (m > 0) {  // the inflows that hold every extra meniscus at its threshold
+        Eigen::MatrixXd cap(m, m);
+        Eigen::VectorXd rhs(m);
+        for (std::size_t i = 0; i < m; ++i) {
+          const std::int64_t ui = extra[i] - 1;
+          rhs[i] = (base - threshold[members_[extra[i]]]) - w0[ui];
+          for (std::size_t j = 0; j < m; ++j) cap(i, j) = response[j][ui];
+        }
+        lambda = cap.ldlt().solve(rhs);
+      }
+      w.tail(n - 1) = w0;
+      for (std::size_t j = 0; j < m; ++j) w.tail(n - 1) += lambda[j] * response[j];
+      // supplies: the extras' inflows, first's the rest of the cluster's rate
+      supply.assign(m + 1, 0.0);
+      double rest = rate[c];
+      for (std::size_t j = 0; j < m; ++j) supply[j + 1] = rho * lambda[j], rest -= supply[j + 1];
+      supply[0] = rest;
+      std::size_t refill = 0;
+      double most_negative = 0;
+      for (std::size_t j = 0; j <= m; ++j)
+        if (supply[j] < most_negative) most_negative = supply[j], refill = j;
+      std::int64_t fail = -1;
+      double worst = 0;
+      if (!(most_negative < 0)) {
+        for (std::int64_t k = 1; k < n; ++k) {
+          const std::int64_t x = members_[k];
+          if (!std::isfinite(threshold[x]) || !(-base + w[k] < -threshold[x])) continue;  // p_j < -T_j, as p is
+          if (std::find(extra.begin(), extra.end(), k) != extra.end()) continue;
+          const double by = -threshold[x] - (-base + w[k]);
+          if (by > worst) worst = by, fail = k;
+        }
+      }
+      if (most_negative < 0 && refill == 0) {
+        // first itself would take liquid in: start again from the extra that supplies most
+        std::size_t best = 0;
+        for (std::size_t j = 1; j <= m; ++j)
+          if (best == 0 || supply[j] > supply[best]) best = j;
+        for (std::int64_t x : members_) vindex_[x] = -1;
+        out.resize(out_begin);
+        viscous_drainage(c, members_[extra[best - 1]], rho, out);
+        return;
+      }
+      if (most_negative < 0) {
+        extra.erase(extra.begin() + static_cast<std::ptrdiff_t>(refill - 1));
+        response.erase(response.begin() + static_cast<std::ptrdiff_t>(refill - 1));
+      } else if (fail >= 0) {
+        extra.push_back(fail);
+        Eigen::VectorXd unit = Eigen::VectorXd::Zero(n - 1);
+        unit[fail - 1] = 1.0;
+        response.push_back(solve(unit));
+      } else {
+        break;
+      }
+      if (change == max_changes)
+        throw Error(fmt::format("the receding menisci of a cluster of {} pores were not found in {} changes "
+                                "([physics] viscosity)",
+                                n, max_changes));
+    }
+  }
+  for (std::int64_t k = 0; k < n; ++k) {
+    viscous_level[members_[k]] = -base + w[k];
+    vindex_[members_[k]] = -1;
+  }
+  // one receding meniscus carries the cluster's rate exactly (the inviscid rate itself)
+  if (extra.empty()) {
+    out.push_back({first, rate[c]});
+    return;
+  }
+  if (supply[0] > 0) out.push_back({first, supply[0]});
+  for (std::size_t j = 0; j < extra.size(); ++j)
+    if (supply[j + 1] > 0) out.push_back({members_[extra[j]], supply[j + 1]});
 }
 
 // Pore p has emptied: it turns to gas, its cluster splits where p held it together, and its
@@ -680,8 +862,15 @@ bool Drying::step(JumpRecord& rec) {
   update_vapour_field();
   m.cluster_rates();
   // each evaporating cluster drains through its entry pore; the first to empty sets dt
+  // (with viscosity, through every receding meniscus at its share of the rate)
   double dt = kInf;
-  std::vector<std::pair<std::int64_t, std::int64_t>> active;  // (cluster, entry pore)
+  struct Draining {
+    std::int64_t cluster, pore;
+    double rate;  // kg/s
+    bool operator<(const Draining& o) const { return std::tie(cluster, pore) < std::tie(o.cluster, o.pore); }
+  };
+  std::vector<Draining> active;
+  std::vector<Impl::Drain> drains;
   std::int64_t waiting = 0;
   for (std::int64_t c : m.alive) {
     std::int64_t e = m.entry_pore(c);
@@ -689,22 +878,27 @@ bool Drying::step(JumpRecord& rec) {
       ++waiting;
       continue;
     }
-    active.push_back({c, e});
-    dt = std::min(dt, rho * liquid_[e] / m.rate[c]);
+    drains.clear();
+    if (opt_.viscosity) m.viscous_drainage(c, e, rho, drains);
+    else drains.push_back({e, m.rate[c]});
+    for (auto [p, r] : drains) {
+      active.push_back({c, p, r});
+      dt = std::min(dt, rho * liquid_[p] / r);
+    }
   }
   std::sort(active.begin(), active.end());
-  const std::vector<double>& rate = m.rate;
   if (active.empty()) {
     stop_reason_ = waiting ? fmt::format("{} liquid cluster(s) left, none evaporating (no gas access or zero rate)", waiting)
                            : "dry: every pore is empty";
     return false;
   }
-  double total_rate = 0;
   std::vector<std::int64_t> emptied;
-  for (auto [c, e] : active) {
-    total_rate += rate[c];
-    double tc = rho * liquid_[e] / rate[c];
-    double dv = tc <= dt * (1 + 1e-12) ? liquid_[e] : rate[c] * dt / rho;
+  double total_rate = 0;
+  for (std::size_t k = 0; k < active.size(); ++k)
+    if (k == 0 || active[k].cluster != active[k - 1].cluster) total_rate += m.rate[active[k].cluster];
+  for (auto [c, e, r] : active) {
+    double tc = rho * liquid_[e] / r;
+    double dv = tc <= dt * (1 + 1e-12) ? liquid_[e] : r * dt / rho;
     evaporated_.add(rho * dv);
     liquid_total_ -= dv;
     if (dv == liquid_[e]) {
@@ -712,7 +906,7 @@ bool Drying::step(JumpRecord& rec) {
       emptied.push_back(e);
     } else {
       liquid_[e] -= dv;
-      m.clusters[c].partial = e;
+      if (!opt_.viscosity) m.clusters[c].partial = e;
     }
   }
   time_ += dt;

@@ -88,6 +88,9 @@ void DryingOptions::validate() const {
   }
   if (gravity && !(gravity_m_s2 >= 0 && std::isfinite(gravity_m_s2)))
     throw Error(fmt::format("[physics] gravity_m_s2 = {}: must be a finite number >= 0 (it acts along -z)", gravity_m_s2));
+  if (viscosity && !(liquid_viscosity_Pa_s > 0 && std::isfinite(liquid_viscosity_Pa_s)))
+    throw Error(fmt::format("[liquid] viscosity_Pa_s = {}: must be a finite number > 0 with [physics] viscosity on",
+                            liquid_viscosity_Pa_s));
   if (jumps_per_solve < 1) throw Error(fmt::format("[solver] jumps_per_solve = {}: must be >= 1", jumps_per_solve));
   if (mode == SolverMode::local && (local_hops < 1 || full_solve_every < 1))
     throw Error(fmt::format("[solver] local_hops = {} and full_solve_every = {}: both must be >= 1", local_hops,

@@ -92,7 +92,7 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.liquid_density_kg_m3 = positive_ranged(n, w, 1e-3, 1e5, "kg/m^3"); }},
       {"liquid", "vapour_pressure_Pa", "", "saturation vapour pressure p_v* [Pa]; default: water at temperature_K (Buck 1996)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.vapour_pressure_Pa = positive_ranged(n, w, 1e-12, 1e9, "Pa", " (leave the key out for water at temperature_K)"); }},
-      {"liquid", "viscosity_Pa_s", "1.002e-3", "liquid viscosity mu [Pa s] (water at 20 C); `poredry scene` weighs liquid flow with it",
+      {"liquid", "viscosity_Pa_s", "1.002e-3", "liquid viscosity mu [Pa s] (water at 20 C); `poredry scene` weighs liquid flow with it, and [physics] viscosity uses it",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.liquid_viscosity_Pa_s = positive_ranged(n, w, 1e-9, 1e9, "Pa s"); }},
       {"heat", "air_conductivity_W_m_K", "0.0257", "thermal conductivity lambda of the air in the boundary layer [W/(m K)]; `poredry scene` weighs evaporative cooling with it",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.air_conductivity_W_m_K = positive_ranged(n, w, 1e-9, 1e9, "W/(m K)"); }},
@@ -134,8 +134,8 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          c.drying.jumps_per_solve = whole_int(n, w, 1);
        }},
-      {"physics", "model", "\"paper\"", "\"paper\": the paper's assumptions, kelvin and gravity as set below; \"auto\": "
-       "each on exactly when `poredry scene` says it matters (leave kelvin and gravity out)",
+      {"physics", "model", "\"paper\"", "\"paper\": the paper's assumptions, kelvin, gravity and viscosity as set below; "
+       "\"auto\": each on exactly when `poredry scene` says it matters (leave them out)",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          auto s = as_string(n, w);
          if (s == "paper") c.drying.auto_physics = false;
@@ -146,6 +146,9 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.kelvin = as_bool(n, w); }},
       {"physics", "gravity", "false", "gravity: hydrostatic liquid pressure rho g (z_top - z) in the invasion thresholds and pore pressures",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.gravity = as_bool(n, w); }},
+      {"physics", "viscosity", "false", "viscous flow in the liquid clusters: Poiseuille throats pi r^4 / (8 mu L), and a "
+       "pore fails on its threshold less the viscous pressure drop from the cluster's weakest meniscus",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.viscosity = as_bool(n, w); }},
       {"physics", "gravity_m_s2", "9.81", "gravitational acceleration along -z [m/s^2] (used when gravity is on)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.gravity_m_s2 = ranged(n, w, 0.0, 1e4, "m/s^2"); }},
       {"coupling", "fix_id", "\"capillary\"", "ID of the script's `fix ID all external pf/callback 1 1`",
@@ -256,7 +259,7 @@ RunConfig parse_config(const std::string& text, const std::string& source) {
   }
   if (cfg.drying.auto_physics)
     if (const auto* ph = root["physics"].as_table())
-      for (const char* k : {"kelvin", "gravity"})
+      for (const char* k : {"kelvin", "gravity", "viscosity"})
         if (ph->contains(k))
           throw Error(fmt::format("{}:{}: [physics] {} is decided by model = \"auto\": remove it, or use model = "
                                   "\"paper\" to set it yourself",

@@ -1,0 +1,153 @@
+"""What each optional physics term does to the drying, and what it costs: for the default
+scene (2,000 `poly`, seed 1) and for a scene where the term matters, the run with the term
+against the same scene without it (the paper's model).
+
+    .venv/bin/python benchmarks/physics_effects.py [--particles 2000] [--work DIR]
+
+Per scene: the analyser's number for the term, the drying time with and without, the
+largest |dS| at equal time t/t_dry,without and the largest |d(E/E0)| at equal saturation
+between the two curves, the wall time of each and their ratio. Writes
+benchmarks/results/physics_effects.csv and physics_effects.png (the drying curves).
+
+Scenes where the term matters:
+- viscosity: a model liquid with water's vapour properties and a viscosity of 1 Pa s
+  (glycerol's is 1.4 Pa s at 20 C) under a 0.1 mm boundary layer (strong forced convection):
+  Ca ~ 0.2. For water the capillary number does not depend on the particle size (rate ~ d^2,
+  conductance ~ d^3, thresholds ~ 1/d), so only a faster drying, a taller sample or a more
+  viscous liquid raise it.
+"""
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from results_table import print_row, run, write_table
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "python"))
+import poredry  # noqa: E402
+
+# term: (switch, [(scene name, scene config)])
+EFFECTS = {
+    "viscosity": ("[physics]\nviscosity = true\n", [
+        ("default scene (water, s_BL 1 mm)", ""),
+        ("viscous liquid 1 Pa s, s_BL 0.1 mm", "[liquid]\nviscosity_Pa_s = 1.0\n[boundary_layer]\nthickness_m = 1.0e-4\n"),
+    ]),
+}
+
+
+def merge(*parts):
+    """Concatenates config fragments, one [table] header each (TOML forbids a table twice)."""
+    tables = {}
+    for part in parts:
+        table = None
+        for line in part.splitlines():
+            line = line.strip()
+            if line.startswith("["):
+                table = line
+                tables.setdefault(table, [])
+            elif line:
+                tables[table].append(line)
+    return "".join(f"{t}\n" + "".join(f"{l}\n" for l in lines) for t, lines in tables.items())
+
+
+def compare(with_term, without):
+    """(max |dS| at equal t / t_dry,without, max |d(E/E0)| at equal S)."""
+    ca, cr = with_term["curve"], without["curve"]
+    tr = without["summary"]["total_drying_time_s"]
+    tau = np.linspace(0, 1, 401)
+    sa = np.interp(tau * tr, np.r_[0, ca["time_s"]], np.r_[1, ca["saturation"]])
+    sr = np.interp(tau * tr, np.r_[0, cr["time_s"]], np.r_[1, cr["saturation"]])
+    s = np.linspace(0.02, 0.98, 97)
+    ea = np.interp(s, ca["saturation"][::-1], ca["normalised_rate"][::-1])
+    er = np.interp(s, cr["saturation"][::-1], cr["normalised_rate"][::-1])
+    return float(np.abs(sa - sr).max()), float(np.abs(ea - er).max())
+
+
+def scene_number(bin_, net, cfg, term):
+    out = run_capture([bin_, "scene", "--network", net, "--config", cfg])
+    key = {"viscosity": "capillary:", "heat": "heat:"}[term]
+    line = next(l for l in out.splitlines() if l.startswith(key))
+    return float(line.split()[-5])  # value, threshold, matters, "<term> on|off"
+
+
+def run_capture(cmd):
+    import subprocess
+    p = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, check=True)
+    return p.stdout
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--particles", type=int, default=2000)
+    ap.add_argument("--work", default="/tmp/poredry-physics")
+    ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
+    ap.add_argument("--terms", nargs="+", default=list(EFFECTS))
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "physics_effects.csv"))
+    args = ap.parse_args()
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    pack = work / f"poly{args.particles}"
+    if not (pack / "packing.dump").exists():
+        run([args.bin, "pack", "--preset", "poly", "--particles", args.particles, "--seed", 1, "--out", pack, "--quiet"])
+    net = work / "network.h5"
+    if not net.exists():
+        run([args.bin, "network", pack / "packing.dump", "--out", net])
+    rows, curves = [], []
+    for term in args.terms:
+        switch, scenes = EFFECTS[term]
+        for k, (scene, scene_cfg) in enumerate(scenes):
+            runs = {}
+            for on in (False, True):
+                cfg = work / f"{term}-{k}-{int(on)}.toml"
+                cfg.write_text(merge(scene_cfg, switch if on else ""))
+                out = work / f"{term}-{k}-{int(on)}"
+                run([args.bin, "dry", "--network", net, "--config", cfg, "--out", out, "--quiet"])
+                runs[on] = poredry.load_run(out)
+            ds, de = compare(runs[True], runs[False])
+            t_on, t_off = (runs[x]["summary"]["total_drying_time_s"] for x in (True, False))
+            w_on, w_off = (runs[x]["summary"]["wall_time_s"] for x in (True, False))
+            rows.append({"term": term, "scene": scene, "pores": runs[True]["summary"]["n_pores"],
+                         "analyser_number": f"{scene_number(args.bin, net, work / f'{term}-{k}-0.toml', term):.3g}",
+                         "drying_time_without_s": round(t_off, 1), "drying_time_with_s": round(t_on, 1),
+                         "rel_change_drying_time": f"{t_on / t_off - 1:.3g}",
+                         "max_dS_equal_time": f"{ds:.3g}", "max_dE_equal_S": f"{de:.3g}",
+                         "wall_without_s": round(w_off, 2), "wall_with_s": round(w_on, 2),
+                         "cost_factor": round(w_on / w_off, 2)})
+            print_row(rows[-1])
+            curves.append((term, scene, runs))
+    write_table(rows, args.out)
+    plot(curves, Path(args.out).with_suffix(".png"))
+
+
+def plot(curves, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, len(curves), figsize=(4.2 * len(curves), 6.5), squeeze=False)
+    for j, (term, scene, runs) in enumerate(curves):
+        for on, style in ((False, "--"), (True, "-")):
+            c = runs[on]["curve"]
+            label = f"{term} {'on' if on else 'off'}"
+            axes[0, j].plot(c["time_s"] / 3600, c["saturation"], style, label=label)
+            axes[1, j].plot(c["saturation"], c["normalised_rate"], style, label=label)
+        axes[0, j].set_title(scene, fontsize=9)
+        axes[0, j].set_xlabel("drying time [h]")
+        axes[0, j].set_ylabel("saturation S [-]")
+        axes[1, j].set_xlabel("saturation S [-]")
+        axes[1, j].set_ylabel("E / E0 [-]")
+        axes[1, j].invert_xaxis()
+        for ax in axes[:, j]:
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
