@@ -18,13 +18,14 @@ find_package(CLI11 CONFIG QUIET)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(GTest REQUIRED)
 
-# CHOLMOD (SuiteSparse 5.12) ships no CMake config.
+# CHOLMOD and UMFPACK (SuiteSparse 5.12) ship no CMake config.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+find_library(UMFPACK_LIBRARY umfpack REQUIRED)
 find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
 add_library(poredry_cholmod INTERFACE)
 target_include_directories(poredry_cholmod INTERFACE ${CHOLMOD_INCLUDE_DIR})
-target_link_libraries(poredry_cholmod INTERFACE ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
+target_link_libraries(poredry_cholmod INTERFACE ${CHOLMOD_LIBRARY} ${UMFPACK_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
 
 # LIGGGHTS ships neither a CMake config nor pkg-config. Its header folder holds error.h and
 # memory.h, which shadow the C library's: put the *parent* on the include path and include
@@ -51,6 +52,7 @@ add_library(poredry_core
   coupler/src/drying/scene.cpp
   coupler/src/drying/vapour_solver.cpp
   coupler/src/drying/water.cpp
+  coupler/src/drying/heat.cpp
   coupler/src/forces/capillary.cpp
   coupler/src/coupling/coupled_drying.cpp
   coupler/src/coupling/liquid_transfer.cpp

@@ -10,6 +10,9 @@ between the two curves, the wall time of each and their ratio. Writes
 benchmarks/results/physics_effects.csv and physics_effects.png (the drying curves).
 
 Scenes where the term matters:
+- heat: the default scene is one (dry air at 20 C, heat only from the air: the wet surface
+  cools to 277.9 K and evaporates at 0.365 of the isothermal rate). Its heat run takes about
+  an hour here (one sparse LU of 2 x 11,913 unknowns per jump).
 - viscosity: a model liquid with water's vapour properties and a viscosity of 1 Pa s
   (glycerol's is 1.4 Pa s at 20 C) under a 0.1 mm boundary layer (strong forced convection):
   Ca ~ 0.2. For water the capillary number does not depend on the particle size (rate ~ d^2,
@@ -31,6 +34,9 @@ import poredry  # noqa: E402
 
 # term: (switch, [(scene name, scene config)])
 EFFECTS = {
+    "heat": ("[physics]\nheat = true\n", [
+        ("default scene (dry air, heat from the air only)", ""),
+    ]),
     "viscosity": ("[physics]\nviscosity = true\n", [
         ("default scene (water, s_BL 1 mm)", ""),
         ("viscous liquid 1 Pa s, s_BL 0.1 mm", "[liquid]\nviscosity_Pa_s = 1.0\n[boundary_layer]\nthickness_m = 1.0e-4\n"),
@@ -118,8 +124,13 @@ def main():
                          "cost_factor": round(w_on / w_off, 2)})
             print_row(rows[-1])
             curves.append((term, scene, runs))
+    # rows of the terms not run this time stay as they were
+    if Path(args.out).exists():
+        import csv
+        kept = [r for r in csv.DictReader(open(args.out)) if r["term"] not in args.terms]
+        rows = kept + rows
     write_table(rows, args.out)
-    plot(curves, Path(args.out).with_suffix(".png"))
+    plot(curves, Path(args.out).with_suffix(f".{'_'.join(args.terms)}.png"))
 
 
 def plot(curves, path):

@@ -200,6 +200,7 @@ TEST(Scene, AutoTurnsOnWhatMatters) {
     Network net = scaled(1e-3);
     DryingOptions small = o;
     small.boundary_layer_thickness_m = 1e-6;
+    small.air_conductivity_W_m_K = 1e6;  // heat arriving freely: kelvin and heat are not modelled together
     Drying d(net, small);
     EXPECT_TRUE(d.options().kelvin);
     EXPECT_FALSE(d.options().gravity);
@@ -455,4 +456,148 @@ TEST(Viscosity, VanishingFlowIsTheInviscidRunAndRealFlowReordersIt) {
   while (g.step(r)) moved += k < plain.size() && r.emptied_pore != plain[k], ++k;
   EXPECT_GT(moved, static_cast<std::int64_t>(plain.size() / 10));
   EXPECT_LT(std::abs(g.mass_balance_error()), 1e-12);
+}
+
+namespace {
+// u* at a meniscus of temperature T (Stefan transform, water's p_v*(T)), as DESIGN.md's
+// section 4 defines it
+double wet_u_at(const DryingOptions& o, double T) {
+  const double pinf = o.bulk_vapour_pressure(), P = o.pressure_Pa;
+  return std::log1p((pinf - water_saturation_pressure(T)) / (P - pinf));
+}
+// The surface energy balance lambda (T_air - T) = Delta h_v c (u_inf - u*(T)), c = delta P M
+// / (R T_air), heat and vapour through the same layer: solved here by bisection, on its own
+double wet_bulb_here(const DryingOptions& o) {
+  const double c = o.diffusivity_m2_s * o.pressure_Pa * o.molar_mass_kg_kmol / (o.gas_constant_J_kmol_K * o.temperature_K);
+  auto excess = [&](double T) {  // heat in minus latent heat out, W/m^2 per metre of layer
+    return o.air_conductivity_W_m_K * (o.temperature_K - T) - o.latent_heat_J_kg * c * (0.0 - wet_u_at(o, T));
+  };
+  double lo = 250.0, hi = o.temperature_K;
+  for (int k = 0; k < 200; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (excess(mid) > 0 ? lo : hi) = mid;  // excess falls as T rises
+  }
+  return 0.5 * (lo + hi);
+}
+Network small_packing() {
+  ParticleSet ps = fixtures::random_packing(150, 4e-5, 6e-5, 8e-4, 7, 1e-6);
+  return build_network(ps, {});
+}
+}  // namespace
+
+// A fully wet packing with heat only from the air: heat and vapour share every link of the
+// layer, so the wet-bulb balance holds pore by pore and the whole packing sits at the
+// wet-bulb temperature; the rate is the isothermal one times u*(T_wb) / u*(T_air): the
+// free-surface rate at T_wb with the same s_BL / (s_BL + d) factor.
+TEST(Heat, FullyWetPackingSettlesAtTheWetBulbTemperature) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions iso, heat;
+  heat.heat = true;
+  const double Twb = wet_bulb_here(heat);
+  EXPECT_NEAR(Twb, 277.93, 0.005);  // DESIGN.md section 9's reference, to its digits
+  JumpRecord a, b;
+  Drying d0(net, iso), dh(net, heat);
+  ASSERT_TRUE(d0.step(a));
+  ASSERT_TRUE(dh.step(b));
+  EXPECT_NEAR(b.meniscus_temperature_mean_K, Twb, 1e-9 * Twb);
+  EXPECT_NEAR(b.meniscus_temperature_min_K, Twb, 1e-9 * Twb);
+  const double factor = wet_u_at(heat, Twb) / wet_u_at(heat, heat.temperature_K);
+  EXPECT_NEAR(b.evaporation_rate_kg_s / a.evaporation_rate_kg_s, factor, 1e-9 * factor);
+  EXPECT_NEAR(factor, 0.365, 0.0005);
+  EXPECT_LT(std::abs(dh.energy_balance_error()), 1e-10);
+  EXPECT_TRUE(std::isnan(a.meniscus_temperature_mean_K));  // isothermal: no temperatures
+}
+
+// Conductivities 1e12 times the real ones: every node within ~1e-11 K of the air, the
+// isothermal run's sequence and times to 1e-9.
+TEST(Heat, HugeConductivitiesGiveTheIsothermalRun) {
+  Network net = small_packing();
+  ASSERT_GT(net.n_pores(), 300u);
+  DryingOptions iso, heat;
+  heat.heat = true;
+  heat.air_conductivity_W_m_K *= 1e12;
+  heat.solid_conductivity_W_m_K *= 1e12;
+  heat.liquid_conductivity_W_m_K *= 1e12;
+  Drying d0(net, iso), dh(net, heat);
+  JumpRecord a, b;
+  std::size_t k = 0;
+  while (d0.step(a)) {
+    ASSERT_TRUE(dh.step(b));
+    ASSERT_EQ(b.emptied_pore, a.emptied_pore) << "jump " << k;
+    ASSERT_NEAR(b.time_s / a.time_s, 1.0, 1e-9) << "jump " << k;
+    ++k;
+  }
+  EXPECT_FALSE(dh.step(b));
+  EXPECT_NEAR(dh.time() / d0.time(), 1.0, 1e-9);
+}
+
+// Real conductivities: the energy balance closes at every jump (heat in from the air =
+// latent heat out, 1e-10); no meniscus is colder than the wet bulb nor warmer than the air;
+// the drying takes longer than the isothermal one (menisci at T < T_air evaporate slower).
+TEST(Heat, EnergyBalanceAtEveryJumpAndMenisciBetweenWetBulbAndAir) {
+  Network net = small_packing();
+  DryingOptions iso, heat;
+  heat.heat = true;
+  const double Twb = wet_bulb_here(heat);
+  Drying dh(net, heat);
+  JumpRecord r;
+  double warmest = 0;
+  while (dh.step(r)) {
+    ASSERT_LT(std::abs(dh.energy_balance_error()), 1e-10) << "jump " << r.step;
+    ASSERT_GE(r.meniscus_temperature_min_K, Twb - 1e-9) << "jump " << r.step;
+    ASSERT_LE(r.meniscus_temperature_min_K, r.meniscus_temperature_mean_K + 1e-12);
+    ASSERT_LT(r.meniscus_temperature_mean_K, heat.temperature_K);
+    warmest = std::max(warmest, r.meniscus_temperature_mean_K);
+  }
+  EXPECT_LT(std::abs(dh.mass_balance_error()), 1e-12);
+  const double t_iso = dry_time(net, iso);
+  std::printf("heat: drying time %.4g s against %.4g s isothermal; warmest mean meniscus %.3f K (wet bulb %.3f K)\n",
+              dh.time(), t_iso, warmest, Twb);
+  EXPECT_GT(dh.time() / t_iso, 1.5);
+  EXPECT_GT(warmest, Twb + 0.1);  // receding menisci get heat through the solid: warmer than the surface
+}
+
+TEST(Heat, CheckpointContinuesIdentically) {
+  Network net = small_packing();
+  DryingOptions heat;
+  heat.heat = true;
+  Drying full(net, heat);
+  std::vector<JumpRecord> ref;
+  JumpRecord r;
+  while (full.step(r)) ref.push_back(r);
+  const std::size_t k = ref.size() / 3;
+  Drying first(net, heat);
+  for (std::size_t j = 0; j < k; ++j) first.step(r);
+  Drying second(net, heat);
+  second.restore(first.state());  // the temperatures are re-solved from the state
+  std::size_t j = k;
+  while (second.step(r)) {
+    ASSERT_LT(j, ref.size());
+    ASSERT_EQ(r.emptied_pore, ref[j].emptied_pore) << "jump " << j;
+    ASSERT_NEAR(r.time_s / ref[j].time_s, 1.0, 1e-12) << "jump " << j;
+    ASSERT_NEAR(r.meniscus_temperature_mean_K, ref[j].meniscus_temperature_mean_K, 1e-9);
+    ++j;
+  }
+  EXPECT_EQ(j, ref.size());
+}
+
+TEST(Heat, RefusesWhatItDoesNotModel) {
+  auto refused = [](DryingOptions o, const char* what) {
+    o.heat = true;
+    try {
+      o.validate();
+      ADD_FAILURE() << "accepted: " << what;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  DryingOptions fixed_pv, kelvin, batched;
+  fixed_pv.vapour_pressure_Pa = 2000;
+  kelvin.kelvin = true;
+  batched.mode = SolverMode::batched;
+  batched.jumps_per_solve = 5;
+  refused(fixed_pv, "[physics] heat needs p_v*(T)");
+  refused(kelvin, "heat and kelvin together are not modelled yet");
+  refused(batched, "mode = \"batched\" is not available with it");
 }

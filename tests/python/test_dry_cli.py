@@ -274,3 +274,45 @@ def test_forces_at_snapshots(tmp_path):
     p = run(["dry", "--network", tmp_path / "x.h5", "--out", tmp_path / "o", "--forces", "--snapshot-every", 10],
             check=False)
     assert p.returncode == 2 and "--forces needs the particles" in p.stderr
+
+
+def test_heat_writes_temperatures_and_resumes_as_the_uninterrupted_run(tmp_path):
+    """[physics] heat: the menisci's mean and least temperature per jump in drying.csv,
+    pore.temperature in the snapshots, the energy balance in the summary; a checkpoint
+    continues as the uninterrupted run (the temperatures are re-solved from the state)."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[physics]\nheat = true\n")
+    common = ["--config", cfg, "--snapshot-every", 20, "--quiet"]
+    run(["dry", FIXTURE, "--out", tmp_path / "full", "--max-jumps", 60, *common])
+    run(["dry", FIXTURE, "--out", tmp_path / "part", "--max-jumps", 30, "--checkpoint-every", 30, *common])
+    run(["dry", FIXTURE, "--out", tmp_path / "part", "--resume", "--max-jumps", 60, *common])
+    a, b = rows(tmp_path / "part" / "drying.csv"), rows(tmp_path / "full" / "drying.csv")
+    assert len(a) == len(b) == 60
+    assert [x["emptied_pore"] for x in a] == [x["emptied_pore"] for x in b]
+    for x, y in zip(a, b):
+        assert float(x["time_s"]) == pytest.approx(float(y["time_s"]), rel=1e-11)
+        assert float(x["meniscus_temperature_mean_K"]) == pytest.approx(float(y["meniscus_temperature_mean_K"]),
+                                                                           rel=1e-11)
+    # the first jump: every meniscus at the wet-bulb temperature (DESIGN.md section 9: 277.93 K)
+    assert float(b[0]["meniscus_temperature_min_K"]) == pytest.approx(277.93, abs=0.005)
+    assert all(float(x["meniscus_temperature_min_K"]) <= float(x["meniscus_temperature_mean_K"]) < 293.15 for x in b)
+    s = json.loads((tmp_path / "full" / "summary.json").read_text())
+    assert s["options"]["heat"] is True and s["energy_balance_error_max"] < 1e-10
+    with h5py.File(tmp_path / "full" / "snapshots.h5") as f:
+        t = f["step_000040"]["pore.temperature"][:]
+        assert t.shape == f["step_000040"]["pore.liquid_volume"].shape
+        assert 277.9 < t.min() <= t.max() < 293.15
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[physics]\nheat = true\nkelvin = true\n", "heat and kelvin together are not modelled yet"),
+    ('[physics]\nheat = true\n[solver]\nmode = "local"\n', 'mode = "local" is not available with it'),
+    ("[physics]\nheat = true\n[liquid]\nvapour_pressure_Pa = 2000\n", "[physics] heat needs p_v*(T)"),
+    ("[physics]\nviscosity = true\n[liquid]\nviscosity_Pa_s = -1\n", "viscosity_Pa_s"),
+])
+def test_physics_options_refuse_what_they_cannot_model(tmp_path, text, message):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    p = run(["dry", FIXTURE, "--config", cfg, "--out", tmp_path / "o", "--quiet"], check=False)
+    assert p.returncode == 2 and message in p.stderr, p.stderr
+    assert not (tmp_path / "o" / "drying.csv").exists()

@@ -72,10 +72,16 @@ struct DryingOptions {
   // evaporated liquid from the cluster's weakest meniscus to the others, and a pore fails
   // on its threshold less the viscous drop to it
   bool viscosity = false;
+  // evaporative cooling (DESIGN.md section 9): temperature per node, each meniscus at
+  // p_v*(T) and taking the latent heat of its evaporation, heat from the air through the
+  // boundary layer and by conduction through the aggregate
+  bool heat = false;
   bool auto_physics = false;   // model = "auto": kelvin, gravity and viscosity as analyse_scene says
   // properties the scene analysis weighs heat and liquid flow with (DESIGN.md section 9)
   double air_conductivity_W_m_K = 0.0257;  // lambda of the air in the boundary layer
   double latent_heat_J_kg = 2.454e6;       // Delta h_v of water at 20 C
+  double solid_conductivity_W_m_K = 1.0;     // the particles (glass)
+  double liquid_conductivity_W_m_K = 0.598;  // water at 20 C
   double liquid_viscosity_Pa_s = 1.002e-3;  // mu of water at 20 C
 
   double saturation_pressure() const;  // p_v*, Pa
@@ -162,6 +168,9 @@ struct JumpRecord {
   std::int64_t n_clusters = 0;         // after the step
   std::int64_t emptied_pore = -1;      // the (first) pore that emptied
   std::int64_t n_emptied = 0;          // pores emptied in this step (ties)
+  // heat: mean and least temperature of the evaporating menisci during the step, K (NaN off)
+  double meniscus_temperature_mean_K = std::nan("");
+  double meniscus_temperature_min_K = std::nan("");
 };
 
 // The vapour problem as solved at one step: nodes are pores 0..N-1, then boundary-layer
@@ -217,6 +226,10 @@ class Drying {
   std::int64_t n_pores() const { return static_cast<std::int64_t>(net_.n_pores()); }
   std::int64_t n_boundary_nodes() const { return n_bl_; }
   const std::vector<double>& liquid_volume() const { return liquid_; }
+  // heat: the temperature of every pore in the current state, K (empty with heat off)
+  std::vector<double> pore_temperatures() const;
+  // heat: (heat in from the air - latent heat out) / latent heat out of the last solve
+  double energy_balance_error() const;
   std::vector<std::int64_t> cluster_labels() const;  // -1 for empty pores
   VapourProblem vapour_problem() const;
   // Gauge pressure of every pore (DESIGN.md sections 4 and 5), Pa: gas 0, liquid -P_c of its cluster (with gravity plus

@@ -73,6 +73,8 @@ struct DryingSnapshot {
   // where the particles were when the forces were computed (for force-field plots)
   std::vector<Vec3> particle_position;  // N x 3, m
   std::vector<double> particle_radius;  // N, m
+  // heat: the temperature of every pore, K (pore.temperature; absent with heat off)
+  std::vector<double> temperature;
 };
 // DIR/snapshots.h5 (events.h5 of a coupled run): one group per saved step ("step_000042")
 // holding pore.liquid_volume, pore.cluster, vapour.conns, vapour.conductance, vapour.pv,

@@ -171,7 +171,7 @@ class EventOutput {
     const ParticleSet& ps = run_.network_particles();
     const CapillaryForces& f = run_.forces();
     pending_.push_back({rec.event, rec.time_s, rec.saturation, d.liquid_volume(), d.cluster_labels(), {}, ps.id,
-                        f.particle, {f.wall.begin(), f.wall.end()}, ps.centre, ps.radius});
+                        f.particle, {f.wall.begin(), f.wall.end()}, ps.centre, ps.radius, d.pore_temperatures()});
     save();  // on disk as they come: a run that stops keeps what it saved
     // every particle where the event left it, with its force (none outside the network)
     std::map<std::int64_t, Vec3> by_id;

@@ -73,7 +73,7 @@ class Snapshots {
   void take(std::int64_t step) {
     last_ = step;
     io::DryingSnapshot s{step, dry_.time(), dry_.saturation(), dry_.liquid_volume(), dry_.cluster_labels(),
-                         dry_.vapour_problem(), {}, {}, {}, {}, {}};
+                         dry_.vapour_problem(), {}, {}, {}, {}, {}, dry_.pore_temperatures()};
     if (forces_) {
       CapillaryForces f = forces_->evaluate(dry_.pore_pressures());
       s.particle_id = sc_.particles.id;
@@ -176,7 +176,9 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   }
   // the curve grows under drying.csv.tmp and takes its name only when the run has ended
   CheckedFile csv(csv_tmp + ".new");
-  csv.write("step,time_s,saturation,evaporation_rate_kg_s,normalised_rate,n_clusters,emptied_pore,n_emptied\n");
+  const bool heat = dry.options().heat;
+  csv.write(fmt::format("step,time_s,saturation,evaporation_rate_kg_s,normalised_rate,n_clusters,emptied_pore,n_emptied{}\n",
+                        heat ? ",meniscus_temperature_mean_K,meniscus_temperature_min_K" : ""));
   if (a.resume) keep_rows_until(csv_path, rec.step, csv.get());
   csv.flush();
   csv.rename(csv_tmp);
@@ -189,13 +191,18 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   if (!a.resume && snaps.due(0)) snaps.take(0);
 
   catch_stop_signals();
-  double last_report = 0;
+  double last_report = 0, worst_energy = 0;
   bool stop_file = false;
   while (!stop_signal() && !stop_file && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
     peak_clusters = std::max(peak_clusters, rec.n_clusters);
-    csv.write(fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{}\n", rec.step, rec.time_s, rec.saturation,
+    csv.write(fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{}", rec.step, rec.time_s, rec.saturation,
                           rec.evaporation_rate_kg_s, rec.evaporation_rate_kg_s / e0, rec.n_clusters, rec.emptied_pore,
                           rec.n_emptied));
+    if (heat) {
+      csv.write(fmt::format(",{:.17g},{:.17g}", rec.meniscus_temperature_mean_K, rec.meniscus_temperature_min_K));
+      worst_energy = std::max(worst_energy, std::abs(dry.energy_balance_error()));
+    }
+    csv.write("\n");
     if (snaps.due(rec.step)) snaps.take(rec.step);
     if (a.checkpoint_every > 0 && rec.step % a.checkpoint_every == 0) {
       snaps.save();  // the states so far are on disk with the checkpoint
@@ -222,6 +229,11 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
                                  interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached");
   j["options"] = options;
   if (a.resume) j["resumed"] = true;
+  if (heat) {
+    // the largest |heat in - latent heat out| / latent heat out over this run's solves
+    j["energy_balance_error_max"] = worst_energy;
+    spdlog::info("heat: energy balance closes to {:.2e} at every jump (the largest relative error)", worst_energy);
+  }
   io::write_json_atomic(a.out + "/summary.json", j);
   spdlog::info("{}: {} jumps, drying time {:.4g} s, saturation {:.4f}, peak {} clusters, mass balance error {:.2e}, "
                "wall {:.2f} s ({:.0f} jumps/s)",
@@ -248,6 +260,7 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
   const bool kelvin_on = o.auto_physics ? s.kelvin_matters() : o.kelvin;
   const bool gravity_on = o.auto_physics ? s.gravity_matters() : o.gravity;
   const bool viscosity_on = o.auto_physics ? s.viscosity_matters() : o.viscosity;
+  const bool heat_on = o.auto_physics ? s.heat_matters() : o.heat;
   fmt::print("scene {}: {} pores, {} open throats, sample height {:.4g} m, porosity {:.4f}\n",
              a.network.empty() ? a.dump : a.network, net.n_pores(), s.open_throats, s.sample_height_m, s.porosity);
   fmt::print("entry pressures of the open throats: P10 {:.4g} Pa, median {:.4g} Pa, P90 {:.4g} Pa, P95 {:.4g} Pa\n",
@@ -263,7 +276,8 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
              s.stefan_factor, 1 + SceneAnalysis::stefan_threshold, yesno(s.stefan_matters()),
              fmt::format("stefan {}", onoff(o.stefan)));
   fmt::print("{:<58} {:>11.3g} {:>10.3g} {:>8} {:>14}\n", "heat: 1 - E(T_wet bulb) / E(T_air), heat from the air only",
-             1 - s.wet_bulb_rate_factor, SceneAnalysis::heat_threshold, yesno(s.heat_matters()), "isothermal");
+             1 - s.wet_bulb_rate_factor, SceneAnalysis::heat_threshold, yesno(s.heat_matters()),
+             fmt::format("heat {}", onoff(heat_on)));
   fmt::print("{:<58} {:>11.3g} {:>10.3g} {:>8} {:>14}\n", "capillary: dp_visc(E0) / (P_e,90 - P_e,10)", s.capillary_number,
              SceneAnalysis::capillary_threshold, yesno(s.viscosity_matters()),
              fmt::format("viscosity {}", onoff(viscosity_on)));
@@ -290,9 +304,9 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
     fmt::print("  heat: with heat from the air alone a wet surface cools to {:.2f} K ({:.2f} K below the air) and "
                "evaporates at {:.3f} of the isothermal rate; {}\n",
                s.wet_bulb_temperature_K, o.temperature_K - s.wet_bulb_temperature_K, s.wet_bulb_rate_factor,
-               s.heat_matters() ? "the isothermal model (poredry's) holds only where heat reaches the menisci "
-                                  "otherwise (a heated support, radiation, a warm gas stream)"
-                                : "evaporative cooling changes the rate by less than 1 %");
+               s.heat_matters() ? "the isothermal model (the paper's) holds only where heat reaches the menisci "
+                                  "otherwise (a heated support, radiation, a warm gas stream); turn heat on"
+                                : "evaporative cooling changes the rate by less than 1 %; heat can stay off");
   else
     fmt::print("  heat: p_v* is given as a number ([liquid] vapour_pressure_Pa), so its fall with temperature is "
                "unknown: no wet-bulb estimate\n");
@@ -311,8 +325,8 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
                        : "boundary layer and sample resistances are comparable: both shape the drying curve, use the "
                          "grid model");
   if (o.auto_physics)
-    fmt::print("model = \"auto\": a run of this config has kelvin {}, gravity {} and viscosity {}\n", onoff(kelvin_on),
-               onoff(gravity_on), onoff(viscosity_on));
+    fmt::print("model = \"auto\": a run of this config has kelvin {}, gravity {}, viscosity {} and heat {}\n",
+               onoff(kelvin_on), onoff(gravity_on), onoff(viscosity_on), onoff(heat_on));
   return 0;
 }
 

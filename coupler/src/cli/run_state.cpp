@@ -49,7 +49,13 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
           {"gravity", o.gravity},
           {"gravity_m_s2", o.gravity ? o.gravity_m_s2 : 0.0},
           {"viscosity", o.viscosity},
-          {"viscosity_Pa_s", o.viscosity ? o.liquid_viscosity_Pa_s : 0.0}};
+          {"viscosity_Pa_s", o.viscosity ? o.liquid_viscosity_Pa_s : 0.0},
+          {"heat", o.heat},
+          {"heat_W_m_K_air_solid_liquid", o.heat ? nlohmann::json::array({o.air_conductivity_W_m_K,
+                                                                          o.solid_conductivity_W_m_K,
+                                                                          o.liquid_conductivity_W_m_K})
+                                                 : nlohmann::json::array()},
+          {"latent_heat_J_kg", o.heat ? o.latent_heat_J_kg : 0.0}};
 }
 
 void check_same_options(const std::string& checkpoint, const std::string& then_json, const nlohmann::json& now) {

@@ -14,6 +14,7 @@
 
 #include "poredry/error.hpp"
 #include "boundary_layer.hpp"
+#include "heat.hpp"
 #include "vapour_solver.hpp"
 
 namespace poredry {
@@ -63,7 +64,14 @@ struct Drying::Impl {
   // and its liquid's piezometric level p (Pa) in the last solve of its cluster (NaN: none)
   double mu = 0;
   std::vector<double> thyd, pore_rate, viscous_level;
-  std::vector<std::int64_t> members_, vindex_;  // scratch of viscous_entry
+  std::vector<std::int64_t> members_, vindex_;  // scratch of viscous_drainage
+  // heat: the links' geometry, the properties, every node's temperature, the last solve
+  drying::HeatGraph heat_graph;
+  drying::HeatParameters heat;
+  std::vector<double> T;
+  drying::HeatSolution heat_solution;
+  std::unique_ptr<drying::CoupledHeatSolver> heat_solver;
+  void build_heat_graph(const Network& net, const DryingOptions& opt);
   std::vector<std::uint8_t> gas;   // per node
   std::vector<double> u;           // per node
   double u_star = 0, u_bulk = 0, c = 0;
@@ -366,6 +374,36 @@ std::int64_t Drying::Impl::build_vapour_graph(const Network& net, const OpenThro
   return layer_nodes;
 }
 
+// Heat rides on the vapour graph's links (DESIGN.md section 9): the same A/L, divided by the
+// porosity inside the aggregate (the vapour's A is the void's share of the cross-section,
+// heat crosses all of it), the air's conductivity in the layer.
+void Drying::Impl::build_heat_graph(const Network& net, const DryingOptions& opt) {
+  const double box = (net.box_hi[0] - net.box_lo[0]) * (net.box_hi[1] - net.box_lo[1]) * (net.box_hi[2] - net.box_lo[2]);
+  heat.porosity = std::clamp(net.void_volume / box, 1e-3, 1.0);
+  heat.air_temperature_K = opt.temperature_K;
+  heat.latent_heat_J_kg = opt.latent_heat_J_kg;
+  heat.air_W_m_K = heat.gas_W_m_K = opt.air_conductivity_W_m_K;
+  heat.liquid_W_m_K = opt.liquid_conductivity_W_m_K;
+  heat.solid_W_m_K = opt.solid_conductivity_W_m_K;
+  heat.vapour_factor = c;
+  heat.bulk_u = u_bulk;
+  const double pinf = opt.bulk_vapour_pressure(), P = opt.pressure_Pa;
+  const bool stefan = opt.stefan;
+  heat.wet_u = [pinf, P, stefan](double t) { return vapour_u(water_saturation_pressure(t), pinf, P, stefan); };
+  heat_graph.geometry.resize(graph.adj.size());
+  heat_graph.pore_link.resize(graph.adj.size());
+  for (std::int64_t i = 0; i < graph.n; ++i)
+    for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
+      const bool pores = i < np && graph.adj[e] < np;
+      heat_graph.pore_link[e] = pores;
+      heat_graph.geometry[e] = graph.g[e] / c / (pores ? heat.porosity : 1.0);
+    }
+  heat_graph.bulk_geometry.resize(graph.n);
+  for (std::int64_t i = 0; i < graph.n; ++i) heat_graph.bulk_geometry[i] = graph.bulk[i] / c;
+  T.assign(graph.n, opt.temperature_K);
+  heat_solver = std::make_unique<drying::CoupledHeatSolver>();
+}
+
 Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(opt), impl_(std::make_unique<Impl>()) {
   opt_.validate();
   Impl& m = *impl_;
@@ -376,6 +414,11 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
     opt_.kelvin = a.kelvin_matters();
     opt_.gravity = a.gravity_matters();
     opt_.viscosity = a.viscosity_matters();
+    opt_.heat = a.heat_matters();
+    if (opt_.heat && opt_.kelvin)
+      throw Error("model = \"auto\": this scene needs both the Kelvin effect and evaporative cooling, which poredry "
+                  "does not model together yet; choose one with model = \"paper\"");
+    opt_.validate();
   }
   m.np = np;
   const double P = opt_.pressure_Pa, T = opt_.temperature_K;
@@ -402,6 +445,7 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   for (std::int64_t i = np; i < n; ++i) m.gas[i] = 1;
   m.u.assign(n, m.u_star);
   for (std::int64_t i = np; i < n; ++i) m.u[i] = m.u_bulk;
+  if (opt_.heat) m.build_heat_graph(net, opt_);
   rebuild_clusters();
   for (double v : liquid_) liquid_total_ += v;
   make_solver();
@@ -621,7 +665,12 @@ VapourProblem Drying::vapour_problem() const {
     std::vector<double> pc;
     kelvin_values(u, pc);
   }
-  drying::make_reference_solver(m.graph, m.gas)->solve(m.gas, m.u_bulk, u);
+  if (opt_.heat) {
+    std::vector<double> T = m.T;
+    drying::CoupledHeatSolver().solve(m.graph, m.heat_graph, m.heat, m.gas, u, T);
+  } else {
+    drying::make_reference_solver(m.graph, m.gas)->solve(m.gas, m.u_bulk, u);
+  }
   VapourProblem vp;
   for (std::int64_t i = 0; i < m.graph.n; ++i)
     for (std::int64_t e = m.graph.start[i]; e < m.graph.start[i + 1]; ++e)
@@ -640,10 +689,30 @@ VapourProblem Drying::vapour_problem() const {
   return vp;
 }
 
+std::vector<double> Drying::pore_temperatures() const {
+  const Impl& m = *impl_;
+  if (!opt_.heat) return {};
+  std::vector<double> u = m.u, T = m.T;  // the current state, on copies (as vapour_problem)
+  drying::CoupledHeatSolver().solve(m.graph, m.heat_graph, m.heat, m.gas, u, T);
+  T.resize(m.np);
+  return T;
+}
+
+double Drying::energy_balance_error() const {
+  const auto& s = impl_->heat_solution;
+  return s.latent_out_W != 0 ? (s.heat_in_W - s.latent_out_W) / s.latent_out_W : 0.0;
+}
+
 // The vapour field for this step: solved afresh, reused (batched), or re-solved near the
 // pores emptied since the last full solve (local).
 void Drying::update_vapour_field() {
   Impl& m = *impl_;
+  if (opt_.heat) {  // exact or reference mode (validate): the coupled solve at every jump
+    m.heat_solution = m.heat_solver->solve(m.graph, m.heat_graph, m.heat, m.gas, m.u, m.T);
+
+    m.jumps_since_solve = 0;
+    return;
+  }
   const int batch = opt_.mode == SolverMode::batched ? opt_.jumps_per_solve
                     : opt_.mode == SolverMode::local  ? opt_.full_solve_every
                                                       : 1;
@@ -861,6 +930,14 @@ bool Drying::step(JumpRecord& rec) {
   const double rho = opt_.liquid_density_kg_m3;
   update_vapour_field();
   m.cluster_rates();
+  // heat: the evaporating menisci's temperatures during this step
+  double menisci_mean = std::nan(""), menisci_min = std::nan("");
+  if (opt_.heat && !m.interface_list.empty()) {
+    double sum = 0;
+    menisci_min = kInf;
+    for (std::int64_t p : m.interface_list) sum += m.T[p], menisci_min = std::min(menisci_min, m.T[p]);
+    menisci_mean = sum / static_cast<double>(m.interface_list.size());
+  }
   // each evaporating cluster drains through its entry pore; the first to empty sets dt
   // (with viscosity, through every receding meniscus at its share of the rate)
   double dt = kInf;
@@ -921,6 +998,10 @@ bool Drying::step(JumpRecord& rec) {
   rec.n_clusters = n_clusters();
   rec.emptied_pore = emptied.front();
   rec.n_emptied = static_cast<std::int64_t>(emptied.size());
+  if (opt_.heat) {
+    rec.meniscus_temperature_mean_K = menisci_mean;
+    rec.meniscus_temperature_min_K = menisci_min;
+  }
   return true;
 }
 

@@ -91,6 +91,21 @@ void DryingOptions::validate() const {
   if (viscosity && !(liquid_viscosity_Pa_s > 0 && std::isfinite(liquid_viscosity_Pa_s)))
     throw Error(fmt::format("[liquid] viscosity_Pa_s = {}: must be a finite number > 0 with [physics] viscosity on",
                             liquid_viscosity_Pa_s));
+  if (heat) {
+    if (vapour_pressure_Pa > 0)
+      throw Error(fmt::format("[physics] heat needs p_v*(T): [liquid] vapour_pressure_Pa = {} fixes it at one "
+                              "value; leave it out (water, Buck 1996)",
+                              vapour_pressure_Pa));
+    if (kelvin) throw Error("[physics] heat and kelvin together are not modelled yet: turn one of them off");
+    if (mode != SolverMode::exact && mode != SolverMode::reference)
+      throw Error(fmt::format("[physics] heat solves vapour and heat together at every jump: [solver] mode = \"{}\" "
+                              "is not available with it (use \"exact\")",
+                              to_string(mode)));
+    positive(air_conductivity_W_m_K, "[heat] air_conductivity_W_m_K", "W/(m K)");
+    positive(solid_conductivity_W_m_K, "[heat] solid_conductivity_W_m_K", "W/(m K)");
+    positive(liquid_conductivity_W_m_K, "[heat] liquid_conductivity_W_m_K", "W/(m K)");
+    positive(latent_heat_J_kg, "[heat] latent_heat_J_kg", "J/kg");
+  }
   if (jumps_per_solve < 1) throw Error(fmt::format("[solver] jumps_per_solve = {}: must be >= 1", jumps_per_solve));
   if (mode == SolverMode::local && (local_hops < 1 || full_solve_every < 1))
     throw Error(fmt::format("[solver] local_hops = {} and full_solve_every = {}: both must be >= 1", local_hops,

@@ -94,10 +94,14 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.vapour_pressure_Pa = positive_ranged(n, w, 1e-12, 1e9, "Pa", " (leave the key out for water at temperature_K)"); }},
       {"liquid", "viscosity_Pa_s", "1.002e-3", "liquid viscosity mu [Pa s] (water at 20 C); `poredry scene` weighs liquid flow with it, and [physics] viscosity uses it",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.liquid_viscosity_Pa_s = positive_ranged(n, w, 1e-9, 1e9, "Pa s"); }},
-      {"heat", "air_conductivity_W_m_K", "0.0257", "thermal conductivity lambda of the air in the boundary layer [W/(m K)]; `poredry scene` weighs evaporative cooling with it",
+      {"heat", "air_conductivity_W_m_K", "0.0257", "thermal conductivity lambda of the air in the boundary layer [W/(m K)]; `poredry scene` weighs evaporative cooling with it ([physics] heat: also the gas in emptied pores)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.air_conductivity_W_m_K = positive_ranged(n, w, 1e-9, 1e9, "W/(m K)"); }},
       {"heat", "latent_heat_J_kg", "2.454e6", "latent heat of evaporation Delta h_v [J/kg] (water at 20 C)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.latent_heat_J_kg = positive_ranged(n, w, 1.0, 1e9, "J/kg"); }},
+      {"heat", "solid_conductivity_W_m_K", "1.0", "thermal conductivity of the particles [W/(m K)] (glass; [physics] heat)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.solid_conductivity_W_m_K = positive_ranged(n, w, 1e-6, 1e15, "W/(m K)"); }},
+      {"heat", "liquid_conductivity_W_m_K", "0.598", "thermal conductivity of the liquid [W/(m K)] (water at 20 C; [physics] heat)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.liquid_conductivity_W_m_K = positive_ranged(n, w, 1e-6, 1e15, "W/(m K)"); }},
       {"vapour", "diffusivity_m2_s", "2.5e-5", "binary diffusion coefficient delta of vapour in air [m^2/s]",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.diffusivity_m2_s = positive_ranged(n, w, 1e-15, 1.0, "m^2/s", "; water vapour in air is 2.5e-5"); }},
       {"vapour", "stefan", "true", "Stefan correction: solve for ln(P - p_v); false: linear Fick diffusion in p_v",
@@ -149,6 +153,9 @@ const std::vector<Key>& schema() {
       {"physics", "viscosity", "false", "viscous flow in the liquid clusters: Poiseuille throats pi r^4 / (8 mu L), and a "
        "pore fails on its threshold less the viscous pressure drop from the cluster's weakest meniscus",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.viscosity = as_bool(n, w); }},
+      {"physics", "heat", "false", "evaporative cooling: a temperature per pore, each meniscus at p_v*(T) taking the latent "
+       "heat, heat from the air through the boundary layer and through the aggregate ([heat] table)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.heat = as_bool(n, w); }},
       {"physics", "gravity_m_s2", "9.81", "gravitational acceleration along -z [m/s^2] (used when gravity is on)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.gravity_m_s2 = ranged(n, w, 0.0, 1e4, "m/s^2"); }},
       {"coupling", "fix_id", "\"capillary\"", "ID of the script's `fix ID all external pf/callback 1 1`",
@@ -259,7 +266,7 @@ RunConfig parse_config(const std::string& text, const std::string& source) {
   }
   if (cfg.drying.auto_physics)
     if (const auto* ph = root["physics"].as_table())
-      for (const char* k : {"kelvin", "gravity", "viscosity"})
+      for (const char* k : {"kelvin", "gravity", "viscosity", "heat"})
         if (ph->contains(k))
           throw Error(fmt::format("{}:{}: [physics] {} is decided by model = \"auto\": remove it, or use model = "
                                   "\"paper\" to set it yourself",

@@ -436,6 +436,7 @@ void write_snapshot_group(hid_t file, const std::string& path, const DryingSnaps
   write_dataset(g, path, "vapour.pv", H5T_NATIVE_DOUBLE, s.vapour.pv.data(), {nn});
   write_dataset(g, path, "vapour.dirichlet", booltype, s.vapour.dirichlet.data(), {nn});
   write_dataset(g, path, "vapour.bulk_conductance", H5T_NATIVE_DOUBLE, s.vapour.bulk_conductance.data(), {nn});
+  if (!s.temperature.empty()) write_dataset(g, path, "pore.temperature", H5T_NATIVE_DOUBLE, s.temperature.data(), {np});
   write_attr(g, "vapour.bulk_pv", s.vapour.bulk_pv_Pa);
   write_attr(g, "vapour.pressure_Pa", s.vapour.pressure_Pa);
   write_attr(g, "vapour.u", std::string(s.vapour.stefan ? "ln((P - p_v) / (P - p_v,inf)) (Stefan)"

@@ -1,0 +1,65 @@
+#pragma once
+// Evaporative cooling (DESIGN.md section 9): the quasi-steady vapour and heat balances,
+// coupled through each meniscus' p_v*(T) and its latent heat, solved together by Newton's
+// method on one sparse system.
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include <Eigen/SparseCore>
+#include <Eigen/UmfPackSupport>
+
+#include "vapour_solver.hpp"
+
+namespace poredry::drying {
+
+// Heat links on the vapour graph's links: conductance h_e = lambda_e * geometry_e (W/K),
+// geometry_e = g_e / c (the vapour link's A/L; inside the aggregate divided by the
+// porosity, so that the whole cross-section conducts), lambda_e from the phases of the two
+// pores for a pore-pore link (pore_link[e]) and the air's for every link of the layer.
+struct HeatGraph {
+  std::vector<double> geometry;        // per directed edge of the vapour graph, m
+  std::vector<std::uint8_t> pore_link;  // 1: both ends pores (lambda from their phases)
+  std::vector<double> bulk_geometry;    // per node, to the air above the layer, m
+};
+
+struct HeatParameters {
+  double air_temperature_K = 293.15;
+  double latent_heat_J_kg = 2.454e6;
+  double air_W_m_K = 0.0257;     // the boundary layer and the links of the layer
+  double gas_W_m_K = 0.0257;     // the gas in emptied pores
+  double liquid_W_m_K = 0.598;   // water at 20 C
+  double solid_W_m_K = 1.0;      // the particles (glass ~1)
+  double porosity = 0.4;         // of the sample: the geometric mean's weight
+  double vapour_factor = 0;      // c = delta P M / (R T_air), kg/(m s) per unit of u
+  double bulk_u = 0;             // u of the bulk air
+  std::function<double(double)> wet_u;  // u*(T) at a meniscus of temperature T
+};
+
+// lambda of a pore-pore link: the packed bed saturated with the link's fluid by the
+// geometric mean lambda_s^(1 - eps) lambda_f^eps (Woodside & Messmer 1961); a link
+// between a wet and an emptied pore is half of each in series.
+double link_conductivity(const HeatParameters& hp, bool wet_a, bool wet_b);
+
+struct HeatSolution {
+  int newton_iterations = 0;
+  int factorisations = 0;
+  double heat_in_W = 0;       // from the air (through the layer and its top)
+  double latent_out_W = 0;    // Delta h_v times the menisci's evaporation
+};
+
+// Solves both balances for every node's u and T (both hold the start on entry: the previous
+// step's field), every wet node's u then u*(T). Newton to a relative update of 1e-13 in T
+// and in u - u_bulk (residuals then at round-off), one sparse LU (UMFPACK) per jump and
+// chord steps with it; throws poredry::Error if 60 Newton steps do not converge.
+class CoupledHeatSolver {
+ public:
+  HeatSolution solve(const VapourGraph& graph, const HeatGraph& heat, const HeatParameters& hp,
+                     const std::vector<std::uint8_t>& gas, std::vector<double>& u, std::vector<double>& T);
+
+ private:
+  Eigen::SparseMatrix<double> J_;
+  Eigen::UmfPackLU<Eigen::SparseMatrix<double>> lu_;
+};
+
+}  // namespace poredry::drying
