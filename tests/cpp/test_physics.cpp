@@ -601,3 +601,68 @@ TEST(Heat, RefusesWhatItDoesNotModel) {
   refused(kelvin, "heat and kelvin together are not modelled yet");
   refused(batched, "mode = \"batched\" is not available with it");
 }
+
+// A support under the sample held at the air's temperature: the fully wet packing draws
+// heat from below as well as from the air, so its menisci sit between the wet bulb and the
+// air, evaporate faster than with the air alone, and both sources together carry the
+// latent heat (1e-10).
+TEST(Heat, BottomHeldAtTheAirTemperatureFeedsTheMenisci) {
+  Network net = small_packing();
+  DryingOptions air_only, support;
+  air_only.heat = support.heat = true;
+  support.heat_bottom = HeatBottom::temperature;
+  support.bottom_temperature_K = support.temperature_K;
+  const double Twb = wet_bulb_here(support);
+  Drying d0(net, air_only), d1(net, support);
+  JumpRecord a, b;
+  ASSERT_TRUE(d0.step(a));
+  ASSERT_TRUE(d1.step(b));
+  std::printf("support at T_air: menisci %.3f-%.3f K (wet bulb %.3f K), rate %.4g against %.4g kg/s\n",
+              b.meniscus_temperature_min_K, b.meniscus_temperature_mean_K, Twb, b.evaporation_rate_kg_s,
+              a.evaporation_rate_kg_s);
+  EXPECT_GT(b.meniscus_temperature_min_K, Twb + 0.01);
+  EXPECT_LT(b.meniscus_temperature_mean_K, support.temperature_K);
+  EXPECT_GT(b.evaporation_rate_kg_s, a.evaporation_rate_kg_s);
+  EXPECT_LT(std::abs(d1.energy_balance_error()), 1e-10);
+  for (int k = 0; k < 30; ++k) {
+    ASSERT_TRUE(d1.step(b));
+    ASSERT_LT(std::abs(d1.energy_balance_error()), 1e-10) << "jump " << b.step;
+  }
+}
+
+// A heat flux through the bottom: heat in from the air and the bottom equals the latent heat
+// out (1e-10) at every jump; on the fully wet packing the menisci are warmer than the wet
+// bulb and evaporate faster, by at most the flux's worth of latent heat; a hot plate's flux
+// (10 kW/m^2) warms them far above the air but, the Stefan flux growing without bound as
+// p_v* -> P, not to boiling.
+TEST(Heat, BottomFluxWarmsTheMenisciAndClosesTheBalance) {
+  Network net = small_packing();
+  DryingOptions air_only, flux;
+  air_only.heat = flux.heat = true;
+  flux.heat_bottom = HeatBottom::flux;
+  flux.bottom_heat_flux_W_m2 = 20.0;
+  const double Twb = wet_bulb_here(flux);
+  Drying d0(net, air_only), d1(net, flux);
+  JumpRecord a, b;
+  ASSERT_TRUE(d0.step(a));
+  ASSERT_TRUE(d1.step(b));
+  std::printf("bottom flux 20 W/m^2: menisci %.3f K (wet bulb %.3f K), rate %.4g against %.4g kg/s\n",
+              b.meniscus_temperature_min_K, Twb, b.evaporation_rate_kg_s, a.evaporation_rate_kg_s);
+  EXPECT_GT(b.meniscus_temperature_min_K, Twb + 0.1);
+  EXPECT_GT(b.evaporation_rate_kg_s, a.evaporation_rate_kg_s);
+  const double face = (net.box_hi[0] - net.box_lo[0]) * (net.box_hi[1] - net.box_lo[1]);
+  EXPECT_LT((b.evaporation_rate_kg_s - a.evaporation_rate_kg_s) * flux.latent_heat_J_kg, 20.0 * face);
+  for (int k = 0; k < 30; ++k) {
+    ASSERT_TRUE(d1.step(b));
+    ASSERT_LT(std::abs(d1.energy_balance_error()), 1e-10) << "jump " << b.step;
+  }
+  DryingOptions strong = flux;
+  strong.bottom_heat_flux_W_m2 = 1e4;
+  Drying d2(net, strong);
+  ASSERT_TRUE(d2.step(b));
+  std::printf("bottom flux 10 kW/m^2: menisci %.2f-%.2f K\n", b.meniscus_temperature_min_K,
+              b.meniscus_temperature_mean_K);
+  EXPECT_GT(b.meniscus_temperature_mean_K, 300.0);
+  EXPECT_LT(b.meniscus_temperature_mean_K, water_boiling_temperature(strong.pressure_Pa));
+  EXPECT_LT(std::abs(d2.energy_balance_error()), 1e-10);
+}

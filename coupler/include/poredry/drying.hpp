@@ -30,6 +30,12 @@ enum class MeniscusPosition { pore_centre, throat };
 inline constexpr std::array<Choice<MeniscusPosition>, 2> kMeniscusPositions{
     {{MeniscusPosition::pore_centre, "pore_centre"}, {MeniscusPosition::throat, "throat"}}};
 inline const char* to_string(MeniscusPosition m) { return choice_name(kMeniscusPositions, m); }
+// What the sample's bottom (z-lo) face does with heat ([heat] bottom): nothing, a support
+// held at bottom_temperature_K, or a heat flux bottom_heat_flux_W_m2 into the sample.
+enum class HeatBottom { adiabatic, temperature, flux };
+inline constexpr std::array<Choice<HeatBottom>, 3> kHeatBottoms{
+    {{HeatBottom::adiabatic, "adiabatic"}, {HeatBottom::temperature, "temperature"}, {HeatBottom::flux, "flux"}}};
+inline const char* to_string(HeatBottom b) { return choice_name(kHeatBottoms, b); }
 inline const char* to_string(SolverMode m) { return choice_name(kSolverModes, m); }
 inline const char* to_string(BoundaryLayerModel m) { return choice_name(kBoundaryLayerModels, m); }
 
@@ -82,6 +88,9 @@ struct DryingOptions {
   double latent_heat_J_kg = 2.454e6;       // Delta h_v of water at 20 C
   double solid_conductivity_W_m_K = 1.0;     // the particles (glass)
   double liquid_conductivity_W_m_K = 0.598;  // water at 20 C
+  HeatBottom heat_bottom = HeatBottom::adiabatic;
+  double bottom_temperature_K = 293.15;
+  double bottom_heat_flux_W_m2 = 0.0;  // into the sample
   double liquid_viscosity_Pa_s = 1.002e-3;  // mu of water at 20 C
 
   double saturation_pressure() const;  // p_v*, Pa

@@ -104,6 +104,11 @@ Network build_network(const ParticleSet& particles, const NetworkOptions& opt, N
 // of another network with the same key is the same cell of the triangulation.
 std::array<std::int64_t, 4> pore_key(const Network& net, std::size_t p);
 
+// The pores on the sample's bottom (z-lo) wall: those whose cell has a vertex on that face
+// (pore_walls), or, in a network without wall flags, the lowest pores (within 1e-9 of the
+// box height of the lowest centre).
+std::vector<std::uint8_t> bottom_pores(const Network& net);
+
 // Which pore of `net` (built by build_network from `particles` with net's box) contains a
 // point: the triangulation is made again and its cells matched to the pores by key.
 class PoreLocator {

@@ -55,7 +55,12 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
                                                                           o.solid_conductivity_W_m_K,
                                                                           o.liquid_conductivity_W_m_K})
                                                  : nlohmann::json::array()},
-          {"latent_heat_J_kg", o.heat ? o.latent_heat_J_kg : 0.0}};
+          {"latent_heat_J_kg", o.heat ? o.latent_heat_J_kg : 0.0},
+          {"heat_bottom", o.heat ? to_string(o.heat_bottom) : "adiabatic"},
+          {"heat_bottom_value", !o.heat                                    ? 0.0
+                                : o.heat_bottom == HeatBottom::temperature ? o.bottom_temperature_K
+                                : o.heat_bottom == HeatBottom::flux        ? o.bottom_heat_flux_W_m2
+                                                                           : 0.0}};
 }
 
 void check_same_options(const std::string& checkpoint, const std::string& then_json, const nlohmann::json& now) {

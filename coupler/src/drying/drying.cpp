@@ -389,7 +389,11 @@ void Drying::Impl::build_heat_graph(const Network& net, const DryingOptions& opt
   heat.bulk_u = u_bulk;
   const double pinf = opt.bulk_vapour_pressure(), P = opt.pressure_Pa;
   const bool stefan = opt.stefan;
-  heat.wet_u = [pinf, P, stefan](double t) { return vapour_u(water_saturation_pressure(t), pinf, P, stefan); };
+  heat.boiling_K = water_boiling_temperature(P);
+  const double boiling = heat.boiling_K;
+  heat.wet_u = [pinf, P, stefan, boiling](double t) {
+    return t < boiling ? vapour_u(water_saturation_pressure(t), pinf, P, stefan) : std::nan("");
+  };
   heat_graph.geometry.resize(graph.adj.size());
   heat_graph.pore_link.resize(graph.adj.size());
   for (std::int64_t i = 0; i < graph.n; ++i)
@@ -400,6 +404,25 @@ void Drying::Impl::build_heat_graph(const Network& net, const DryingOptions& opt
     }
   heat_graph.bulk_geometry.resize(graph.n);
   for (std::int64_t i = 0; i < graph.n; ++i) heat_graph.bulk_geometry[i] = graph.bulk[i] / c;
+  // a heated bottom: the face shared equally among its pores (the network does not say
+  // which part of the face each cell touches), each linked over its centre's height
+  heat.bottom = opt.heat_bottom == HeatBottom::temperature ? 1 : opt.heat_bottom == HeatBottom::flux ? 2 : 0;
+  heat.bottom_K = opt.bottom_temperature_K;
+  heat.bottom_W_m2 = opt.bottom_heat_flux_W_m2;
+  if (heat.bottom) {
+    const std::vector<std::uint8_t> bottom = bottom_pores(net);
+    const double n_bottom = static_cast<double>(std::count(bottom.begin(), bottom.end(), 1));
+    if (n_bottom == 0) throw Error("[heat] bottom: the network has no pore on its bottom face to take the heat");
+    const double face = (net.box_hi[0] - net.box_lo[0]) * (net.box_hi[1] - net.box_lo[1]);
+    const double share = face / n_bottom, floor = 1e-3 * std::cbrt(share * (net.box_hi[2] - net.box_lo[2]));
+    heat_graph.bottom_geometry.assign(np, 0.0);
+    heat_graph.bottom_area.assign(np, 0.0);
+    for (std::int64_t p = 0; p < np; ++p)
+      if (bottom[p]) {
+        heat_graph.bottom_area[p] = share;
+        heat_graph.bottom_geometry[p] = share / std::max(net.pore_centre[p][2] - net.box_lo[2], floor);
+      }
+  }
   T.assign(graph.n, opt.temperature_K);
   heat_solver = std::make_unique<drying::CoupledHeatSolver>();
 }

@@ -20,7 +20,7 @@ double link_conductivity(const HeatParameters& hp, bool wet_a, bool wet_b) {
 
 namespace {
 constexpr int kMaxNewton = 60;
-constexpr double kUpdateTolerance = 1e-13;
+constexpr double kUpdateTolerance = 1e-12;
 }  // namespace
 
 // Unknowns: u, then T, of every node. Rows: the vapour balance of each gas node (divided
@@ -38,8 +38,17 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
   // temperature would be undetermined: it is held at T_air (and its gas at u_bulk)
   std::vector<std::uint8_t> reached(n, 0);
   std::vector<std::int64_t> stack;
+  auto bottom_link = [&](std::int64_t i) {  // W/K to the support (0: none)
+    return hp.bottom == 1 && i < static_cast<std::int64_t>(heat.bottom_geometry.size())
+               ? link_conductivity(hp, !gas[i], !gas[i]) * heat.bottom_geometry[i]
+               : 0.0;
+  };
+  auto bottom_flux = [&](std::int64_t i) {  // W into node i
+    return hp.bottom == 2 && i < static_cast<std::int64_t>(heat.bottom_area.size()) ? hp.bottom_W_m2 * heat.bottom_area[i]
+                                                                                     : 0.0;
+  };
   for (std::int64_t i = 0; i < n; ++i)
-    if (heat.bulk_geometry[i] > 0) reached[i] = 1, stack.push_back(i);
+    if (heat.bulk_geometry[i] > 0 || bottom_link(i) > 0) reached[i] = 1, stack.push_back(i);
   while (!stack.empty()) {
     const std::int64_t i = stack.back();
     stack.pop_back();
@@ -64,7 +73,12 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
     for (std::int64_t i = 0; i < n; ++i)
       if (!gas[i]) {
         us[i] = hp.wet_u(T[i]);
-        dus[i] = (hp.wet_u(T[i] + dT) - hp.wet_u(T[i] - dT)) / (2 * dT);
+        const double d = std::min(dT, 0.1 * (hp.boiling_K - T[i]));  // u* has no value past boiling
+        dus[i] = (hp.wet_u(T[i] + d) - hp.wet_u(T[i] - d)) / (2 * d);
+        if (!std::isfinite(us[i]) || !std::isfinite(dus[i]))
+          throw Error(fmt::format("a meniscus (node {}) reached {:.2f} K, where water boils under the total pressure: "
+                                  "the heat supplied ([heat] bottom_*) is more than evaporation can carry off",
+                                  i, T[i]));
       }
     trip.clear();
     F.setZero();
@@ -85,9 +99,9 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
         diag_T -= h[e] / la;
         trip.emplace_back(rt, ti(k), h[e] / la);
       }
-      const double hb = la * heat.bulk_geometry[i];
-      F[rt] += hb * (hp.air_temperature_K - T[i]) / la;
-      diag_T -= hb / la;
+      const double hb = la * heat.bulk_geometry[i], hs = bottom_link(i);
+      F[rt] += (hb * (hp.air_temperature_K - T[i]) + hs * (hp.bottom_K - T[i]) + bottom_flux(i)) / la;
+      diag_T -= (hb + hs) / la;
       trip.emplace_back(rt, rt, diag_T);
       if (!gas[i]) {
         // its menisci's latent heat
@@ -142,18 +156,27 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
     if (refactor) factorise();
     const Eigen::VectorXd dx = lu_.solve(rhs);
     if (!dx.allFinite()) throw Error("the coupled vapour and heat balance gave a non-finite update");
+    // no wet node beyond boiling (u*(T) has no value there, and the fit of p_v*(T) turns
+    // over far above it): a step that would take one past half its distance to boiling is
+    // shortened. The solution stays below: the Stefan flux grows without bound as p_v* -> P.
+    double step = 1.0;
+    for (std::int64_t i = 0; i < n; ++i)
+      if (!gas[i] && dx[ti(i)] > 0) {
+        const double room = 0.5 * (hp.boiling_K - T[i]);
+        if (dx[ti(i)] > room) step = std::min(step, room / dx[ti(i)]);
+      }
     double worst_T = 0, worst_u = 0, u_scale = 0;
     for (std::int64_t i = 0; i < n; ++i) {
-      T[i] += dx[ti(i)];
-      u[i] += dx[i];
-      worst_T = std::max(worst_T, std::abs(dx[ti(i)]));
-      worst_u = std::max(worst_u, std::abs(dx[i]));
+      T[i] += step * dx[ti(i)];
+      u[i] += step * dx[i];
+      worst_T = std::max(worst_T, std::abs(step * dx[ti(i)]));
+      worst_u = std::max(worst_u, std::abs(step * dx[i]));
       if (!gas[i]) u_scale = std::max(u_scale, std::abs(us[i] - hp.bulk_u));
     }
     sol.newton_iterations = it;
-    refactor = worst_T > 0.1 * last_update;
+    refactor = step < 1.0 || worst_T > 0.1 * last_update;
     last_update = worst_T;
-    if (worst_T <= kUpdateTolerance * hp.air_temperature_K && worst_u <= kUpdateTolerance * (u_scale > 0 ? u_scale : 1.0))
+    if (step == 1.0 && worst_T <= kUpdateTolerance * hp.air_temperature_K && worst_u <= kUpdateTolerance * (u_scale > 0 ? u_scale : 1.0))
       break;
     if (it == kMaxNewton)
       throw Error(fmt::format("the coupled vapour and heat balance did not converge in {} Newton iterations (last "
@@ -164,7 +187,8 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
   for (std::int64_t i = 0; i < n; ++i)
     if (!gas[i]) u[i] = hp.wet_u(T[i]);
   for (std::int64_t i = 0; i < n; ++i) {
-    sol.heat_in_W += la * heat.bulk_geometry[i] * (hp.air_temperature_K - T[i]);
+    sol.heat_in_W += la * heat.bulk_geometry[i] * (hp.air_temperature_K - T[i]) +
+                     bottom_link(i) * (hp.bottom_K - T[i]) + bottom_flux(i);
     if (gas[i]) continue;
     double evap = graph.bulk_from_wet(i) * (hp.bulk_u - u[i]);
     for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e)

@@ -21,6 +21,9 @@ struct HeatGraph {
   std::vector<double> geometry;        // per directed edge of the vapour graph, m
   std::vector<std::uint8_t> pore_link;  // 1: both ends pores (lambda from their phases)
   std::vector<double> bulk_geometry;    // per node, to the air above the layer, m
+  // per pore on the bottom face: its share of the face over its centre's height above it
+  // (the link to a support, m) and its share of the face (a flux's, m^2); 0 elsewhere
+  std::vector<double> bottom_geometry, bottom_area;
 };
 
 struct HeatParameters {
@@ -31,9 +34,12 @@ struct HeatParameters {
   double liquid_W_m_K = 0.598;   // water at 20 C
   double solid_W_m_K = 1.0;      // the particles (glass ~1)
   double porosity = 0.4;         // of the sample: the geometric mean's weight
+  int bottom = 0;                // 0 adiabatic, 1 a support at bottom_K, 2 a flux bottom_W_m2
+  double bottom_K = 293.15, bottom_W_m2 = 0;
   double vapour_factor = 0;      // c = delta P M / (R T_air), kg/(m s) per unit of u
   double bulk_u = 0;             // u of the bulk air
   std::function<double(double)> wet_u;  // u*(T) at a meniscus of temperature T
+  double boiling_K = 373.15;            // where p_v*(T) = P: no meniscus reaches it
 };
 
 // lambda of a pore-pore link: the packed bed saturated with the link's fluid by the
@@ -44,12 +50,12 @@ double link_conductivity(const HeatParameters& hp, bool wet_a, bool wet_b);
 struct HeatSolution {
   int newton_iterations = 0;
   int factorisations = 0;
-  double heat_in_W = 0;       // from the air (through the layer and its top)
+  double heat_in_W = 0;       // from the air (through the layer and its top) and the bottom
   double latent_out_W = 0;    // Delta h_v times the menisci's evaporation
 };
 
 // Solves both balances for every node's u and T (both hold the start on entry: the previous
-// step's field), every wet node's u then u*(T). Newton to a relative update of 1e-13 in T
+// step's field), every wet node's u then u*(T). Newton to a relative update of 1e-12 in T
 // and in u - u_bulk (residuals then at round-off), one sparse LU (UMFPACK) per jump and
 // chord steps with it; throws poredry::Error if 60 Newton steps do not converge.
 class CoupledHeatSolver {

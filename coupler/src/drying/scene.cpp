@@ -20,7 +20,6 @@ double percentile(std::vector<double> v, double q) {
   const double f = x - static_cast<double>(i);
   return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
 }
-constexpr int kBottomFace = 4;  // z-lo (f = 2 axis + side), as in the network builder
 
 // Hydraulic conductance of the saturated sample between its bottom (the pores of the z-lo
 // wall; without wall flags, the lowest pores) and its open top, m^3/(s Pa): the Laplace
@@ -29,13 +28,9 @@ constexpr int kBottomFace = 4;  // z-lo (f = 2 axis + side), as in the network b
 double sample_hydraulic_conductance(const Network& net, double mu) {
   const std::size_t np = net.n_pores();
   std::vector<std::int8_t> fixed(np, -1);  // -1 free, 0 top (p = 0), 1 bottom (p = 1)
-  double zmin = std::numeric_limits<double>::infinity();
-  for (const auto& c : net.pore_centre) zmin = std::min(zmin, c[2]);
-  const double tol = 1e-9 * (net.box_hi[2] - net.box_lo[2]);
+  const std::vector<std::uint8_t> bottom = bottom_pores(net);
   for (std::size_t p = 0; p < np; ++p) {
-    const bool bottom = net.pore_walls.empty() ? net.pore_centre[p][2] <= zmin + tol
-                                               : (net.pore_walls[p] >> kBottomFace) & 1u;
-    if (bottom) fixed[p] = 1;
+    if (bottom[p]) fixed[p] = 1;
     if (net.pore_surface[p] && net.pore_surface_area[p] > 0) fixed[p] = 0;  // a pore on both is open
   }
   std::vector<std::vector<std::pair<std::size_t, double>>> nb(np);

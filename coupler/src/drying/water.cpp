@@ -105,6 +105,10 @@ void DryingOptions::validate() const {
     positive(solid_conductivity_W_m_K, "[heat] solid_conductivity_W_m_K", "W/(m K)");
     positive(liquid_conductivity_W_m_K, "[heat] liquid_conductivity_W_m_K", "W/(m K)");
     positive(latent_heat_J_kg, "[heat] latent_heat_J_kg", "J/kg");
+    if (heat_bottom == HeatBottom::temperature && water_saturation_pressure(bottom_temperature_K) >= pressure_Pa)
+      throw Error(fmt::format("[heat] bottom_temperature_K = {}: water boils there under pressure_Pa = {} (at {:.2f} "
+                              "K); choose a lower temperature",
+                              bottom_temperature_K, pressure_Pa, water_boiling_temperature(pressure_Pa)));
   }
   if (jumps_per_solve < 1) throw Error(fmt::format("[solver] jumps_per_solve = {}: must be >= 1", jumps_per_solve));
   if (mode == SolverMode::local && (local_hops < 1 || full_solve_every < 1))

@@ -98,6 +98,13 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.air_conductivity_W_m_K = positive_ranged(n, w, 1e-9, 1e9, "W/(m K)"); }},
       {"heat", "latent_heat_J_kg", "2.454e6", "latent heat of evaporation Delta h_v [J/kg] (water at 20 C)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.latent_heat_J_kg = positive_ranged(n, w, 1.0, 1e9, "J/kg"); }},
+      {"heat", "bottom", "\"adiabatic\"", "the sample's bottom (z-lo) face: \"adiabatic\", \"temperature\" (a support at "
+       "bottom_temperature_K) or \"flux\" (bottom_heat_flux_W_m2 into the sample) ([physics] heat)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.heat_bottom = choice(kHeatBottoms, n, w); }},
+      {"heat", "bottom_temperature_K", "293.15", "temperature of the support under the sample [K] (bottom = \"temperature\")",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.bottom_temperature_K = positive_ranged(n, w, 100.0, 2000.0, "K"); }},
+      {"heat", "bottom_heat_flux_W_m2", "0.0", "heat flux into the sample through its bottom face [W/m^2] (bottom = \"flux\")",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.bottom_heat_flux_W_m2 = ranged(n, w, 0.0, 1e7, "W/m^2"); }},
       {"heat", "solid_conductivity_W_m_K", "1.0", "thermal conductivity of the particles [W/(m K)] (glass; [physics] heat)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.solid_conductivity_W_m_K = positive_ranged(n, w, 1e-6, 1e15, "W/(m K)"); }},
       {"heat", "liquid_conductivity_W_m_K", "0.598", "thermal conductivity of the liquid [W/(m K)] (water at 20 C; [physics] heat)",

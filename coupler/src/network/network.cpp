@@ -3,6 +3,7 @@
 // like a dump; a network the builder made is checked before it is written.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <fmt/format.h>
 
@@ -135,6 +136,18 @@ std::string Network::fingerprint() const {
   f.bytes(box_lo.data(), sizeof box_lo);
   f.bytes(box_hi.data(), sizeof box_hi);
   return fmt::format("{:016x}", f.h);
+}
+
+std::vector<std::uint8_t> bottom_pores(const Network& net) {
+  constexpr int kBottomFace = 4;  // z-lo: f = 2 axis + side, as the builder numbers the faces
+  const std::size_t np = net.n_pores();
+  double zmin = std::numeric_limits<double>::infinity();
+  for (const auto& c : net.pore_centre) zmin = std::min(zmin, c[2]);
+  const double tol = 1e-9 * (net.box_hi[2] - net.box_lo[2]);
+  std::vector<std::uint8_t> bottom(np, 0);
+  for (std::size_t p = 0; p < np; ++p)
+    bottom[p] = net.pore_walls.empty() ? net.pore_centre[p][2] <= zmin + tol : (net.pore_walls[p] >> kBottomFace) & 1u;
+  return bottom;
 }
 
 }  // namespace poredry
