@@ -236,6 +236,19 @@ TEST(Scene, AutoRefusesExplicitTerms) {
   }
   RunConfig c = parse_config("[physics]\nmodel = \"auto\"\n", "cfg.toml");
   EXPECT_TRUE(c.drying.auto_physics);
+  // auto turns heat on in dry air; an approximate solver mode is then refused by name
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions local;
+  local.auto_physics = true;
+  local.mode = SolverMode::local;
+  try {
+    Drying d(net, local);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("model = \"auto\" turns heat on for this scene"), std::string::npos)
+        << e.what();
+  }
 }
 
 TEST(Checkpoint, RestoredRunContinuesIdentically) {

@@ -94,6 +94,10 @@ struct DryingOptions {
   double liquid_viscosity_Pa_s = 1.002e-3;  // mu of water at 20 C
 
   double saturation_pressure() const;  // p_v*, Pa
+  // c = delta P M / (R T) of the air: a link's vapour flux is c A / L (u_j - u_i), kg/s
+  double vapour_conductance_factor() const {
+    return diffusivity_m2_s * pressure_Pa * molar_mass_kg_kmol / (gas_constant_J_kmol_K * temperature_K);
+  }
   double bulk_vapour_pressure() const { return relative_humidity * saturation_pressure(); }
   // u of poredry::vapour_u for this run's air, and its inverse
   double vapour_u(double pv) const { return poredry::vapour_u(pv, bulk_vapour_pressure(), pressure_Pa, stefan); }

@@ -441,13 +441,18 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
     if (opt_.heat && opt_.kelvin)
       throw Error("model = \"auto\": this scene needs both the Kelvin effect and evaporative cooling, which poredry "
                   "does not model together yet; choose one with model = \"paper\"");
+    if (opt_.heat && opt_.mode != SolverMode::exact && opt_.mode != SolverMode::reference)
+      throw Error(fmt::format("model = \"auto\" turns heat on for this scene (it changes the rate by {:.3g}), and heat "
+                              "needs [solver] mode = \"exact\": use that, or model = \"paper\" to keep the isothermal "
+                              "mode = \"{}\"",
+                              1 - a.wet_bulb_rate_factor, to_string(opt_.mode)));
     opt_.validate();
   }
   m.np = np;
   const double P = opt_.pressure_Pa, T = opt_.temperature_K;
   const double pstar = opt_.saturation_pressure();
   // conductance factor: flux = c * A / L * (u_j - u_i), kg/s
-  m.c = opt_.diffusivity_m2_s * P * opt_.molar_mass_kg_kmol / (opt_.gas_constant_J_kmol_K * T);
+  m.c = opt_.vapour_conductance_factor();
   // u is measured from the bulk air's value, so that its resolution is that of the driving
   // difference u* - u_inf, not of ln P: in humid air (RH 0.999) the difference is 1e-5 of
   // ln P and an absolute u would keep only half the digits of every flux

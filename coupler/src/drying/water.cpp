@@ -22,16 +22,14 @@ double water_boiling_temperature(double P) {
 }
 
 double free_surface_rate(const DryingOptions& opt, double top_area) {
-  const double c = opt.diffusivity_m2_s * opt.pressure_Pa * opt.molar_mass_kg_kmol /
-                   (opt.gas_constant_J_kmol_K * opt.temperature_K);
+  const double c = opt.vapour_conductance_factor();
   return top_area * c / opt.boundary_layer_thickness_m * (0.0 - opt.vapour_u(opt.saturation_pressure()));
 }
 
 double wet_bulb_temperature(const DryingOptions& opt) {
   if (opt.vapour_pressure_Pa > 0) return std::numeric_limits<double>::quiet_NaN();
   const double T = opt.temperature_K;
-  const double vapour = opt.latent_heat_J_kg * opt.diffusivity_m2_s * opt.pressure_Pa * opt.molar_mass_kg_kmol /
-                        (opt.gas_constant_J_kmol_K * T);
+  const double vapour = opt.latent_heat_J_kg * opt.vapour_conductance_factor();
   const double P = opt.pressure_Pa, pinf = opt.bulk_vapour_pressure();  // the air's, at T_air
   // does a surface at Ts gain more heat from the air than its evaporation takes? Yes at the
   // bracket's cold end (below the dew point it even condenses), no at T_air in unsaturated
