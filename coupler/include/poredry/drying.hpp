@@ -1,7 +1,8 @@
 #pragma once
-// Isothermal drying of a pore network by invasion percolation driven by vapour diffusion
-// (with Stefan correction) through the gas-filled pores and a boundary layer, one Haines
-// jump at a time (DESIGN.md section 4). Knows the network, nothing after it.
+// Drying of a pore network by invasion percolation driven by vapour diffusion (with Stefan
+// correction) through the gas-filled pores and a boundary layer, one Haines jump at a time
+// (DESIGN.md section 4): isothermal and inviscid as in the paper, or with evaporative
+// cooling and viscous flow in the liquid (section 9). Knows the network, nothing after it.
 #include <cmath>
 #include <cstdint>
 #include <memory>
