@@ -229,12 +229,11 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
                                  interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached");
   j["options"] = options;
   if (a.resume) j["resumed"] = true;
-  if (heat) {
-    // the largest |heat in - latent heat out| / latent heat out over this run's solves
-    j["energy_balance_error_max"] = worst_energy;
-    spdlog::info("heat: energy balance closes to {:.2e} at every jump (the largest relative error)", worst_energy);
-  }
+  // the largest |heat in - latent heat out| / latent heat out over this run's solves
+  if (heat) j["energy_balance_error_max"] = worst_energy;
+  // on disk before anything is printed: a closed stdout (SIGPIPE) must not cost the summary
   io::write_json_atomic(a.out + "/summary.json", j);
+  if (heat) spdlog::info("heat: energy balance closes to {:.2e} at every jump (the largest relative error)", worst_energy);
   spdlog::info("{}: {} jumps, drying time {:.4g} s, saturation {:.4f}, peak {} clusters, mass balance error {:.2e}, "
                "wall {:.2f} s ({:.0f} jumps/s)",
                j["stop_reason"].get<std::string>(), rec.step, dry.time(), dry.saturation(), peak_clusters,
