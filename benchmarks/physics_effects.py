@@ -91,16 +91,21 @@ def main():
     ap.add_argument("--work", default="/tmp/poredry-physics")
     ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
     ap.add_argument("--terms", nargs="+", default=list(EFFECTS))
+    ap.add_argument("--network", help="a network file to use instead of the default scene's packing")
+    ap.add_argument("--label", default="", help="prefix of the scene names (with --network)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "physics_effects.csv"))
     args = ap.parse_args()
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
-    pack = work / f"poly{args.particles}"
-    if not (pack / "packing.dump").exists():
-        run([args.bin, "pack", "--preset", "poly", "--particles", args.particles, "--seed", 1, "--out", pack, "--quiet"])
-    net = work / "network.h5"
-    if not net.exists():
-        run([args.bin, "network", pack / "packing.dump", "--out", net])
+    if args.network:
+        net = Path(args.network)
+    else:
+        pack = work / f"poly{args.particles}"
+        if not (pack / "packing.dump").exists():
+            run([args.bin, "pack", "--preset", "poly", "--particles", args.particles, "--seed", 1, "--out", pack, "--quiet"])
+        net = work / "network.h5"
+        if not net.exists():
+            run([args.bin, "network", pack / "packing.dump", "--out", net])
     rows, curves = [], []
     for term in args.terms:
         switch, scenes = EFFECTS[term]
@@ -115,7 +120,7 @@ def main():
             ds, de = compare(runs[True], runs[False])
             t_on, t_off = (runs[x]["summary"]["total_drying_time_s"] for x in (True, False))
             w_on, w_off = (runs[x]["summary"]["wall_time_s"] for x in (True, False))
-            rows.append({"term": term, "scene": scene, "pores": runs[True]["summary"]["n_pores"],
+            rows.append({"term": term, "scene": args.label + scene, "pores": runs[True]["summary"]["n_pores"],
                          "analyser_number": f"{scene_number(args.bin, net, work / f'{term}-{k}-0.toml', term):.3g}",
                          "drying_time_without_s": round(t_off, 1), "drying_time_with_s": round(t_on, 1),
                          "rel_change_drying_time": f"{t_on / t_off - 1:.3g}",
@@ -123,14 +128,16 @@ def main():
                          "wall_without_s": round(w_off, 2), "wall_with_s": round(w_on, 2),
                          "cost_factor": round(w_on / w_off, 2)})
             print_row(rows[-1])
-            curves.append((term, scene, runs))
+            curves.append((term, args.label + scene, runs))
     # rows of the terms not run this time stay as they were
     if Path(args.out).exists():
         import csv
-        kept = [r for r in csv.DictReader(open(args.out)) if r["term"] not in args.terms]
+        ran = {(r["term"], r["scene"]) for r in rows}
+        kept = [r for r in csv.DictReader(open(args.out)) if (r["term"], r["scene"]) not in ran]
         rows = kept + rows
     write_table(rows, args.out)
-    plot(curves, Path(args.out).with_suffix(f".{'_'.join(args.terms)}.png"))
+    tag = "_".join(args.terms) + ("_" + Path(args.network).stem if args.network else "")
+    plot(curves, Path(args.out).with_suffix(f".{tag}.png"))
 
 
 def plot(curves, path):
