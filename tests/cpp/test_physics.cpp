@@ -267,7 +267,12 @@ TEST(Checkpoint, RestoredRunContinuesIdentically) {
   DryingOptions viscous;  // a liquid 1e4 times water's viscosity: the flow reorders the invasion
   viscous.viscosity = true;
   viscous.liquid_viscosity_Pa_s = 10.0;
-  for (const DryingOptions& o : {DryingOptions{}, batched, kelvin, local, viscous}) {
+  DryingOptions throat;  // state-dependent links: the factor rebuilt from the gas flags alone
+  throat.meniscus = MeniscusPosition::throat;
+  for (const DryingOptions& o : {DryingOptions{}, batched, kelvin, local, viscous, throat}) {
+    // the throat meniscus downdates the factor before every row-add: the restored run's
+    // fresh factor differs from the updated one by more round-off (1.01e-12 measured)
+    const double tol = o.meniscus == MeniscusPosition::throat ? 1e-11 : 1e-12;
     Drying full(net, o);
     std::vector<JumpRecord> ref;
     JumpRecord r;
@@ -282,7 +287,7 @@ TEST(Checkpoint, RestoredRunContinuesIdentically) {
       while (second.step(r)) {
         ASSERT_LT(j, ref.size());
         ASSERT_EQ(r.emptied_pore, ref[j].emptied_pore) << "jump " << j << " after a restore at " << k;
-        ASSERT_NEAR(r.time_s / ref[j].time_s, 1.0, 1e-12) << "jump " << j;
+        ASSERT_NEAR(r.time_s / ref[j].time_s, 1.0, tol) << "jump " << j;
         ASSERT_EQ(r.n_clusters, ref[j].n_clusters);
         ++j;
       }
