@@ -245,7 +245,9 @@ class Drying {
   // heat: (heat in from the air - latent heat out) / latent heat out of the last solve
   double energy_balance_error() const;
   std::vector<std::int64_t> cluster_labels() const;  // -1 for empty pores
-  VapourProblem vapour_problem() const;
+  // heat: `temperatures` (if given) gets every pore's from the same solve of the current
+  // state (as pore_temperatures(), without solving it twice)
+  VapourProblem vapour_problem(std::vector<double>* temperatures = nullptr) const;
   // Gauge pressure of every pore (DESIGN.md sections 4 and 5), Pa: gas 0, liquid -P_c of its cluster (with gravity plus
   // the hydrostatic head below the top face), a partial pore S times that (S its
   // saturation); a cluster without gas access has no meniscus: 0.

@@ -72,8 +72,8 @@ class Snapshots {
   bool due(std::int64_t step) const { return every_ > 0 && step % every_ == 0; }
   void take(std::int64_t step) {
     last_ = step;
-    io::DryingSnapshot s{step, dry_.time(), dry_.saturation(), dry_.liquid_volume(), dry_.cluster_labels(),
-                         dry_.vapour_problem(), {}, {}, {}, {}, {}, dry_.pore_temperatures()};
+    io::DryingSnapshot s{step, dry_.time(), dry_.saturation(), dry_.liquid_volume(), dry_.cluster_labels(), {}};
+    s.vapour = dry_.vapour_problem(&s.temperature);  // heat: the temperatures of the same solve
     if (forces_) {
       CapillaryForces f = forces_->evaluate(dry_.pore_pressures());
       s.particle_id = sc_.particles.id;

@@ -683,7 +683,7 @@ double Drying::wet_u(double p_liquid) const {
 
 double Drying::free_surface_rate() const { return poredry::free_surface_rate(opt_, impl_->top_area); }
 
-VapourProblem Drying::vapour_problem() const {
+VapourProblem Drying::vapour_problem(std::vector<double>* temperatures) const {
   const Impl& m = *impl_;
   // The run's field was solved before the last Haines jump (the next step solves again, and
   // the batched and local modes reuse it for several jumps); the problem of the current state
@@ -696,6 +696,7 @@ VapourProblem Drying::vapour_problem() const {
   if (opt_.heat) {
     std::vector<double> T = m.T;
     drying::CoupledHeatSolver().solve(m.graph, m.heat_graph, m.heat, m.gas, u, T);
+    if (temperatures) temperatures->assign(T.begin(), T.begin() + m.np);
   } else {
     drying::make_reference_solver(m.graph, m.gas)->solve(m.gas, m.u_bulk, u);
   }
@@ -737,7 +738,6 @@ void Drying::update_vapour_field() {
   Impl& m = *impl_;
   if (opt_.heat) {  // exact or reference mode (validate): the coupled solve at every jump
     m.heat_solution = m.heat_solver->solve(m.graph, m.heat_graph, m.heat, m.gas, m.u, m.T);
-
     m.jumps_since_solve = 0;
     return;
   }
