@@ -1,9 +1,11 @@
 // Drying against exact results (Stefan tube, free water surface) and invariants (mass,
 // monotone saturation, exact = reference, determinism), plus config errors.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -12,6 +14,8 @@
 #include "poredry/error.hpp"
 #include "poredry/network.hpp"
 #include "poredry/particles.hpp"
+// the vapour solvers are internal to the drying stage: their own test reaches in
+#include "../../coupler/src/drying/vapour_solver.hpp"
 #include "test_util.hpp"
 
 using namespace poredry;
@@ -402,5 +406,90 @@ TEST(Meniscus, ThroatDriesFasterAndNeedsTheFacetSplit) {
     FAIL() << "no error without throat.centre_to_facet";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("throat.centre_to_facet"), std::string::npos) << e.what();
+  }
+}
+
+// The exact solver's update path (a solve after row-adds is x += A^-1 r from the changed
+// rows alone, a full solve every 64) and its multithreaded backward solve, against a fresh
+// factorisation of every state: a 10x10x10 lattice with random conductances, its top layer
+// open to the air, nodes turning to gas in random order one to five at a time between
+// solves (the batched and local modes call it that way), with the meniscus at the pore
+// centre and in the throat.
+namespace {
+drying::VapourGraph random_lattice(int m, bool throat, std::mt19937& rng) {
+  std::uniform_real_distribution<double> g(0.2, 5.0);
+  drying::VapourGraph gr;
+  gr.n = static_cast<std::int64_t>(m) * m * m;
+  auto id = [m](int i, int j, int k) { return (static_cast<std::int64_t>(k) * m + j) * m + i; };
+  std::vector<std::vector<std::pair<std::int64_t, double>>> links(gr.n);
+  for (int k = 0; k < m; ++k)
+    for (int j = 0; j < m; ++j)
+      for (int i = 0; i < m; ++i) {
+        const std::int64_t a = id(i, j, k);
+        if (i + 1 < m) links[a].push_back({id(i + 1, j, k), g(rng)});
+        if (j + 1 < m) links[a].push_back({id(i, j + 1, k), g(rng)});
+        if (k + 1 < m) links[a].push_back({id(i, j, k + 1), g(rng)});
+      }
+  std::vector<std::vector<std::pair<std::int64_t, double>>> sym(gr.n);
+  for (std::int64_t a = 0; a < gr.n; ++a)
+    for (auto [b, v] : links[a]) sym[a].push_back({b, v}), sym[b].push_back({a, v});
+  gr.start.push_back(0);
+  for (std::int64_t a = 0; a < gr.n; ++a) {
+    for (auto [b, v] : sym[a]) gr.adj.push_back(b), gr.g.push_back(v);
+    gr.start.push_back(static_cast<std::int64_t>(gr.adj.size()));
+    gr.bulk.push_back(a >= id(0, 0, m - 1) ? g(rng) : 0.0);
+  }
+  if (throat) {  // a link to a meniscus is shorter: larger, and not symmetric
+    for (double v : gr.g) gr.g_gas_wet.push_back(v * 1.7), gr.g_wet_gas.push_back(v * 1.3);
+    for (double v : gr.bulk) gr.bulk_wet.push_back(v * 1.5);
+  }
+  return gr;
+}
+}  // namespace
+
+TEST(VapourSolver, UpdatesAndThreadsEqualAFreshFactorisation) {
+  for (bool throat : {false, true}) {
+    std::mt19937 rng(7);
+    const int m = 10;
+    auto gr = random_lattice(m, throat, rng);
+    std::vector<std::uint8_t> gas(gr.n, 0);
+    for (std::int64_t a = gr.n - m * m; a < gr.n; ++a) gas[a] = 1;  // the top layer
+    std::vector<std::int64_t> order;
+    for (std::int64_t a = 0; a < gr.n - m * m; ++a) order.push_back(a);
+    std::shuffle(order.begin(), order.end(), rng);
+    auto one = drying::make_rowadd_solver(gr, gas, 1), three = drying::make_rowadd_solver(gr, gas, 3);
+    std::vector<double> u1(gr.n, 1.0), u3(gr.n, 1.0), ur(gr.n, 1.0);
+    std::uniform_int_distribution<int> group(1, 5);
+    double worst = 0;
+    std::size_t next = 0, solves = 0;
+    while (next < order.size()) {
+      for (int q = group(rng); q > 0 && next < order.size(); --q) {
+        const std::int64_t k = order[next++];
+        one->set_gas(k);
+        three->set_gas(k);
+        gas[k] = 1;
+      }
+      one->solve(gas, 0.0, u1);
+      three->solve(gas, 0.0, u3);
+      std::fill(ur.begin(), ur.end(), 1.0);
+      drying::make_reference_solver(gr, gas)->solve(gas, 0.0, ur);
+      ++solves;
+      for (std::int64_t a = 0; a < gr.n; ++a) {
+        ASSERT_EQ(u1[a], u3[a]) << "threads change the field at node " << a << " after " << next << " nodes";
+        worst = std::max(worst, std::abs(u1[a] - ur[a]));
+      }
+    }
+    std::printf("  meniscus %s: %zu solves, largest difference from a fresh factorisation %.2e (u* = 1)\n",
+                throat ? "in the throat" : "at the centre", solves, worst);
+    EXPECT_GT(solves, 64u * 3);  // updates and several full solves
+    // u in [0, 1]; a direct solve of this well-conditioned lattice is good to about 1e-15,
+    // 64 updates add their round-off: 1e-12 leaves two decades for it
+    EXPECT_LT(worst, 1e-12);
+    auto st = one->stats();
+    EXPECT_EQ(st.solves, static_cast<std::int64_t>(solves));
+    EXPECT_GT(st.factor_nonzeros, gr.n);
+    EXPECT_EQ(st.ordering, "nesdis");
+    EXPECT_EQ(st.threads, 1);
+    EXPECT_EQ(three->stats().threads, 3);  // the nested-dissection tree split three ways
   }
 }

@@ -71,6 +71,9 @@ struct DryingOptions {
   // re-solved (the rest held), and the whole field every full_solve_every jumps
   int local_hops = 4;
   int full_solve_every = 10;
+  // threads of the row-add solver's backward solve (0: every core of the machine); the
+  // result does not depend on it
+  int solver_threads = 0;
   // physics beyond the paper's assumptions, off by default ([physics] in the config)
   bool kelvin = false;         // meniscus vapour pressure p_v* exp(p_l M / (rho R T)), p_l < 0
   bool gravity = false;        // hydrostatic liquid pressure in the invasion thresholds
@@ -205,6 +208,15 @@ struct VapourProblem {
 
 // Everything a drying run needs to continue (a checkpoint): the clusters, thresholds and
 // the solver's factor are rebuilt from it.
+// What the vapour solver spent and how big its factor is (run summary, benchmarks).
+struct SolverStats {
+  std::string ordering;              // fill-reducing ordering of the factor ("" without one)
+  std::int64_t factor_nonzeros = 0;  // of L now (a row-add factor grows as nodes turn to gas)
+  double factorise_s = 0, update_s = 0, solve_s = 0;
+  std::int64_t solves = 0, updates = 0;
+  int threads = 1;  // of the backward solve (1 when its tree has no balanced split)
+};
+
 struct DryingState {
   double time_s = 0, evaporated_kg = 0, evaporated_compensation_kg = 0, liquid_total_m3 = 0;
   std::int64_t jumps_since_solve = 0;
@@ -248,6 +260,7 @@ class Drying {
   // heat: `temperatures` (if given) gets every pore's from the same solve of the current
   // state (as pore_temperatures(), without solving it twice)
   VapourProblem vapour_problem(std::vector<double>* temperatures = nullptr) const;
+  SolverStats solver_stats() const;
   // Gauge pressure of every pore (DESIGN.md sections 4 and 5), Pa: gas 0, liquid -P_c of its cluster (with gravity plus
   // the hydrostatic head below the top face), a partial pore S times that (S its
   // saturation); a cluster without gas access has no meniscus: 0.

@@ -123,6 +123,11 @@ nlohmann::json dry_summary(const Drying& dry, std::int64_t jumps, std::int64_t p
   getrusage(RUSAGE_SELF, &usage);
   j["peak_memory_mib"] = usage.ru_maxrss / 1024.0;
   j["stop_reason"] = stop_reason;
+  const SolverStats st = dry.solver_stats();
+  j["vapour_solver"] = {{"ordering", st.ordering},       {"factor_nonzeros", st.factor_nonzeros},
+                        {"factorise_s", st.factorise_s}, {"update_s", st.update_s},
+                        {"solve_s", st.solve_s},         {"solves", st.solves},
+                        {"updates", st.updates},         {"threads", st.threads}};
   return j;
 }
 

@@ -519,7 +519,7 @@ void Drying::make_solver() {
   if (opt_.mode == SolverMode::reference)
     m.solver = drying::make_reference_solver(m.graph, m.gas);
   else
-    m.solver = drying::make_rowadd_solver(m.graph, m.gas);
+    m.solver = drying::make_rowadd_solver(m.graph, m.gas, opt_.solver_threads);
 }
 
 Drying::~Drying() = default;
@@ -682,6 +682,8 @@ double Drying::wet_u(double p_liquid) const {
 }
 
 double Drying::free_surface_rate() const { return poredry::free_surface_rate(opt_, impl_->top_area); }
+
+SolverStats Drying::solver_stats() const { return impl_->solver ? impl_->solver->stats() : SolverStats{}; }
 
 VapourProblem Drying::vapour_problem(std::vector<double>* temperatures) const {
   const Impl& m = *impl_;

@@ -1,7 +1,11 @@
 #include "vapour_solver.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <thread>
 #include <cholmod.h>
 
 #include <Eigen/Sparse>
@@ -25,8 +29,36 @@ struct Common {
     }
     c.print = 0;
   }
+  // CHOLMOD's nested dissection (METIS separators, CAMD within): on the vapour graph of the
+  // default scene 27 % fewer factor entries than CHOLMOD's default AMD, 2.6x less row-add
+  // time and 1.8x less solve time (measured, docs/benchmarks.md); postordered, as the
+  // two-thread solve needs
+  void nested_dissection() {
+    c.nmethods = 1;
+    c.method[0].ordering = CHOLMOD_NESDIS;
+    c.postorder = 1;
+  }
+  // back to CHOLMOD's own choice (a CHOLMOD built without METIS)
+  void default_ordering() { c.nmethods = 0; }
   ~Common() { cholmod_finish(&c); }
 };
+
+const char* ordering_name(int o) {
+  switch (o) {
+    case CHOLMOD_NATURAL: return "natural";
+    case CHOLMOD_GIVEN: return "given";
+    case CHOLMOD_AMD: return "amd";
+    case CHOLMOD_METIS: return "metis";
+    case CHOLMOD_NESDIS: return "nesdis";
+    case CHOLMOD_COLAMD: return "colamd";
+    case CHOLMOD_POSTORDERED: return "postordered";
+    default: return "unknown";
+  }
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
 
 // Right-hand side: wet neighbours and the bulk air are the Dirichlet values.
 void build_rhs(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, double u_bulk, const std::vector<double>& u,
@@ -72,6 +104,7 @@ class Reference : public VapourSolver {
  public:
   Reference(const VapourGraph& gr, const std::vector<std::uint8_t>&) : gr_(gr) {}
   void set_gas(std::int64_t) override {}
+  VapourSolverStats stats() const { return {}; }
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
     std::vector<std::int64_t> compact(gr_.n, -1);
     std::int64_t m = 0;
@@ -122,9 +155,151 @@ class Reference : public VapourSolver {
   Common cm_{false};  // the baseline: CHOLMOD's own choice of method and ordering
 };
 
+
+// Triangular solves with a simplicial LDL' factor of CHOLMOD (column j: the diagonal D_jj
+// first, then the entries of L below it, rows sorted), in the factor's permuted order.
+// Two things CHOLMOD's own solve cannot do:
+// - a right-hand side nonzero at a few rows only (the residual after one node turned to
+//   gas) needs the forward solve only on their etree paths to the root;
+// - the backward solve splits below the top separators into subtrees that need nothing of
+//   each other, solved on two threads.
+class FactorSolve {
+ public:
+  // parent: the elimination tree of the whole pattern (every future factor is a part of
+  // it), weight: each column's count in the symbolic factor; the ordering is postordered.
+  void plan(const std::vector<std::int64_t>& parent, const std::vector<double>& weight, unsigned threads) {
+    const std::int64_t n = static_cast<std::int64_t>(parent.size());
+    seen_.assign(n, 0);
+    top_.clear();
+    bins_.clear();
+    std::vector<std::int64_t> size(n, 1), first_child(n, -1), next_sibling(n, -1);
+    std::vector<double> w(weight);
+    std::vector<std::int64_t> roots;
+    for (std::int64_t j = 0; j < n; ++j) {  // children have smaller indices than parents
+      if (parent[j] >= 0) {
+        size[parent[j]] += size[j];
+        w[parent[j]] += w[j];
+        next_sibling[j] = first_child[parent[j]];
+        first_child[parent[j]] = j;
+      } else {
+        roots.push_back(j);
+      }
+    }
+    for (std::int64_t j = 0; j < n; ++j)  // postordered: a subtree is a contiguous range
+      if (parent[j] >= 0 && (j < parent[j] - size[parent[j]] + 1)) return;  // not postordered: serial
+    if (threads < 2) return;
+    // Peel the heaviest subtree into the serial top set until the remaining subtrees,
+    // largest first into the lightest bin, balance the bins to 10 %.
+    std::vector<std::int64_t> open = roots;
+    for (int round = 0; round < 256 && !open.empty(); ++round) {
+      std::sort(open.begin(), open.end(), [&](auto a, auto b) { return w[a] > w[b] || (w[a] == w[b] && a < b); });
+      std::vector<double> load(threads, 0.0);
+      std::vector<std::vector<std::int64_t>> bins(threads);
+      for (auto r : open) {
+        const auto k = std::min_element(load.begin(), load.end()) - load.begin();
+        load[k] += w[r];
+        bins[k].push_back(r);
+      }
+      if (*std::min_element(load.begin(), load.end()) >= 0.9 * *std::max_element(load.begin(), load.end())) {
+        bins_.assign(threads, {});
+        for (unsigned k = 0; k < threads; ++k) {
+          for (auto r : bins[k]) bins_[k].push_back({r - size[r] + 1, r + 1});
+          std::sort(bins_[k].begin(), bins_[k].end());
+        }
+        std::sort(top_.begin(), top_.end());
+        return;
+      }
+      const std::int64_t heavy = open.front();
+      open.erase(open.begin());
+      top_.push_back(heavy);
+      for (auto c = first_child[heavy]; c >= 0; c = next_sibling[c]) open.push_back(c);
+    }
+    top_.clear();  // no balanced split: serial
+    bins_.clear();
+  }
+
+  int threads() const { return bins_.empty() ? 1 : static_cast<int>(bins_.size()); }
+
+  // y (permuted order) holds b on entry and x = (L D L')^-1 b on return. rows: where b can
+  // be nonzero, or nullptr for a dense b.
+  void solve(const cholmod_factor* l, double* y, const std::vector<std::int64_t>* rows) {
+    const int* p = static_cast<const int*>(l->p);
+    const int* nz = static_cast<const int*>(l->nz);
+    const int* li = static_cast<const int*>(l->i);
+    const double* lx = static_cast<const double*>(l->x);
+    const std::int64_t n = static_cast<std::int64_t>(l->n);
+    auto forward_column = [&](std::int64_t j) {
+      const double yj = y[j];
+      if (yj != 0.0)
+        for (int q = p[j] + 1; q < p[j] + nz[j]; ++q) y[li[q]] -= lx[q] * yj;
+      y[j] = yj / lx[p[j]];
+    };
+    if (rows) {
+      // the reach of the rows on the factor's etree (a column's parent is its first
+      // off-diagonal row: CHOLMOD keeps the rows of a column sorted), in a topological order
+      // without a sort: each new path segment goes before those found earlier
+      reach_.resize(n);
+      segment_.clear();
+      std::int64_t top = n;
+      for (auto r : *rows) {
+        segment_.clear();
+        for (std::int64_t j = r; j >= 0 && !seen_[j]; j = nz[j] > 1 ? li[p[j] + 1] : -1) {
+          seen_[j] = 1;
+          segment_.push_back(j);
+        }
+        while (!segment_.empty()) {
+          reach_[--top] = segment_.back();
+          segment_.pop_back();
+        }
+      }
+      for (std::int64_t t = top; t < n; ++t) {
+        forward_column(reach_[t]);
+        seen_[reach_[t]] = 0;
+      }
+    } else {
+      for (std::int64_t j = 0; j < n; ++j) forward_column(j);
+    }
+    auto backward = [&](std::int64_t begin, std::int64_t end) {
+      for (std::int64_t j = end - 1; j >= begin; --j) {
+        // four partial sums: the gathers of a long column overlap instead of waiting on
+        // one chain of additions
+        double s0 = y[j], s1 = 0, s2 = 0, s3 = 0;
+        int q = p[j] + 1;
+        const int q_end = p[j] + nz[j];
+        for (; q + 3 < q_end; q += 4) {
+          s0 -= lx[q] * y[li[q]];
+          s1 -= lx[q + 1] * y[li[q + 1]];
+          s2 -= lx[q + 2] * y[li[q + 2]];
+          s3 -= lx[q + 3] * y[li[q + 3]];
+        }
+        for (; q < q_end; ++q) s0 -= lx[q] * y[li[q]];
+        y[j] = (s0 + s1) + (s2 + s3);
+      }
+    };
+    if (top_.empty()) {
+      backward(0, n);
+      return;
+    }
+    for (auto it = top_.rbegin(); it != top_.rend(); ++it) backward(*it, *it + 1);
+    auto bin = [&](std::size_t k) {
+      for (auto it = bins_[k].rbegin(); it != bins_[k].rend(); ++it) backward(it->first, it->second);
+    };
+    std::vector<std::thread> helpers;
+    for (std::size_t k = 1; k < bins_.size(); ++k) helpers.emplace_back(bin, k);
+    bin(0);
+    for (auto& t : helpers) t.join();
+  }
+
+ private:
+  std::vector<std::int64_t> top_;                                   // solved first, serially
+  std::vector<std::vector<std::pair<std::int64_t, std::int64_t>>> bins_;  // column ranges, one list per thread
+  std::vector<std::uint8_t> seen_;
+  std::vector<std::int64_t> reach_, segment_;
+};
+
 class RowAdd : public VapourSolver {
  public:
-  RowAdd(const VapourGraph& gr, const std::vector<std::uint8_t>& gas) : gr_(gr), gas_(gas) {
+  RowAdd(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, int threads) : gr_(gr), gas_(gas) {
     // Analyse the pattern of the whole graph once (the fill of every future state), then
     // factorise the initial matrix: Laplacian rows for gas nodes, identity for wet ones.
     const std::int64_t n = gr.n;
@@ -149,7 +324,14 @@ class RowAdd : public VapourSolver {
     t->nnz = k;
     a_ = cholmod_triplet_to_sparse(t, k, &cm_.c);
     cholmod_free_triplet(&t, &cm_.c);
+    const auto t0 = std::chrono::steady_clock::now();
+    cm_.nested_dissection();
     l_ = cholmod_analyze(a_, &cm_.c);
+    if (!l_ && cm_.c.status == CHOLMOD_NOT_INSTALLED) {
+      cm_.default_ordering();
+      l_ = cholmod_analyze(a_, &cm_.c);
+    }
+    if (!l_) throw Error("vapour system: CHOLMOD analysis failed (out of memory?)");
     // Factorise without the explicit zeros: the factor holds only what the gas nodes fill
     // in and grows with every row-add, so early solves (mostly wet network) stay cheap.
     // The fill-reducing order is still that of the whole graph.
@@ -158,24 +340,43 @@ class RowAdd : public VapourSolver {
     cholmod_factorize(m0, l_, &cm_.c);
     cholmod_free_sparse(&m0, &cm_.c);
     if (cm_.c.status != CHOLMOD_OK) throw Error("vapour system: CHOLMOD factorisation failed");
+    stats_.ordering = ordering_name(l_->ordering);
+    stats_.factorise_s = seconds_since(t0);
     const int* perm = static_cast<int*>(l_->Perm);
     iperm_.resize(n);
     for (std::int64_t i = 0; i < n; ++i) iperm_[perm[i]] = i;
-    b_ = cholmod_zeros(n, 1, CHOLMOD_REAL, &cm_.c);
+    b_.assign(n, 0.0);
+    x_.assign(n, 0.0);
+    y_.assign(n, 0.0);
     work_.assign(n, 0.0);
+    dirty_mark_.assign(n, 0);
+    unsigned hw = std::max(1u, std::thread::hardware_concurrency());
+    gas_count_ = std::count(gas_.begin(), gas_.end(), std::uint8_t{1});
+    plan_parallel_solve(n, threads > 0 ? static_cast<unsigned>(threads) : hw);
   }
   ~RowAdd() override {
-    cholmod_free_dense(&x_, &cm_.c);
-    cholmod_free_dense(&y_, &cm_.c);
-    cholmod_free_dense(&e_, &cm_.c);
-    cholmod_free_dense(&b_, &cm_.c);
     cholmod_free_factor(&l_, &cm_.c);
     cholmod_free_sparse(&a_, &cm_.c);
   }
 
+  VapourSolverStats stats() const {
+    VapourSolverStats s = stats_;
+    const int* nz = static_cast<const int*>(l_->nz);
+    s.factor_nonzeros = 0;
+    s.threads = fs_.threads();
+    for (std::size_t j = 0; j < l_->n; ++j) s.factor_nonzeros += nz[j];
+    return s;
+  }
+
   void set_gas(std::int64_t k) override {
     if (gas_[k]) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    ++stats_.updates;
+    ++gas_count_;
     gas_[k] = 1;
+    mark_dirty(k);
+    for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e)
+      if (gas_[gr_.adj[e]]) mark_dirty(gr_.adj[e]);
     update_rhs(k);
     if (!gr_.g_gas_wet.empty()) shorten_links_to(k);
     // column k of the new matrix, in the factor's permuted order
@@ -197,29 +398,58 @@ class RowAdd : public VapourSolver {
     cholmod_rowadd(iperm_[k], r, l_, &cm_.c);
     cholmod_free_sparse(&r, &cm_.c);
     if (cm_.c.status != CHOLMOD_OK) throw Error(fmt::format("vapour system: CHOLMOD row-add of node {} failed", k));
+    stats_.update_s += seconds_since(t0);
   }
 
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    ++stats_.solves;
+    const std::int64_t n = gr_.n;
+    const int* perm = static_cast<const int*>(l_->Perm);
     if (!rhs_ready_) {  // first solve: the right-hand side from scratch, then kept up to date
       u_star_ = wet_value(gas, u);
       u_bulk_ = u_bulk;
-      build_rhs(gr_, gas, u_bulk, u, static_cast<double*>(b_->x), nullptr);
+      build_rhs(gr_, gas, u_bulk, u, b_.data(), nullptr);
+      full_due_ = true;
       rhs_ready_ = true;
     }
-    cholmod_solve2(CHOLMOD_A, l_, b_, nullptr, &x_, nullptr, &y_, &e_, &cm_.c);
-    if (cm_.c.status != CHOLMOD_OK) throw Error("vapour system: CHOLMOD solve failed");
-    // identity rows return their right-hand side (u*) exactly: x is the whole field
-    std::copy_n(static_cast<const double*>(x_->x), gr_.n, u.begin());
-    // A factor carried through thousands of row-adds can lose digits: every 64 solves the
-    // residual is computed from the graph itself; once it exceeds 1e-13 of the right-hand
-    // side, every later solve gets one step of iterative refinement.
-    if (refine_always_ || ++solves_ % 64 == 0) {
-      if (!refine_always_ && relative_residual(gas, u) > 1e-13) refine_always_ = true;
-      if (refine_always_) refine_once(gas, u);
+    // full solves at every 64th gas node: a run restored from a checkpoint (a fresh solver
+    // of the same state) keeps the same cadence
+    if (gas_count_ / kFullEvery != gas_count_at_full_ / kFullEvery) full_due_ = true;
+    if (full_due_) {
+      // The whole field from the right-hand side: identity rows return u* exactly. Updates
+      // in between add their round-off; this resets it, and a factor carried through
+      // thousands of row-adds that has lost digits gets one step of iterative refinement.
+      for (std::int64_t k = 0; k < n; ++k) y_[k] = b_[perm[k]];
+      fs_.solve(l_, y_.data(), nullptr);
+      for (std::int64_t k = 0; k < n; ++k) {
+        x_[perm[k]] = y_[k];
+        y_[k] = 0.0;  // the updates expect y = 0 off their rows
+      }
+      if (relative_residual(gas_, x_) > 1e-13) refine_once(gas_, x_);
+      full_due_ = false;
+      gas_count_at_full_ = gas_count_;
+    } else {
+      // Only the rows of the nodes turned to gas since the last solve and of their gas
+      // neighbours changed: x += A^-1 r with r = b - A x nonzero there alone.
+      rows_.clear();
+      for (std::int64_t i : dirty_) {
+        dirty_mark_[i] = 0;
+        if (!gas_[i]) continue;
+        y_[iperm_[i]] = row_residual(i);
+        rows_.push_back(iperm_[i]);
+      }
+      fs_.solve(l_, y_.data(), &rows_);
+      for (std::int64_t k = 0; k < n; ++k) {
+        x_[perm[k]] += y_[k];
+        y_[k] = 0.0;
+      }
     }
+    for (std::int64_t i : dirty_) dirty_mark_[i] = 0;
+    dirty_.clear();
+    std::copy(x_.begin(), x_.end(), u.begin());
+    stats_.solve_s += seconds_since(t0);
   }
-  std::int64_t solves_ = 0;
-  bool refine_always_ = false;
   void invalidate_rhs() { rhs_ready_ = false; }
 
  private:
@@ -231,7 +461,7 @@ class RowAdd : public VapourSolver {
   double relative_residual(const std::vector<std::uint8_t>& gas, const std::vector<double>& u) {
     residual(gr_, gas, u_bulk_, u, work_.data());
     double rmax = 0, bmax = 0;
-    const double* b = static_cast<const double*>(b_->x);
+    const double* b = b_.data();
     for (std::int64_t i = 0; i < gr_.n; ++i)
       if (gas[i]) {
         rmax = std::max(rmax, std::abs(work_[i]));
@@ -241,14 +471,54 @@ class RowAdd : public VapourSolver {
   }
   void refine_once(const std::vector<std::uint8_t>& gas, std::vector<double>& u) {
     residual(gr_, gas, u_bulk_, u, work_.data());
-    cholmod_dense* r = cholmod_zeros(gr_.n, 1, CHOLMOD_REAL, &cm_.c);
-    std::copy(work_.begin(), work_.end(), static_cast<double*>(r->x));
-    cholmod_dense* dx = cholmod_solve(CHOLMOD_A, l_, r, &cm_.c);
-    const double* dv = static_cast<double*>(dx->x);
-    for (std::int64_t i = 0; i < gr_.n; ++i)
-      if (gas[i]) u[i] += dv[i];
-    cholmod_free_dense(&dx, &cm_.c);
-    cholmod_free_dense(&r, &cm_.c);
+    const int* perm = static_cast<const int*>(l_->Perm);
+    for (std::int64_t k = 0; k < gr_.n; ++k) y_[k] = work_[perm[k]];
+    fs_.solve(l_, y_.data(), nullptr);
+    for (std::int64_t k = 0; k < gr_.n; ++k) {
+      if (gas[perm[k]]) u[perm[k]] += y_[k];
+      y_[k] = 0.0;
+    }
+  }
+  // b_i - (A x)_i of gas node i
+  double row_residual(std::int64_t i) const {
+    double s = b_[i] - diagonal(gr_, gas_, i) * x_[i];
+    for (std::int64_t e = gr_.start[i]; e < gr_.start[i + 1]; ++e)
+      if (gas_[gr_.adj[e]]) s += gr_.g[e] * x_[gr_.adj[e]];
+    return s;
+  }
+  // The elimination tree of the whole graph in the factor's order (Liu's algorithm with
+  // path compression) and the symbolic column counts plan the two-thread backward solve.
+  void plan_parallel_solve(std::int64_t n, unsigned threads) {
+    const int* perm = static_cast<const int*>(l_->Perm);
+    std::vector<std::int64_t> parent(n, -1), ancestor(n, -1);
+    for (std::int64_t i = 0; i < n; ++i) {
+      const std::int64_t v = perm[i];
+      for (std::int64_t e = gr_.start[v]; e < gr_.start[v + 1]; ++e) {
+        std::int64_t r = iperm_[gr_.adj[e]];
+        if (r >= i) continue;
+        while (ancestor[r] >= 0 && ancestor[r] != i) {
+          const std::int64_t next = ancestor[r];
+          ancestor[r] = i;
+          r = next;
+        }
+        if (ancestor[r] < 0) {
+          ancestor[r] = i;
+          parent[r] = i;
+        }
+      }
+    }
+    std::vector<double> weight(n, 1.0);
+    if (l_->ColCount) {
+      const int* cc = static_cast<const int*>(l_->ColCount);
+      for (std::int64_t j = 0; j < n; ++j) weight[j] = cc[j];
+    }
+    fs_.plan(parent, weight, threads);
+  }
+  void mark_dirty(std::int64_t i) {
+    if (!dirty_mark_[i]) {
+      dirty_mark_[i] = 1;
+      dirty_.push_back(i);
+    }
   }
   // the edge from j to k (k a neighbour of j)
   std::int64_t edge(std::int64_t j, std::int64_t k) const {
@@ -260,7 +530,7 @@ class RowAdd : public VapourSolver {
   // as a Dirichlet neighbour
   void update_rhs(std::int64_t k) {
     if (!rhs_ready_) return;
-    double* b = static_cast<double*>(b_->x);
+    double* b = b_.data();
     double bk = gr_.bulk[k] * u_bulk_;
     for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e) {
       std::int64_t j = gr_.adj[e];
@@ -306,17 +576,22 @@ class RowAdd : public VapourSolver {
     }
   }
 
+  static constexpr int kFullEvery = 64;  // gas nodes between solves from the whole right-hand side
+  VapourSolverStats stats_;
+  FactorSolve fs_;
   bool rhs_ready_ = false;
+  bool full_due_ = true;
+  std::int64_t gas_count_ = 0, gas_count_at_full_ = 0;  // nodes in gas now, at the last full solve
   double u_star_ = 0, u_bulk_ = 0;
-  cholmod_dense *x_ = nullptr, *y_ = nullptr, *e_ = nullptr;
-  std::vector<double> work_;
+  std::vector<double> work_, b_, x_, y_;  // b, x in the graph's order; y in the factor's
+  std::vector<std::int64_t> dirty_, rows_;
+  std::vector<std::uint8_t> dirty_mark_;
 
   const VapourGraph& gr_;
   std::vector<std::uint8_t> gas_;
   Common cm_{true};
   cholmod_sparse* a_ = nullptr;
   cholmod_factor* l_ = nullptr;
-  cholmod_dense* b_ = nullptr;
   std::vector<std::int64_t> iperm_;
 };
 
@@ -336,9 +611,12 @@ VapourGraph scaled(const VapourGraph& g) {
 template <class Solver>
 class Owning : public VapourSolver {
  public:
-  Owning(const VapourGraph& g, const std::vector<std::uint8_t>& gas) : graph_(scaled(g)), solver_(graph_, gas) {}
+  template <class... Extra>
+  Owning(const VapourGraph& g, const std::vector<std::uint8_t>& gas, Extra... extra)
+      : graph_(scaled(g)), solver_(graph_, gas, extra...) {}
   void set_gas(std::int64_t k) override { solver_.set_gas(k); }
   void invalidate_rhs() override { solver_.invalidate_rhs(); }
+  VapourSolverStats stats() const override { return solver_.stats(); }
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
     solver_.solve(gas, u_bulk, u);
   }
@@ -353,8 +631,9 @@ class Owning : public VapourSolver {
 std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& g, const std::vector<std::uint8_t>& gas) {
   return std::make_unique<Owning<Reference>>(g, gas);
 }
-std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& g, const std::vector<std::uint8_t>& gas) {
-  return std::make_unique<Owning<RowAdd>>(g, gas);
+std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& g, const std::vector<std::uint8_t>& gas,
+                                                 int threads) {
+  return std::make_unique<Owning<RowAdd>>(g, gas, threads);
 }
 
 }  // namespace poredry::drying

@@ -4,7 +4,10 @@
 // wet (Dirichlet) ones, so that a node turning to gas changes exactly one row and column.
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
+
+#include "poredry/drying.hpp"
 
 namespace poredry::drying {
 
@@ -30,9 +33,12 @@ struct VapourGraph {
   }
 };
 
+using VapourSolverStats = SolverStats;
+
 class VapourSolver {
  public:
   virtual ~VapourSolver() = default;
+  virtual VapourSolverStats stats() const { return {}; }
   // Node k turns from Dirichlet to gas (solved).
   virtual void set_gas(std::int64_t k) = 0;
   // The Dirichlet values in u changed (Kelvin): the next solve rebuilds its right-hand side.
@@ -43,9 +49,11 @@ class VapourSolver {
 
 // reference: assembles and factorises the gas submatrix from scratch at every solve.
 std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& graph, const std::vector<std::uint8_t>& gas);
-// exact: one symbolic analysis of the whole graph; a node turning to gas is a CHOLMOD
-// row-add on the simplicial LDL' factor.
-std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const std::vector<std::uint8_t>& gas);
+// exact: one symbolic analysis of the whole graph (nested dissection); a node turning to gas
+// is a CHOLMOD row-add on the simplicial LDL' factor, and a solve after it is an update
+// from the few rows that changed. threads: of the backward solve, 0 for every core.
+std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const std::vector<std::uint8_t>& gas,
+                                                 int threads = 0);
 
 // local mode: re-solves the gas nodes within `hops` links of the `changed` pores, holding
 // every other node at its value in u (a Dirichlet ring around the neighbourhood).
