@@ -236,12 +236,30 @@ struct Drying::Impl {
   // wet pores that touch gas (vapour neighbours or the bulk): the only ones that evaporate
   std::vector<std::int64_t> interface_list;
   std::vector<std::uint8_t> in_interface;
+  // their vapour links to gas nodes, one flat list that cluster_rates() runs through at
+  // every jump (scanning each interface pore's neighbours instead was a fifth of an exact
+  // run at 20,000 particles); an edge leaves when its wet pore empties
+  struct InterfaceEdge {
+    std::int64_t wet, gas;
+    double g;  // the link's conductance, from the wet pore's meniscus
+  };
+  std::vector<InterfaceEdge> interface_edges;
   std::vector<std::int64_t> alive;  // ids of live clusters (compacted as they die)
   std::vector<double> rate;         // per cluster id, kg/s
   void add_interface(std::int64_t p) {
-    if (!in_interface[p]) {
-      in_interface[p] = 1;
-      interface_list.push_back(p);
+    if (in_interface[p]) return;
+    in_interface[p] = 1;
+    interface_list.push_back(p);
+    for (std::int64_t e = graph.start[p]; e < graph.start[p + 1]; ++e)
+      if (gas[graph.adj[e]]) interface_edges.push_back({p, graph.adj[e], graph.from_wet(e)});
+  }
+  // gas node k is new: the interface pores already linked to it gain the link
+  void link_interface_to(std::int64_t k) {
+    for (std::int64_t e = graph.start[k]; e < graph.start[k + 1]; ++e) {
+      const std::int64_t q = graph.adj[e];
+      if (q >= np || !in_interface[q] || label[q] < 0) continue;
+      for (std::int64_t f = graph.start[q]; f < graph.start[q + 1]; ++f)
+        if (graph.adj[f] == k) interface_edges.push_back({q, k, graph.from_wet(f)});
     }
   }
   std::vector<std::int64_t> mark_;
@@ -532,6 +550,7 @@ void Drying::rebuild_clusters() {
   m.clusters.clear();
   m.alive.clear();
   m.interface_list.clear();
+  m.interface_edges.clear();
   m.label.assign(np, -1);
   m.mark_.assign(np, -1);
   m.threshold.assign(np, kInf);
@@ -772,6 +791,7 @@ void Drying::Impl::cluster_rates() {
   alive.resize(keep);
   if (rate.size() < clusters.size()) rate.resize(clusters.size(), 0.0);
   for (std::int64_t c : alive) rate[c] = 0.0;
+  const bool per_pore = !pore_rate.empty();
   keep = 0;
   for (std::int64_t p : interface_list) {
     if (label[p] < 0) {
@@ -779,16 +799,21 @@ void Drying::Impl::cluster_rates() {
       continue;
     }
     interface_list[keep++] = p;
-    const double up = u[p];  // u* (with Kelvin, that of p's meniscus)
-    double f = graph.bulk_from_wet(p) * (u_bulk - up);
-    for (std::int64_t e = graph.start[p]; e < graph.start[p + 1]; ++e) {
-      std::int64_t j = graph.adj[e];
-      if (gas[j]) f += graph.from_wet(e) * (u[j] - up);
-    }
+    // u[p] is u* (with Kelvin, that of p's meniscus)
+    const double f = graph.bulk_from_wet(p) * (u_bulk - u[p]);
     rate[label[p]] += f;
-    if (!pore_rate.empty()) pore_rate[p] = f;
+    if (per_pore) pore_rate[p] = f;
   }
   interface_list.resize(keep);
+  keep = 0;
+  for (const InterfaceEdge& e : interface_edges) {
+    if (label[e.wet] < 0) continue;
+    interface_edges[keep++] = e;
+    const double f = e.g * (u[e.gas] - u[e.wet]);
+    rate[label[e.wet]] += f;
+    if (per_pore) pore_rate[e.wet] += f;
+  }
+  interface_edges.resize(keep);
 }
 
 // Viscous drainage (DESIGN.md section 9). The liquid cluster c evaporates flows through
@@ -944,6 +969,7 @@ void Drying::Impl::empty_pore(std::int64_t p, bool track_changes) {
   gas[p] = 1;
   solver->set_gas(p);
   if (track_changes) changed.push_back(p);
+  link_interface_to(p);
   relabel(c, p);
   for (std::int64_t e = tstart[p]; e < tstart[p + 1]; ++e) {
     std::int64_t q = tadj[e];

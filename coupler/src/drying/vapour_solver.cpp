@@ -440,10 +440,8 @@ class RowAdd : public VapourSolver {
         rows_.push_back(iperm_[i]);
       }
       fs_.solve(l_, y_.data(), &rows_);
-      for (std::int64_t k = 0; k < n; ++k) {
-        x_[perm[k]] += y_[k];
-        y_[k] = 0.0;
-      }
+      for (std::int64_t i = 0; i < n; ++i) x_[i] += y_[iperm_[i]];  // a gather: cheaper than the scatter
+      std::fill(y_.begin(), y_.end(), 0.0);
     }
     for (std::int64_t i : dirty_) dirty_mark_[i] = 0;
     dirty_.clear();
