@@ -191,7 +191,9 @@ class FactorSolve {
     // Peel the heaviest subtree into the serial top set until the remaining subtrees,
     // largest first into the lightest bin, balance the bins to 10 %.
     std::vector<std::int64_t> open = roots;
-    for (int round = 0; round < 256 && !open.empty(); ++round) {
+    // (a top separator is a chain of single children in the tree, thousands long at 20,000
+    // particles: the rounds are bounded by the tree, not by a count)
+    while (!open.empty()) {
       std::sort(open.begin(), open.end(), [&](auto a, auto b) { return w[a] > w[b] || (w[a] == w[b] && a < b); });
       std::vector<double> load(threads, 0.0);
       std::vector<std::vector<std::int64_t>> bins(threads);
