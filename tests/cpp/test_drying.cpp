@@ -458,7 +458,12 @@ TEST(VapourSolver, UpdatesAndThreadsEqualAFreshFactorisation) {
     for (std::int64_t a = 0; a < gr.n - m * m; ++a) order.push_back(a);
     std::shuffle(order.begin(), order.end(), rng);
     auto one = drying::make_rowadd_solver(gr, gas, 1), three = drying::make_rowadd_solver(gr, gas, 3);
-    std::vector<double> u1(gr.n, 1.0), u3(gr.n, 1.0), ur(gr.n, 1.0);
+    // the exact mode's solver: values exact where they are read again (gas nodes next to a
+    // wet node, and their gas neighbours), stale elsewhere until a full solve
+    auto read = drying::make_rowadd_solver(gr, gas, 2, false);
+    std::vector<double> u1(gr.n, 1.0), u3(gr.n, 1.0), ur(gr.n, 1.0), u_read(gr.n, 1.0);
+    double worst_read = 0, worst_unread = 0;
+    std::size_t read_nodes = 0;
     std::uniform_int_distribution<int> group(1, 5);
     double worst = 0;
     std::size_t next = 0, solves = 0;
@@ -467,16 +472,29 @@ TEST(VapourSolver, UpdatesAndThreadsEqualAFreshFactorisation) {
         const std::int64_t k = order[next++];
         one->set_gas(k);
         three->set_gas(k);
+        read->set_gas(k);
         gas[k] = 1;
       }
       one->solve(gas, 0.0, u1);
       three->solve(gas, 0.0, u3);
+      read->solve(gas, 0.0, u_read);
       std::fill(ur.begin(), ur.end(), 1.0);
       drying::make_reference_solver(gr, gas)->solve(gas, 0.0, ur);
       ++solves;
+      std::vector<std::uint8_t> near_wet(gr.n, 0);
+      for (std::int64_t a = 0; a < gr.n; ++a)
+        for (std::int64_t e = gr.start[a]; e < gr.start[a + 1]; ++e) near_wet[a] |= !gas[gr.adj[e]];
       for (std::int64_t a = 0; a < gr.n; ++a) {
         ASSERT_EQ(u1[a], u3[a]) << "threads change the field at node " << a << " after " << next << " nodes";
         worst = std::max(worst, std::abs(u1[a] - ur[a]));
+        bool is_read = gas[a] && near_wet[a];
+        for (std::int64_t e = gr.start[a]; e < gr.start[a + 1]; ++e) is_read |= gas[a] && gas[gr.adj[e]] && near_wet[gr.adj[e]];
+        if (is_read) {
+          worst_read = std::max(worst_read, std::abs(u_read[a] - ur[a]));
+          ++read_nodes;
+        } else if (gas[a]) {
+          worst_unread = std::max(worst_unread, std::abs(u_read[a] - ur[a]));
+        }
       }
     }
     std::printf("  meniscus %s: %zu solves, largest difference from a fresh factorisation %.2e (u* = 1)\n",
@@ -485,6 +503,10 @@ TEST(VapourSolver, UpdatesAndThreadsEqualAFreshFactorisation) {
     // u in [0, 1]; a direct solve of this well-conditioned lattice is good to about 1e-15,
     // 64 updates add their round-off: 1e-12 leaves two decades for it
     EXPECT_LT(worst, 1e-12);
+    std::printf("  the read set alone (%zu node-solves): largest difference %.2e\n", read_nodes, worst_read);
+    EXPECT_LT(worst_read, 1e-12);
+    EXPECT_GT(read_nodes, solves * 10);
+    EXPECT_GT(worst_unread, 1e-6);  // the others were left stale: the skip was taken
     auto st = one->stats();
     EXPECT_EQ(st.solves, static_cast<std::int64_t>(solves));
     EXPECT_GT(st.factor_nonzeros, gr.n);
@@ -492,4 +514,15 @@ TEST(VapourSolver, UpdatesAndThreadsEqualAFreshFactorisation) {
     EXPECT_EQ(st.threads, 1);
     EXPECT_EQ(three->stats().threads, 3);  // the nested-dissection tree split three ways
   }
+}
+
+TEST(VapourSolver, TheBackwardSolveSplitsBelowALongTopSeparator) {
+  // a 20x20x20 lattice: nested dissection's top separator is a plane of about 400 nodes, a
+  // chain of single children in the elimination tree that the split must descend whole
+  std::mt19937 rng(3);
+  auto gr = random_lattice(20, false, rng);
+  std::vector<std::uint8_t> gas(gr.n, 1);
+  EXPECT_EQ(drying::make_rowadd_solver(gr, gas, 2)->stats().threads, 2);
+  EXPECT_EQ(drying::make_rowadd_solver(gr, gas, 4)->stats().threads, 4);
+  EXPECT_EQ(drying::make_rowadd_solver(gr, gas, 1)->stats().threads, 1);
 }

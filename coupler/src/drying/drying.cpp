@@ -537,7 +537,9 @@ void Drying::make_solver() {
   if (opt_.mode == SolverMode::reference)
     m.solver = drying::make_reference_solver(m.graph, m.gas);
   else
-    m.solver = drying::make_rowadd_solver(m.graph, m.gas, opt_.solver_threads);
+    // the local mode's ring reads gas values anywhere; the other modes read only those
+    // next to wet pores
+    m.solver = drying::make_rowadd_solver(m.graph, m.gas, opt_.solver_threads, opt_.mode == SolverMode::local);
 }
 
 Drying::~Drying() = default;

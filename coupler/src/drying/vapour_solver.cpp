@@ -172,7 +172,11 @@ class FactorSolve {
     seen_.assign(n, 0);
     top_.clear();
     bins_.clear();
-    std::vector<std::int64_t> size(n, 1), first_child(n, -1), next_sibling(n, -1);
+    parent_ = parent;
+    need_.assign(n, 0);
+    size_.assign(n, 1);
+    auto& size = size_;
+    std::vector<std::int64_t> first_child(n, -1), next_sibling(n, -1);
     std::vector<double> w(weight);
     std::vector<std::int64_t> roots;
     for (std::int64_t j = 0; j < n; ++j) {  // children have smaller indices than parents
@@ -185,8 +189,10 @@ class FactorSolve {
         roots.push_back(j);
       }
     }
+    postordered_ = true;
     for (std::int64_t j = 0; j < n; ++j)  // postordered: a subtree is a contiguous range
-      if (parent[j] >= 0 && (j < parent[j] - size[parent[j]] + 1)) return;  // not postordered: serial
+      if (parent[j] >= 0 && (j < parent[j] - size[parent[j]] + 1)) postordered_ = false;
+    if (!postordered_) return;  // serial, and no subtree is skipped
     if (threads < 2) return;
     // Peel the heaviest subtree into the serial top set until the remaining subtrees,
     // largest first into the lightest bin, balance the bins to 10 %.
@@ -222,9 +228,17 @@ class FactorSolve {
 
   int threads() const { return bins_.empty() ? 1 : static_cast<int>(bins_.size()); }
 
+  // Column j (factor order) is needed (+1) or no longer needed (-1): the count of needed
+  // columns in every subtree on its path to the root follows. An update's backward solve
+  // skips the subtrees that hold none: their values are exact only after a full solve.
+  void need(std::int64_t j, int change) {
+    for (; j >= 0; j = parent_[j]) need_[j] += change;
+  }
+
   // y (permuted order) holds b on entry and x = (L D L')^-1 b on return. rows: where b can
   // be nonzero, or nullptr for a dense b.
-  void solve(const cholmod_factor* l, double* y, const std::vector<std::int64_t>* rows) {
+  void solve(const cholmod_factor* l, double* y, const std::vector<std::int64_t>* rows, bool skip_unneeded = false) {
+    const bool skip = skip_unneeded && postordered_;
     const int* p = static_cast<const int*>(l->p);
     const int* nz = static_cast<const int*>(l->nz);
     const int* li = static_cast<const int*>(l->i);
@@ -263,6 +277,10 @@ class FactorSolve {
     }
     auto backward = [&](std::int64_t begin, std::int64_t end) {
       for (std::int64_t j = end - 1; j >= begin; --j) {
+        if (skip && need_[j] == 0) {  // the subtree below j is [j - size + 1, j]
+          j -= size_[j] - 1;
+          continue;
+        }
         // four partial sums: the gathers of a long column overlap instead of waiting on
         // one chain of additions
         double s0 = y[j], s1 = 0, s2 = 0, s3 = 0;
@@ -297,11 +315,15 @@ class FactorSolve {
   std::vector<std::vector<std::pair<std::int64_t, std::int64_t>>> bins_;  // column ranges, one list per thread
   std::vector<std::uint8_t> seen_;
   std::vector<std::int64_t> reach_, segment_;
+  std::vector<std::int64_t> parent_, size_;  // the elimination tree of the whole pattern
+  std::vector<std::int32_t> need_;           // needed columns in each subtree
+  bool postordered_ = false;
 };
 
 class RowAdd : public VapourSolver {
  public:
-  RowAdd(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, int threads) : gr_(gr), gas_(gas) {
+  RowAdd(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, int threads, bool skip_unread)
+      : gr_(gr), gas_(gas), skip_unread_(skip_unread) {
     // Analyse the pattern of the whole graph once (the fill of every future state), then
     // factorise the initial matrix: Laplacian rows for gas nodes, identity for wet ones.
     const std::int64_t n = gr.n;
@@ -353,8 +375,10 @@ class RowAdd : public VapourSolver {
     work_.assign(n, 0.0);
     dirty_mark_.assign(n, 0);
     unsigned hw = std::max(1u, std::thread::hardware_concurrency());
-    gas_count_ = std::count(gas_.begin(), gas_.end(), std::uint8_t{1});
+    for (std::int64_t i = 0; i < n; ++i)
+      if (gas_[i]) gas_nodes_.push_back(i);
     plan_parallel_solve(n, threads > 0 ? static_cast<unsigned>(threads) : hw);
+    if (skip_unread_) init_read_set();
   }
   ~RowAdd() override {
     cholmod_free_factor(&l_, &cm_.c);
@@ -374,7 +398,8 @@ class RowAdd : public VapourSolver {
     if (gas_[k]) return;
     const auto t0 = std::chrono::steady_clock::now();
     ++stats_.updates;
-    ++gas_count_;
+    gas_nodes_.push_back(k);
+    if (skip_unread_) update_read_set(k);
     gas_[k] = 1;
     mark_dirty(k);
     for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e)
@@ -417,7 +442,8 @@ class RowAdd : public VapourSolver {
     }
     // full solves at every 64th gas node: a run restored from a checkpoint (a fresh solver
     // of the same state) keeps the same cadence
-    if (gas_count_ / kFullEvery != gas_count_at_full_ / kFullEvery) full_due_ = true;
+    const auto gas_count = static_cast<std::int64_t>(gas_nodes_.size());
+    if (gas_count / kFullEvery != gas_count_at_full_ / kFullEvery) full_due_ = true;
     if (full_due_) {
       // The whole field from the right-hand side: identity rows return u* exactly. Updates
       // in between add their round-off; this resets it, and a factor carried through
@@ -430,7 +456,8 @@ class RowAdd : public VapourSolver {
       }
       if (relative_residual(gas_, x_) > 1e-13) refine_once(gas_, x_);
       full_due_ = false;
-      gas_count_at_full_ = gas_count_;
+      gas_count_at_full_ = static_cast<std::int64_t>(gas_nodes_.size());
+      std::copy(x_.begin(), x_.end(), u.begin());
     } else {
       // Only the rows of the nodes turned to gas since the last solve and of their gas
       // neighbours changed: x += A^-1 r with r = b - A x nonzero there alone.
@@ -441,13 +468,17 @@ class RowAdd : public VapourSolver {
         y_[iperm_[i]] = row_residual(i);
         rows_.push_back(iperm_[i]);
       }
-      fs_.solve(l_, y_.data(), &rows_);
-      for (std::int64_t i = 0; i < n; ++i) x_[i] += y_[iperm_[i]];  // a gather: cheaper than the scatter
-      std::fill(y_.begin(), y_.end(), 0.0);
+      fs_.solve(l_, y_.data(), &rows_, skip_unread_);
+      // the update is zero on wet nodes (identity columns): only the gas nodes change, in u too
+      for (std::int64_t i : gas_nodes_) {
+        double& yi = y_[iperm_[i]];
+        x_[i] += yi;
+        yi = 0.0;
+        u[i] = x_[i];
+      }
     }
     for (std::int64_t i : dirty_) dirty_mark_[i] = 0;
     dirty_.clear();
-    std::copy(x_.begin(), x_.end(), u.begin());
     stats_.solve_s += seconds_since(t0);
   }
   void invalidate_rhs() { rhs_ready_ = false; }
@@ -513,6 +544,63 @@ class RowAdd : public VapourSolver {
       for (std::int64_t j = 0; j < n; ++j) weight[j] = cc[j];
     }
     fs_.plan(parent, weight, threads);
+  }
+  // The gas nodes whose values are read again: R1, those with a wet neighbour (the rates
+  // and the residual of the row of a pore that empties), and R2, the gas neighbours of R1
+  // nodes (the residuals of R1 rows that change). Wet nodes only ever turn to gas, so a gas
+  // node outside both never re-enters: an update's backward solve skips the subtrees of
+  // such nodes alone (late in a drying most of the dry region), and their values are
+  // exact again only after a full solve.
+  void init_read_set() {
+    const std::int64_t n = gr_.n;
+    wet_links_.assign(n, 0);
+    r1_links_.assign(n, 0);
+    read_.assign(n, 0);
+    for (std::int64_t i = 0; i < n; ++i)
+      for (std::int64_t e = gr_.start[i]; e < gr_.start[i + 1]; ++e)
+        if (!gas_[gr_.adj[e]] && gr_.adj[e] != i) ++wet_links_[i];
+    for (std::int64_t i = 0; i < n; ++i) {
+      if (!gas_[i]) continue;
+      for (std::int64_t e = gr_.start[i]; e < gr_.start[i + 1]; ++e) {
+        const std::int64_t j = gr_.adj[e];
+        if (j != i && gas_[j] && wet_links_[j] > 0) ++r1_links_[i];
+      }
+      reassess(i);
+    }
+  }
+  void reassess(std::int64_t i) {
+    const bool now = gas_[i] && (wet_links_[i] > 0 || r1_links_[i] > 0);
+    if (now == static_cast<bool>(read_[i])) return;
+    read_[i] = now;
+    fs_.need(iperm_[i], now ? 1 : -1);
+  }
+  // node k turns to gas (called before gas_[k] is set)
+  void update_read_set(std::int64_t k) {
+    for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e) {
+      const std::int64_t j = gr_.adj[e];
+      if (j == k) continue;
+      if (--wet_links_[j] == 0 && gas_[j])  // j leaves R1: its gas neighbours lose a link to R1
+        for (std::int64_t f = gr_.start[j]; f < gr_.start[j + 1]; ++f) {
+          const std::int64_t m = gr_.adj[f];
+          if (m != j && gas_[m]) {
+            --r1_links_[m];
+            reassess(m);
+          }
+        }
+      reassess(j);
+    }
+    gas_[k] = 1;
+    r1_links_[k] = 0;
+    for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e) {
+      const std::int64_t j = gr_.adj[e];
+      if (j == k || !gas_[j]) continue;
+      if (wet_links_[j] > 0) ++r1_links_[k];
+      if (wet_links_[k] > 0) {
+        ++r1_links_[j];
+        reassess(j);
+      }
+    }
+    reassess(k);
   }
   void mark_dirty(std::int64_t i) {
     if (!dirty_mark_[i]) {
@@ -581,7 +669,11 @@ class RowAdd : public VapourSolver {
   FactorSolve fs_;
   bool rhs_ready_ = false;
   bool full_due_ = true;
-  std::int64_t gas_count_ = 0, gas_count_at_full_ = 0;  // nodes in gas now, at the last full solve
+  std::vector<std::int64_t> gas_nodes_;  // in the order they turned to gas
+  bool skip_unread_ = false;
+  std::vector<std::int32_t> wet_links_, r1_links_;  // per node: wet neighbours, gas neighbours in R1
+  std::vector<std::uint8_t> read_;                  // gas node in R1 or R2
+  std::int64_t gas_count_at_full_ = 0;   // gas nodes at the last full solve
   double u_star_ = 0, u_bulk_ = 0;
   std::vector<double> work_, b_, x_, y_;  // b, x in the graph's order; y in the factor's
   std::vector<std::int64_t> dirty_, rows_;
@@ -632,8 +724,8 @@ std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& g, const 
   return std::make_unique<Owning<Reference>>(g, gas);
 }
 std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& g, const std::vector<std::uint8_t>& gas,
-                                                 int threads) {
-  return std::make_unique<Owning<RowAdd>>(g, gas, threads);
+                                                 int threads, bool whole_field) {
+  return std::make_unique<Owning<RowAdd>>(g, gas, threads, !whole_field);
 }
 
 }  // namespace poredry::drying

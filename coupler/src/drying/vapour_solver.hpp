@@ -52,8 +52,12 @@ std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& graph, co
 // exact: one symbolic analysis of the whole graph (nested dissection); a node turning to gas
 // is a CHOLMOD row-add on the simplicial LDL' factor, and a solve after it is an update
 // from the few rows that changed. threads: of the backward solve, 0 for every core.
+// whole_field = false: between full solves the values of gas nodes that neither touch a wet
+// node nor neighbour one that does are left stale (nothing reads them again: the rates
+// read the first kind, the residuals of changed rows the second); true for a caller that
+// reads the whole field (the local mode's ring).
 std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const std::vector<std::uint8_t>& gas,
-                                                 int threads = 0);
+                                                 int threads = 0, bool whole_field = true);
 
 // local mode: re-solves the gas nodes within `hops` links of the `changed` pores, holding
 // every other node at its value in u (a Dirichlet ring around the neighbourhood).
