@@ -316,3 +316,25 @@ def test_physics_options_refuse_what_they_cannot_model(tmp_path, text, message):
     p = run(["dry", FIXTURE, "--config", cfg, "--out", tmp_path / "o", "--quiet"], check=False)
     assert p.returncode == 2 and message in p.stderr, p.stderr
     assert not (tmp_path / "o" / "drying.csv").exists()
+
+
+def test_solver_threads_leave_the_run_bit_for_bit_and_the_summary_says_what_the_solver_did(tmp_path):
+    """[solver] threads splits the exact solver's backward solve: the drying curve must be the
+    same file for one and two threads; the summary records the ordering, the factor and
+    where the time went."""
+    dump = ROOT / "tests" / "fixtures" / "poly500.dump"
+    summaries = {}
+    for t in (1, 2):
+        cfg = tmp_path / f"t{t}.toml"
+        cfg.write_text(f"[solver]\nthreads = {t}\n")
+        run(["dry", dump, "--config", cfg, "--out", tmp_path / f"t{t}", "--quiet"])
+        summaries[t] = json.loads((tmp_path / f"t{t}" / "summary.json").read_text())
+    assert (tmp_path / "t1" / "drying.csv").read_bytes() == (tmp_path / "t2" / "drying.csv").read_bytes()
+    for t, s in summaries.items():
+        v = s["vapour_solver"]
+        assert v["ordering"] == "nesdis"
+        assert v["threads"] == t
+        assert v["solves"] == s["n_jumps"] + 1  # one per jump, and the one that found nothing left to evaporate
+        assert v["updates"] == s["n_jumps"]     # one row-add per emptied pore
+        assert s["n_pores"] < v["factor_nonzeros"] < s["n_pores"] ** 2
+        assert 0 < v["solve_s"] < s["wall_time_s"] and 0 < v["update_s"] < s["wall_time_s"]
