@@ -122,9 +122,10 @@ def plot(rows, cost, path):
     import matplotlib.pyplot as plt
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    colour = {m: f"C{k}" for k, m in enumerate(cost)}  # a mode has one colour in both panels
     for mode, (sizes, times) in cost.items():
         if sizes:
-            a1.loglog(sizes, times, "o-", label=mode)
+            a1.loglog(sizes, times, "o-", label=mode, color=colour[mode])
     a1.set_xlabel("particles")
     a1.set_ylabel("wall time of the drying [s]")
     a1.legend()
@@ -134,7 +135,7 @@ def plot(rows, cost, path):
         largest = max(r["particles"] for r in measured)
         for r in (r for r in measured if r["particles"] == largest and r["mode"] != "exact"):
             err = max(float(r["err_drying_time"]), float(r["err_saturation"]), float(r["err_rate"]))
-            a2.loglog(r["wall_s"], max(err, 1e-6), "o")
+            a2.loglog(r["wall_s"], max(err, 1e-6), "o", color=colour.get(r["mode"]))
             a2.annotate(r["mode"], (r["wall_s"], max(err, 1e-6)))
         ex = [r for r in measured if r["particles"] == largest and r["mode"] == "exact"]
         if ex:
