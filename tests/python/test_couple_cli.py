@@ -167,11 +167,13 @@ def test_one_way_serial_equals_two_ranks(one_way):
 
 def test_two_way_on_two_ranks_agrees_with_serial(packed, two_way, tmp_path):
     """Two-way: LIGGGHTS sums in another order on 2 ranks, so the networks differ at
-    round-off and the runs part ways; the drying time agrees within 1 %."""
+    round-off and the runs part ways; the drying time agrees within 3 % (measured 0.2-1.4 %
+    between the two over solver versions that differ at round-off; docs/tradeoffs.md finds a
+    spread of 0.2-2.5 % for two-way runs under small changes of their history)."""
     b = couple(tmp_path, packed, ranks=2, name="two2")
     sa, sb = (json.loads((p / "summary.json").read_text()) for p in (two_way, b))
     assert sb["mpi_ranks"] == 2
-    assert sb["total_drying_time_s"] == pytest.approx(sa["total_drying_time_s"], rel=0.01)
+    assert sb["total_drying_time_s"] == pytest.approx(sa["total_drying_time_s"], rel=0.03)
 
 
 def test_event_outputs(two_way):

@@ -222,10 +222,11 @@ def test_resume_from_a_checkpoint_equals_the_uninterrupted_run(tmp_path, solver)
     assert [x["emptied_pore"] for x in a] == [x["emptied_pore"] for x in b]
     assert a[:1000] == b[:1000]  # the rows before the checkpoint are kept as written
     # afterwards a fresh factor of the same gas region: equal to round-off, accumulated
-    # over ~1600 jumps
+    # over ~1600 jumps; the saturation is what is left of the pore space after ~2600 partial
+    # drains, so its round-off is absolute (measured 1.4e-15 near its end): 1e-13
     for x, y in zip(a[1000:], b[1000:]):
         assert float(x["time_s"]) == pytest.approx(float(y["time_s"]), rel=1e-11)
-        assert float(x["saturation"]) == pytest.approx(float(y["saturation"]), rel=1e-11, abs=1e-15)
+        assert float(x["saturation"]) == pytest.approx(float(y["saturation"]), rel=1e-11, abs=1e-13)
     sa, sb = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("part", "full"))
     assert sa["n_jumps"] == sb["n_jumps"] and sa["peak_clusters"] == sb["peak_clusters"]
     assert abs(sa["mass_balance_error"]) < 1e-12

@@ -37,10 +37,12 @@ TOLERANCE = {
     "rate_at_saturation": ("abs", 1e-9),
     "capillary_force_N": ("scaled", 1e-9),
     # one-way coupling: the drying is that of the fixed network (1e-9 as above); the strain
-    # comes from the DEM, deterministic for one LIGGGHTS build: 1e-3 of its largest value
-    # lets round-off of another build through and fails a 0.1 % change of the mechanics
+    # comes from the DEM, which amplifies round-off in the forces: a solver change that moved
+    # the event times by 3e-15 moved the strain by 5e-6 of its largest value after one event
+    # and 6.6e-3 after ten (contacts open and close in another order). 2e-2 is three times
+    # that, and still fails a change of the mechanics of a few per cent
     "event_time_s": ("rel", 1e-9), "event_saturation": ("abs", 1e-12),
-    "event_max_force_N": ("rel", 1e-6), "event_volumetric_strain": ("scaled", 1e-3),
+    "event_max_force_N": ("rel", 1e-6), "event_volumetric_strain": ("scaled", 2e-2),
 }
 SATURATIONS = (0.9, 0.5, 0.2)
 
