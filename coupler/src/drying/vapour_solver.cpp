@@ -28,9 +28,9 @@ struct Common {
     c.print = 0;
   }
   // CHOLMOD's nested dissection (METIS separators, CAMD within): on the vapour graph of the
-  // default scene 27 % fewer factor entries than CHOLMOD's default AMD, 2.6x less row-add
-  // time and 1.8x less solve time (measured, docs/benchmarks.md); postordered, as the
-  // two-thread solve needs
+  // default scene 27 % fewer factor entries than CHOLMOD's default AMD, 2.5x less row-add
+  // time and 1.2x less time in CHOLMOD's own solve (measured by hand, 2.0 -> 0.79 s and
+  // 8.0 -> 6.8 s); postordered, as the multithreaded solve needs
   void nested_dissection() {
     c.nmethods = 1;
     c.method[0].ordering = CHOLMOD_NESDIS;
@@ -102,7 +102,7 @@ class Reference : public VapourSolver {
  public:
   Reference(const VapourGraph& gr, const std::vector<std::uint8_t>&) : gr_(gr) {}
   void set_gas(std::int64_t) override {}
-  VapourSolverStats stats() const { return {}; }
+  SolverStats stats() const { return {}; }
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
     std::vector<std::int64_t> compact(gr_.n, -1);
     std::int64_t m = 0;
@@ -383,8 +383,8 @@ class RowAdd : public VapourSolver {
     cholmod_free_sparse(&a_, &cm_.c);
   }
 
-  VapourSolverStats stats() const {
-    VapourSolverStats s = stats_;
+  SolverStats stats() const {
+    SolverStats s = stats_;
     const int* nz = static_cast<const int*>(l_->nz);
     s.factor_nonzeros = 0;
     s.threads = fs_.threads();
@@ -461,7 +461,6 @@ class RowAdd : public VapourSolver {
       // neighbours changed: x += A^-1 r with r = b - A x nonzero there alone.
       rows_.clear();
       for (std::int64_t i : dirty_) {
-        dirty_mark_[i] = 0;
         if (!gas_[i]) continue;
         y_[iperm_[i]] = row_residual(i);
         rows_.push_back(iperm_[i]);
@@ -663,7 +662,7 @@ class RowAdd : public VapourSolver {
   }
 
   static constexpr int kFullEvery = 64;  // gas nodes between solves from the whole right-hand side
-  VapourSolverStats stats_;
+  SolverStats stats_;
   FactorSolve fs_;
   bool rhs_ready_ = false;
   bool full_due_ = true;
@@ -706,7 +705,7 @@ class Owning : public VapourSolver {
       : graph_(scaled(g)), solver_(graph_, gas, extra...) {}
   void set_gas(std::int64_t k) override { solver_.set_gas(k); }
   void invalidate_rhs() override { solver_.invalidate_rhs(); }
-  VapourSolverStats stats() const override { return solver_.stats(); }
+  SolverStats stats() const override { return solver_.stats(); }
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
     solver_.solve(gas, u_bulk, u);
   }

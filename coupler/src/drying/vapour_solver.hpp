@@ -4,7 +4,6 @@
 // wet (Dirichlet) ones, so that a node turning to gas changes exactly one row and column.
 #include <cstdint>
 #include <memory>
-#include <string>
 #include <vector>
 
 #include "poredry/drying.hpp"
@@ -33,12 +32,10 @@ struct VapourGraph {
   }
 };
 
-using VapourSolverStats = SolverStats;
-
 class VapourSolver {
  public:
   virtual ~VapourSolver() = default;
-  virtual VapourSolverStats stats() const { return {}; }
+  virtual SolverStats stats() const { return {}; }
   // Node k turns from Dirichlet to gas (solved).
   virtual void set_gas(std::int64_t k) = 0;
   // The Dirichlet values in u changed (Kelvin): the next solve rebuilds its right-hand side.
