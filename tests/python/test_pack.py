@@ -51,6 +51,7 @@ def test_preset_counts_sizes_and_fractions(tmp_path, preset):
     # settled without lid still has its particles in contact (pair contacts; wall contacts are
     # not counted) and carries its weight, with small overlaps
     assert s["jammed"] and s["compacted_pressure_Pa"] >= s["target_pressure_Pa"] == 200.0
+    assert s["compaction_end"] == "confirmed"  # the pressure held within 10 % over a check
     assert s["contacts_per_particle"] > 3.0
     g = 9.81 * 2500 * s["solid_fraction"] * (box[2][1] - box[2][0])  # hydrostatic weight at the bottom
     assert 0.05 * g < s["pressure_Pa"] < g  # the mean over the height: about half the bottom's
@@ -93,6 +94,28 @@ def test_a_creep_plateau_is_stopped_with_the_coupling_damping(tmp_path):
     assert s["relaxed"] and s["final_kinetic_energy_J"] < s["kinetic_energy_threshold_J"]
     log = (out / "log.liggghts").read_text()
     assert "creep plateau at check" in log and "stopping it with the coupled runs' damping" in log
+
+
+def test_a_jam_is_confirmed_check_by_check_with_progress_on_quiet(tmp_path):
+    """A pressure above the target is taken for a jam only once it holds over a check; a
+    script whose criterion cannot be met (the pressure would have to double in a check) uses
+    its confirmation checks and says so. With --quiet the script's progress lines are still
+    printed, with the elapsed time."""
+    script = (ROOT / "liggghts_inputs" / "pack.in").read_text()
+    for old, new in (("variable confirm_ratio index 0.9 ", "variable confirm_ratio index 2.0 "),
+                     ("variable max_confirm_checks index 10 ", "variable max_confirm_checks index 3 ")):
+        assert old in script
+        script = script.replace(old, new, 1)
+    (tmp_path / "pack.in").write_text(script)
+    out = tmp_path / "p"
+    proc = run(["pack", "--preset", "poly", "--particles", 200, "--seed", 3, "--out", out, "--script",
+                tmp_path / "pack.in", "--quiet"])
+    s = json.loads((out / "summary.json").read_text())
+    assert s["compaction_end"] == "confirmation checks used" and s["jammed"], s
+    log = (out / "log.liggghts").read_text()
+    assert log.count("[pack] confirming the jam: check ") >= 3
+    assert "confirming the jam: check 3/3, pressure" in proc.stdout + proc.stderr
+    assert "increment 1/400: radii" in proc.stdout + proc.stderr and " s)" in proc.stdout + proc.stderr
 
 
 def test_packing_under_mpi(tmp_path):

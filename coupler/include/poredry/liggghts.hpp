@@ -53,6 +53,9 @@ struct PackingOutcome {
   // the compaction ended on its pressure criterion: a relaxed packing that carries the
   // target load is solid-like (contacts per particle are reported beside it)
   bool jammed = false;
+  // how the compaction loop ended (pack.in's jam_state): "increments ran out", "confirmed"
+  // (the pressure held over a check), "confirmation checks used" (still above the target)
+  std::string compaction_end;
 };
 
 // The cube edge that holds `particles` of `distribution` at solid fraction phi, m.

@@ -99,6 +99,7 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   j["particles_outside_box"] = st.outside_box;  // 0 for a contained packing (walls on every side)
   const bool jammed = res.jammed;
   j["jammed"] = jammed;
+  j["compaction_end"] = res.compaction_end;
   j["target_pressure_Pa"] = a.pressure;
   j["compacted_pressure_Pa"] = res.compacted_pressure_Pa;
   j["compacted_contacts_per_particle"] = res.compacted_contacts_per_particle;
@@ -133,10 +134,16 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
                ps.box_hi[0] - ps.box_lo[0], st.solid_fraction, st.interior_solid_fraction, res.pressure_Pa,
                st.contacts_per_particle, 100 * st.mean_overlap, res.kinetic_energy, res.ke_threshold,
                res.settled_by, res.kinetic_energy < res.ke_threshold ? "" : " NOT RELAXED: raise max_checks");
-  if (!jammed)
+  if (!jammed && res.compaction_end == "increments ran out")
     spdlog::warn("the packing is not jammed: the compaction stopped at {:.3g} Pa, below the target {} Pa (the "
                  "increments ran out; raise max_increments in the script or start from a higher --solid-fraction)",
                  res.compacted_pressure_Pa, a.pressure);
+  else if (!jammed)
+    spdlog::warn("the packing is not jammed: it crossed the target {} Pa ({}) but relaxed to {:.3g} Pa in the lid "
+                 "(a load that was still relaxing; raise max_confirm_checks or confirm_ratio in a copy of pack.in "
+                 "and pass it with --script)",
+                 a.pressure, res.compaction_end.empty() ? "a script without jam confirmation" : res.compaction_end,
+                 res.compacted_pressure_Pa);
   if (st.outside_box > 0)
     spdlog::warn("{} particle centres lie outside the box {} .. {}: the walls did not hold them (summary.json "
                  "particles_outside_box)",

@@ -1,13 +1,18 @@
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <string>
+#include <thread>
 #include <vector>
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 #include <liggghts/library.h>
 
 #include "poredry/error.hpp"
@@ -28,6 +33,52 @@ int next_prime(int n) {
 }
 
 namespace {
+
+// Without the LIGGGHTS screen (--quiet) a packing of 100,000 grains runs half an hour in
+// silence: the script's own progress lines ("[pack] ...", written to its log) are followed
+// on rank 0 and printed with the elapsed time.
+class ScriptProgress {
+ public:
+  explicit ScriptProgress(std::string log_path)
+      : path_(std::move(log_path)), t0_(std::chrono::steady_clock::now()), thread_([this] { follow(); }) {}
+  ~ScriptProgress() {
+    stop_ = true;
+    thread_.join();
+  }
+
+ private:
+  void follow() {
+    for (;;) {
+      const bool last = stop_.load();
+      read_new_lines();
+      if (last) return;
+      for (int k = 0; k < 20 && !stop_; ++k) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  }
+  void read_new_lines() {
+    std::ifstream f(path_, std::ios::binary);
+    if (!f) return;
+    f.seekg(0, std::ios::end);
+    const std::streamoff size = f.tellg();
+    if (size < offset_) offset_ = 0;  // a new log
+    f.seekg(offset_);
+    std::string line;
+    while (std::getline(f, line)) {
+      if (f.eof()) break;  // a line still being written: read it whole next time
+      offset_ += static_cast<std::streamoff>(line.size()) + 1;
+      if (line.rfind("[pack]", 0) == 0) {
+        const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+        spdlog::info("{} ({:.0f} s)", line.substr(7), s);
+      }
+    }
+  }
+  std::string path_;
+  std::chrono::steady_clock::time_point t0_;
+  std::streamoff offset_ = 0;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
 
 // Rayleigh time of a sphere of radius r: the time step scale of Hertzian contacts.
 double rayleigh_time(double r, double density, double youngs, double poisson) {
@@ -171,7 +222,11 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   }
   std::string script = run.script;
   liggghts_detail::watch_log(out.log_path);
-  lammps_file(lmp, script.data());
+  {
+    std::unique_ptr<ScriptProgress> progress;
+    if (rank == 0 && !run.screen) progress = std::make_unique<ScriptProgress>(out.log_path);
+    lammps_file(lmp, script.data());
+  }
 
   auto constant = [&](const char* name) {  // an equal-style variable the script left, NaN if none
     std::string n = name;
@@ -188,6 +243,9 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   out.settled_by = !std::isfinite(plateau) ? "" : plateau == 0 ? "light damping"
                    : plateau > 0 ? fmt::format("coupling damping after a creep plateau at check {:.0f}", plateau)
                                  : "coupling damping after every check of light damping";
+  const double jam = constant("jam_final");
+  out.compaction_end = !std::isfinite(jam) ? "" : jam == 1 ? "confirmed" : jam == 2 ? "confirmation checks used"
+                                                                                   : "increments ran out";
   out.pressure_Pa = constant("p_final");
   out.contacts_per_particle = constant("z_final");
   out.compacted_pressure_Pa = constant("p_compacted");
