@@ -141,6 +141,27 @@ def test_one_way_events_equal_the_frozen_reference(one_way):
     assert not bad, "\n".join(bad)
 
 
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_one_way_run_stays_contained(packed, one_way, ranks):
+    """One-way forces are those of the start's network wherever the grains go: on a packing
+    whose settle ended badly they once pushed a loose grain 15 radii out of the sample. The
+    limits of shared/tools/coupled_sanity.py (mean displacement <= 0.5 and 99th percentile
+    <= 2 mean radii, the highest top rises <= 0.5 mean radii, height strain of the 99th
+    percentile of tops <= +0.2 %), and no grain moves more than 2 mean radii (1.09 here)."""
+    start = dem_frames(packed / "packing.dump")
+    end = dem_frames(one_way[ranks] / "dem.dump")
+    ids0, x0, r = start[max(start)]
+    ids1, x1, _ = end[max(end)]
+    np.testing.assert_array_equal(ids0, ids1)
+    rm = r.mean()
+    d = np.linalg.norm(x1 - x0, axis=1) / rm
+    assert d.mean() <= 0.5 and np.percentile(d, 99) <= 2.0, (d.mean(), np.percentile(d, 99))
+    assert d.max() <= 2.0, (d.max(), ids0[np.argmax(d)])
+    assert ((x1[:, 2] + r).max() - (x0[:, 2] + r).max()) / rm <= 0.5
+    h0, h1 = np.percentile(x0[:, 2] + r, 99), np.percentile(x1[:, 2] + r, 99)
+    assert h1 / h0 - 1 <= 0.002, h1 / h0 - 1
+
+
 def test_one_way_serial_equals_two_ranks(one_way):
     """One-way: the drying is that of the fixed network whatever LIGGGHTS does, so serial and
     2 ranks agree to the last digit."""

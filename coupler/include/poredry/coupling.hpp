@@ -72,6 +72,9 @@ struct CouplingOptions {
   // two-way: rebuild the network when a particle that carries a capillary force has moved
   // more than this fraction of the smallest radius since the last build
   double rebuild_displacement = 0.05;
+  // one-way: a particle's force stops acting once it is this many smallest radii from where
+  // the network was built (its menisci are not where they were); 0: wherever it goes
+  double one_way_force_range = 2.0;
   // every change of the forces (a drying event, a rebuild) is ramped in over this many steps
   long force_ramp_steps = 400;
   // two-way: at most this many rebuilds during one event's relaxation; then the forces stay

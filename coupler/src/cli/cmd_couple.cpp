@@ -146,6 +146,7 @@ nlohmann::json couple_options(const RunConfig& cfg, const CoupledDrying& run) {
   options["relax_max_steps"] = co.relax_max_steps;
   options["relax_kinetic_energy_J"] = run.relax_threshold_J();
   options["rebuild_displacement"] = co.rebuild_displacement;
+  if (!co.two_way) options["one_way_force_range"] = co.one_way_force_range;
   options["output_every"] = co.output_every;
   return options;
 }

@@ -106,10 +106,17 @@ void CoupledDrying::apply_forces(long ramp_steps) {
     field.ramp_steps = ramp_steps;
     // two-way: a force holds only near the geometry it was computed on (ten rebuild
     // tolerances: the check after each chunk rebuilds long before, unless the rebuilds of the
-    // event ran out); one-way (the paper) applies it wherever the particle goes
+    // event ran out). One-way, the network of the start throughout: within
+    // one_way_force_range of the start. Applied wherever a grain goes, the fixed network's
+    // pull on a loose grain at the top of a 300-particle packing lifted it 10 radii out of
+    // the sample; a range of a fraction of a radius cuts the force off grains that the load
+    // only rearranges, and the sample swells.
     if (opt_.two_way) {
       field.reference = built_.centre;
       field.valid_radius = 10.0 * rebuild_tolerance_m_;
+    } else if (opt_.one_way_force_range > 0) {
+      field.reference = built_.centre;
+      field.valid_radius = opt_.one_way_force_range * rebuild_tolerance_m_ / opt_.rebuild_displacement;
     }
     timing_.forces += now_s() - t;
   });

@@ -185,6 +185,8 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_kinetic_energy_J = ranged(n, w, 0.0, 1.0, "J", " (0: the packing's threshold)"); }},
       {"coupling", "rebuild_displacement", "0.05", "two-way: rebuild the network when a particle that carries a capillary force has moved this fraction of the smallest radius since the last build",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.rebuild_displacement = positive_ranged(n, w, 1e-9, 10.0, "smallest radii"); }},
+      {"coupling", "one_way_force_range", "2.0", "one-way: a particle's capillary force stops acting once it is this many smallest radii from where the network was built (0: wherever it goes, the paper's scheme)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.one_way_force_range = ranged(n, w, 0.0, 1000.0, "smallest radii", " (0: no limit)"); }},
       {"coupling", "force_ramp_steps", "400", "quasi-static loading: every change of the capillary forces (an event, a rebuild) is ramped in linearly over this many DEM steps",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.force_ramp_steps = whole_int(n, w, 0); }},
       {"coupling", "max_rebuilds_per_event", "100", "two-way: at most this many network rebuilds during one event's relaxation (then its forces stay until the packing is at rest)",
