@@ -143,11 +143,12 @@ def test_one_way_events_equal_the_frozen_reference(one_way):
 
 @pytest.mark.parametrize("ranks", [1, 2])
 def test_one_way_run_stays_contained(packed, one_way, ranks):
-    """One-way forces are those of the start's network wherever the grains go: on a packing
-    whose settle ended badly they once pushed a loose grain 15 radii out of the sample. The
-    limits of shared/tools/coupled_sanity.py (mean displacement <= 0.5 and 99th percentile
-    <= 2 mean radii, the highest top rises <= 0.5 mean radii, height strain of the 99th
-    percentile of tops <= +0.2 %), and no grain moves more than 2 mean radii (1.09 here)."""
+    """One-way forces are those of the start's network: applied wherever the grains go
+    (one_way_force_range = 0), they move a loose grain of this packing 14.5 mean radii and
+    lift its top 9.8 out of the sample. With the default range: the limits of
+    shared/tools/coupled_sanity.py (mean displacement <= 0.5 and 99th percentile <= 2 mean
+    radii, the highest top rises <= 0.5 mean radii, height strain of the 99th percentile of
+    tops <= +0.2 %), and no grain moves more than 2 mean radii (1.02 here)."""
     start = dem_frames(packed / "packing.dump")
     end = dem_frames(one_way[ranks] / "dem.dump")
     ids0, x0, r = start[max(start)]

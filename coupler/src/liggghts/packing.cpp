@@ -79,7 +79,6 @@ class ScriptProgress {
   std::thread thread_;
 };
 
-
 // Rayleigh time of a sphere of radius r: the time step scale of Hertzian contacts.
 double rayleigh_time(double r, double density, double youngs, double poisson) {
   double shear = youngs / (2.0 * (1.0 + poisson));
