@@ -47,6 +47,7 @@ struct PackingOutcome {
   std::int64_t steps = 0;
   // at the end of the compaction (lid on) and at the end (lid off, settled under gravity)
   double compacted_pressure_Pa = 0, compacted_contacts_per_particle = 0;
+  double jam_pressure_Pa = 0;  // when the jam was confirmed, before the unloading in the lid
   double pressure_Pa = 0, contacts_per_particle = 0;
   double growth_factor = 1;  // the radii at the end of the compaction over the target radii
   double box_edge = 0;       // m

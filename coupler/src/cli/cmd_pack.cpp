@@ -102,6 +102,7 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   j["compaction_end"] = res.compaction_end;
   j["target_pressure_Pa"] = a.pressure;
   j["compacted_pressure_Pa"] = res.compacted_pressure_Pa;
+  j["jam_pressure_Pa"] = res.jam_pressure_Pa;
   j["compacted_contacts_per_particle"] = res.compacted_contacts_per_particle;
   j["pressure_Pa"] = res.pressure_Pa;  // at the end: lid removed, settled under gravity
   j["gravity_m_s2"] = a.gravity;

@@ -248,6 +248,7 @@ PackingOutcome run_packing(const PackingRun& run, MPI_Comm comm) {
   out.pressure_Pa = constant("p_final");
   out.contacts_per_particle = constant("z_final");
   out.compacted_pressure_Pa = constant("p_compacted");
+  out.jam_pressure_Pa = constant("p_jam");
   out.compacted_contacts_per_particle = constant("z_compacted");
   out.growth_factor = constant("g_final");
   if (auto* step = static_cast<long*>(lammps_extract_global(lmp, const_cast<char*>("ntimestep")))) out.steps = *step;
