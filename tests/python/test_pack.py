@@ -52,9 +52,7 @@ def test_preset_counts_sizes_and_fractions(tmp_path, preset):
     # not counted) and carries its weight, with small overlaps
     assert s["jammed"] and s["compacted_pressure_Pa"] >= s["target_pressure_Pa"] == 200.0
     assert s["compaction_end"] == "confirmed"  # the pressure held within 10 % over a check
-    # a jam far past the target is unloaded in the lid (radii shrinking 0.01 % a step) to at
-    # most twice the target, and stays jammed (above); 5 % for the relaxation that follows
-    assert s["compacted_pressure_Pa"] <= 1.05 * min(2 * 200.0, s["jam_pressure_Pa"])
+    assert s["compacted_pressure_Pa"] <= 1.05 * s["jam_pressure_Pa"]  # not unloaded by default
     assert s["contacts_per_particle"] > 3.0
     g = 9.81 * 2500 * s["solid_fraction"] * (box[2][1] - box[2][0])  # hydrostatic weight at the bottom
     assert 0.05 * g < s["pressure_Pa"] < g  # the mean over the height: about half the bottom's
@@ -119,6 +117,28 @@ def test_a_jam_is_confirmed_check_by_check_with_progress_on_quiet(tmp_path):
     assert log.count("[pack] confirming the jam: check ") >= 3
     assert "confirming the jam: check 3/3, pressure" in proc.stdout + proc.stderr
     assert "increment 1/400: radii" in proc.stdout + proc.stderr and " s)" in proc.stdout + proc.stderr
+
+
+def test_a_jam_far_past_the_target_is_unloaded_in_the_lid(tmp_path):
+    """With unload_above = 2 (pack.in's 100,000-particle recipe, off by default) a jam above
+    twice the target is unloaded quasi-statically (radii shrinking 0.01 % a step) to at most
+    twice the target, and stays jammed; 5 % for the relaxation in the lid that follows. This
+    500-sphere mono packing jams near 630 Pa."""
+    script = (ROOT / "liggghts_inputs" / "pack.in").read_text()
+    for old, new in (("variable unload_above index 0 ", "variable unload_above index 2.0 "),
+                     ("variable lid_ke_factor index 1.0 ", "variable lid_ke_factor index 10.0 ")):
+        assert old in script
+        script = script.replace(old, new, 1)
+    (tmp_path / "pack.in").write_text(script)
+    out = tmp_path / "p"
+    run(["pack", "--preset", "mono", "--particles", 500, "--seed", 1, "--out", out, "--script", tmp_path / "pack.in",
+         "--quiet"])
+    s = json.loads((out / "summary.json").read_text())
+    assert s["jam_pressure_Pa"] > 2 * 200.0, s["jam_pressure_Pa"]
+    assert s["jammed"] and 200.0 <= s["compacted_pressure_Pa"] <= 1.05 * 2 * 200.0, s["compacted_pressure_Pa"]
+    log = (out / "log.liggghts").read_text()
+    assert "[pack] unloading 1/40: radii" in log
+    assert s["relaxed"] and s["contacts_per_particle"] > 3.0
 
 
 def test_packing_under_mpi(tmp_path):
