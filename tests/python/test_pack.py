@@ -14,6 +14,15 @@ def pack(tmp_path, preset, particles=500, seed=1, ranks=None):
     return out, json.loads((out / "summary.json").read_text())
 
 
+def edited_script(tmp_path, *replacements):
+    """A copy of pack.in in tmp_path with each (old, new) line start replaced once."""
+    script = (ROOT / "liggghts_inputs" / "pack.in").read_text()
+    for old, new in replacements:
+        assert old in script
+        script = script.replace(old, new, 1)
+    (tmp_path / "pack.in").write_text(script)
+
+
 @pytest.mark.parametrize("preset", ["mono", "bi30", "bi70", "poly"])
 def test_preset_counts_sizes_and_fractions(tmp_path, preset):
     out, s = pack(tmp_path, preset)
@@ -102,12 +111,8 @@ def test_a_jam_is_confirmed_check_by_check_with_progress_on_quiet(tmp_path):
     script whose criterion cannot be met (the pressure would have to double in a check) uses
     its confirmation checks and says so. With --quiet the script's progress lines are still
     printed, with the elapsed time."""
-    script = (ROOT / "liggghts_inputs" / "pack.in").read_text()
-    for old, new in (("variable confirm_ratio index 0.9 ", "variable confirm_ratio index 2.0 "),
-                     ("variable max_confirm_checks index 10 ", "variable max_confirm_checks index 3 ")):
-        assert old in script
-        script = script.replace(old, new, 1)
-    (tmp_path / "pack.in").write_text(script)
+    edited_script(tmp_path, ("variable confirm_ratio index 0.9 ", "variable confirm_ratio index 2.0 "),
+                  ("variable max_confirm_checks index 10 ", "variable max_confirm_checks index 3 "))
     out = tmp_path / "p"
     proc = run(["pack", "--preset", "poly", "--particles", 200, "--seed", 3, "--out", out, "--script",
                 tmp_path / "pack.in", "--quiet"])
@@ -124,12 +129,8 @@ def test_a_jam_far_past_the_target_is_unloaded_in_the_lid(tmp_path):
     twice the target is unloaded quasi-statically (radii shrinking 0.01 % a step) to at most
     twice the target, and stays jammed; 5 % for the relaxation in the lid that follows. This
     500-sphere mono packing jams near 630 Pa."""
-    script = (ROOT / "liggghts_inputs" / "pack.in").read_text()
-    for old, new in (("variable unload_above index 0 ", "variable unload_above index 2.0 "),
-                     ("variable lid_ke_factor index 1.0 ", "variable lid_ke_factor index 10.0 ")):
-        assert old in script
-        script = script.replace(old, new, 1)
-    (tmp_path / "pack.in").write_text(script)
+    edited_script(tmp_path, ("variable unload_above index 0 ", "variable unload_above index 2.0 "),
+                  ("variable lid_ke_factor index 1.0 ", "variable lid_ke_factor index 10.0 "))
     out = tmp_path / "p"
     run(["pack", "--preset", "mono", "--particles", 500, "--seed", 1, "--out", out, "--script", tmp_path / "pack.in",
          "--quiet"])
