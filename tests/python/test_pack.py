@@ -61,7 +61,9 @@ def test_preset_counts_sizes_and_fractions(tmp_path, preset):
     # not counted) and carries its weight, with small overlaps
     assert s["jammed"] and s["compacted_pressure_Pa"] >= s["target_pressure_Pa"] == 200.0
     assert s["compaction_end"] == "confirmed"  # the pressure held within 10 % over a check
-    assert s["compacted_pressure_Pa"] <= 1.05 * s["jam_pressure_Pa"]  # not unloaded by default
+    # not unloaded by default: no unloading step, and the lid's relaxation keeps the jam's pressure
+    assert "[pack] unloading" not in (out / "log.liggghts").read_text()
+    assert s["compacted_pressure_Pa"] <= 1.05 * s["jam_pressure_Pa"]
     assert s["contacts_per_particle"] > 3.0
     g = 9.81 * 2500 * s["solid_fraction"] * (box[2][1] - box[2][0])  # hydrostatic weight at the bottom
     assert 0.05 * g < s["pressure_Pa"] < g  # the mean over the height: about half the bottom's
