@@ -61,7 +61,9 @@ def test_preset_counts_sizes_and_fractions(tmp_path, preset):
     # not counted) and carries its weight, with small overlaps
     assert s["jammed"] and s["compacted_pressure_Pa"] >= s["target_pressure_Pa"] == 200.0
     assert s["compaction_end"] == "confirmed"  # the pressure held within 10 % over a check
-    # not unloaded by default: no unloading step, and the lid's relaxation keeps the jam's pressure
+    # unloaded in the lid only above 4 x the target (pack.in's unload_above): these jam below
+    # it, so no unloading step, and the lid's relaxation keeps the jam's pressure
+    assert s["jam_pressure_Pa"] <= 4 * 200.0, s["jam_pressure_Pa"]
     assert "[pack] unloading" not in (out / "log.liggghts").read_text()
     assert s["compacted_pressure_Pa"] <= 1.05 * s["jam_pressure_Pa"]
     assert s["contacts_per_particle"] > 3.0
@@ -127,12 +129,11 @@ def test_a_jam_is_confirmed_check_by_check_with_progress_on_quiet(tmp_path):
 
 
 def test_a_jam_far_past_the_target_is_unloaded_in_the_lid(tmp_path):
-    """With unload_above = 2 (pack.in's 100,000-particle recipe, off by default) a jam above
-    twice the target is unloaded quasi-statically (radii shrinking 0.01 % a step) to at most
-    twice the target, and stays jammed; 5 % for the relaxation in the lid that follows. This
-    500-sphere mono packing jams near 630 Pa."""
-    edited_script(tmp_path, ("variable unload_above index 0 ", "variable unload_above index 2.0 "),
-                  ("variable lid_ke_factor index 1.0 ", "variable lid_ke_factor index 10.0 "))
+    """A jam above unload_above x the target (4 by default, where a 100,000-particle packing
+    jams; 2 here) is unloaded quasi-statically (radii shrinking 0.01 % a step) to at most
+    unload_to = 2 x the target, and stays jammed; 5 % for the relaxation in the lid that
+    follows. This 500-sphere mono packing jams near 630 Pa."""
+    edited_script(tmp_path, ("variable unload_above index 4.0 ", "variable unload_above index 2.0 "))
     out = tmp_path / "p"
     run(["pack", "--preset", "mono", "--particles", 500, "--seed", 1, "--out", out, "--script", tmp_path / "pack.in",
          "--quiet"])
