@@ -129,8 +129,8 @@ def test_a_jam_is_confirmed_check_by_check_with_progress_on_quiet(tmp_path):
 
 
 def test_a_jam_far_past_the_target_is_unloaded_in_the_lid(tmp_path):
-    """A jam above unload_above x the target (4 by default, where a 100,000-particle packing
-    jams; 2 here) is unloaded quasi-statically (radii shrinking 0.01 % a step) to at most
+    """A jam above unload_above x the target (4 by default, below the 5.4 x at which a
+    100,000-particle packing jams; 2 here) is unloaded quasi-statically (radii shrinking 0.01 % a step) to at most
     unload_to = 2 x the target, and stays jammed; 5 % for the relaxation in the lid that
     follows. This 500-sphere mono packing jams near 630 Pa."""
     edited_script(tmp_path, ("variable unload_above index 4.0 ", "variable unload_above index 2.0 "))
