@@ -130,16 +130,18 @@ def test_a_jam_is_confirmed_check_by_check_with_progress_on_quiet(tmp_path):
 
 def test_a_jam_far_past_the_target_is_unloaded_in_the_lid(tmp_path):
     """A jam above unload_above x the target (4 by default, below the 5.4 x at which a
-    100,000-particle packing jams; 2 here) is unloaded quasi-statically (radii shrinking 0.01 % a step) to at most
-    unload_to = 2 x the target, and stays jammed; 5 % for the relaxation in the lid that
-    follows. This 500-sphere mono packing jams near 630 Pa."""
-    edited_script(tmp_path, ("variable unload_above index 4.0 ", "variable unload_above index 2.0 "))
+    100,000-particle packing jams; 2 here) is unloaded quasi-statically (radii shrinking
+    0.01 % a step) to at most unload_to x the target (1.5 here, apart from the trigger so
+    that the test tells the two apart), and stays jammed; 5 % for the relaxation in the lid
+    that follows. This 500-sphere mono packing jams near 630 Pa."""
+    edited_script(tmp_path, ("variable unload_above index 4.0 ", "variable unload_above index 2.0 "),
+                  ("variable unload_to    index 2.0 ", "variable unload_to    index 1.5 "))
     out = tmp_path / "p"
     run(["pack", "--preset", "mono", "--particles", 500, "--seed", 1, "--out", out, "--script", tmp_path / "pack.in",
          "--quiet"])
     s = json.loads((out / "summary.json").read_text())
     assert s["jam_pressure_Pa"] > 2 * 200.0, s["jam_pressure_Pa"]
-    assert s["jammed"] and 200.0 <= s["compacted_pressure_Pa"] <= 1.05 * 2 * 200.0, s["compacted_pressure_Pa"]
+    assert s["jammed"] and 200.0 <= s["compacted_pressure_Pa"] <= 1.05 * 1.5 * 200.0, s["compacted_pressure_Pa"]
     log = (out / "log.liggghts").read_text()
     assert "[pack] unloading 1/40: radii" in log
     assert s["relaxed"] and s["contacts_per_particle"] > 3.0
