@@ -3,6 +3,7 @@ particles, each dried in every solver mode that finishes in the budget, against 
 
     .venv/bin/python benchmarks/scale.py [--sizes 1000 5000 20000] [--modes exact local batched10]
                                          [--budget 3600] [--work /tmp/poredry-scale] [--reuse]
+                                         [--prefix-sizes 100000] [--prefix-jumps 20000 | --prefix-fraction F]
 
 For every packing and mode: pores, wall time of the drying, jumps per second, peak memory of
 the dry process (network read + drying), and the errors against `exact` on the same packing
@@ -13,12 +14,18 @@ seconds is not run at that size (the row says so). Prints the cost exponent a of
 (wall time ~ N^a, least squares over the sizes it ran) and writes
 benchmarks/results/scale.csv, scale.png (wall time against particles per mode; error against
 wall time at the largest size, where exact ran).
+
+A size in --prefix-sizes (one where `exact` cannot finish in reasonable time) is dried in every
+mode only for its first --prefix-jumps Haines jumps, and compared with `exact` over that prefix:
+the time of the last jump, max |dS| at equal t/t_last, max |d(E/E0)| at equal S over the
+saturations both runs reached. Those rows say so in their note and stay out of the exponents.
 """
 import argparse
 import json
 import math
 from pathlib import Path
 
+import h5py
 import numpy as np
 
 from results_table import print_row, run, write_table
@@ -39,6 +46,13 @@ def fit_exponent(sizes, times):
     return float(np.polyfit(np.log(sizes), np.log(times), 1)[0])
 
 
+def prefix_errors(run_a, ref):
+    """curve_errors over a prefix: the time of the last jump, S at equal t/t_last, and E/E0 at
+    equal S between the lowest saturation both runs reached and 1."""
+    lowest = max(run_a["curve"]["saturation"].min(), ref["curve"]["saturation"].min())
+    return curve_errors(run_a, ref, np.linspace(lowest, 1.0, 97)[:-1])
+
+
 def prepare(args, n):
     """The packing and network of n particles (made once, reused after): (folder, pack s, network s)."""
     pack = Path(args.work) / f"poly{n}"
@@ -56,27 +70,40 @@ def prepare(args, n):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000, 20000])
+    ap.add_argument("--sizes", type=int, nargs="+",
+                    help="sizes dried in full (default 1000 5000 20000, none with --prefix-sizes alone)")
     ap.add_argument("--modes", nargs="+", default=["exact", "local", "batched10"], choices=sorted(MODES))
     ap.add_argument("--budget", type=float, default=3600.0, help="seconds a single drying may take")
     ap.add_argument("--threads", type=int, default=0, help="[solver] threads (0: every core)")
+    ap.add_argument("--prefix-sizes", type=int, nargs="*", default=[],
+                    help="sizes dried only for their first --prefix-jumps jumps, in every mode")
+    ap.add_argument("--prefix-jumps", type=int, default=20000)
+    ap.add_argument("--prefix-fraction", type=float,
+                    help="instead of --prefix-jumps: this fraction of each prefix size's pores")
     ap.add_argument("--pack-ranks", type=int, default=2)
     ap.add_argument("--work", default="/tmp/poredry-scale")
     ap.add_argument("--reuse", action="store_true", help="use finished dryings in --work")
     ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "scale.csv"))
     args = ap.parse_args()
+    if args.sizes is None:
+        args.sizes = [] if args.prefix_sizes else [1000, 5000, 20000]
     Path(args.work).mkdir(parents=True, exist_ok=True)
     rows, cost = [], {m: ([], []) for m in args.modes}
-    for n in sorted(args.sizes):
+    for n in sorted(set(args.sizes) | set(args.prefix_sizes)):
         pack, pack_s, net_s = prepare(args, n)
+        prefix = n in args.prefix_sizes
+        jumps = args.prefix_jumps
+        if prefix and args.prefix_fraction:
+            with h5py.File(pack / "network.h5", "r") as f:
+                jumps = max(1, round(args.prefix_fraction * f["pore.volume"].shape[0]))
         runs = {}
         for mode in args.modes:
-            out = pack / f"dry-{mode}"
+            out = pack / (f"dry-{mode}-first{jumps}" if prefix else f"dry-{mode}")
             sizes, times = cost[mode]
             a = fit_exponent(sizes, times)
             predicted = times[-1] * (n / sizes[-1]) ** (a if a else 1.5) if times else 0.0
-            if not (args.reuse and (out / "summary.json").exists()) and predicted > args.budget:
+            if not prefix and not (args.reuse and (out / "summary.json").exists()) and predicted > args.budget:
                 rows.append({"particles": n, "mode": mode, "note": f"not run: about {predicted:.0f} s predicted"})
                 print_row(rows[-1])
                 continue
@@ -87,11 +114,13 @@ def main():
                     text = text if "[solver]" in text else "[solver]\n"
                     text = text.replace("[solver]\n", f"[solver]\nthreads = {args.threads}\n", 1)
                 cfg.write_text(text)
-                run([args.bin, "dry", "--network", pack / "network.h5", "--config", cfg, "--out", out, "--quiet"])
+                limit = ["--max-jumps", jumps] if prefix else []
+                run([args.bin, "dry", "--network", pack / "network.h5", "--config", cfg, "--out", out, "--quiet",
+                     *limit])
             runs[mode] = poredry.load_run(out)
-            s = runs[mode]["summary"]
-            sizes.append(n)
-            times.append(s["wall_time_s"])
+            if not prefix:
+                sizes.append(n)
+                times.append(runs[mode]["summary"]["wall_time_s"])
         ref = runs.get("exact")
         for mode, r in runs.items():
             s = r["summary"]
@@ -102,8 +131,10 @@ def main():
                    "threads": s.get("vapour_solver", {}).get("threads", ""),
                    "pack_s": round(pack_s, 1) if pack_s else "", "network_s": round(net_s, 1) if net_s else ""}
             if ref is not None:
-                dt, ds, de = curve_errors(r, ref)
+                dt, ds, de = (prefix_errors if prefix else curve_errors)(r, ref)
                 row.update(err_drying_time=f"{dt:.3g}", err_saturation=f"{ds:.3g}", err_rate=f"{de:.3g}")
+            if prefix:
+                row["note"] = f"first {s['n_jumps']} jumps (saturation {s['final_saturation']:.4f})"
             rows.append(row)
             print_row(row)
     for mode, (sizes, times) in cost.items():
@@ -112,7 +143,8 @@ def main():
             print(f"cost exponent of {mode}: wall time ~ N^{a:.2f} over {', '.join(map(str, sizes))} particles")
             rows.append({"mode": mode, "note": f"cost exponent {a:.3f} over {' '.join(map(str, sizes))}"})
     write_table(rows, args.out)
-    plot(rows, cost, Path(args.out).with_suffix(".png"))
+    if any(sizes for sizes, _ in cost.values()):  # prefixes alone: nothing to plot
+        plot(rows, cost, Path(args.out).with_suffix(".png"))
 
 
 def plot(rows, cost, path):
@@ -130,7 +162,7 @@ def plot(rows, cost, path):
     a1.set_ylabel("wall time of the drying [s]")
     a1.legend()
     a1.grid(True, which="both", alpha=0.3)
-    measured = [r for r in rows if "err_drying_time" in r]
+    measured = [r for r in rows if "err_drying_time" in r and not r.get("note")]
     if measured:
         largest = max(r["particles"] for r in measured)
         for r in (r for r in measured if r["particles"] == largest and r["mode"] != "exact"):

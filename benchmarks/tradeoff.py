@@ -49,14 +49,15 @@ OPTIONS = [  # (name, config text)
 
 
 
-def curve_errors(run_a, ref):
-    """(relative drying-time error, max |dS| at equal t/t_dry, max |d(E/E0)| at equal S)."""
+def curve_errors(run_a, ref, s_grid=None):
+    """(relative drying-time error, max |dS| at equal t/t_dry, max |d(E/E0)| at equal S, over
+    s_grid, by default 0.02-0.98). A run stopped early: its drying time is its last jump's."""
     ca, cr = run_a["curve"], ref["curve"]
     ta, tr = run_a["summary"]["total_drying_time_s"], ref["summary"]["total_drying_time_s"]
     tau = np.linspace(0, 1, 401)
     sa = np.interp(tau, np.r_[0, ca["time_s"] / ta], np.r_[1, ca["saturation"]])
     sr = np.interp(tau, np.r_[0, cr["time_s"] / tr], np.r_[1, cr["saturation"]])
-    s_grid = np.linspace(0.02, 0.98, 97)
+    s_grid = np.linspace(0.02, 0.98, 97) if s_grid is None else s_grid
     ea = np.interp(s_grid, ca["saturation"][::-1], ca["normalised_rate"][::-1])
     er = np.interp(s_grid, cr["saturation"][::-1], cr["normalised_rate"][::-1])
     return abs(ta / tr - 1), float(np.abs(sa - sr).max()), float(np.abs(ea - er).max())
