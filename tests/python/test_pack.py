@@ -128,14 +128,20 @@ def test_a_jam_is_confirmed_check_by_check_with_progress_on_quiet(tmp_path):
     assert "increment 1/400: radii" in proc.stdout + proc.stderr and " s)" in proc.stdout + proc.stderr
 
 
-def test_a_jam_far_past_the_target_is_unloaded_in_the_lid(tmp_path):
+@pytest.mark.parametrize("trigger", [
+    ("variable unload_above index 4.0 ", "variable unload_above index 2.0 "),
+    # the same packing taken for a large one: unload_above_large (2) is its trigger
+    ("variable large_packing index 20000 ", "variable large_packing index 499 "),
+], ids=["unload_above", "large_packing"])
+def test_a_jam_far_past_the_target_is_unloaded_in_the_lid(tmp_path, trigger):
     """A jam above unload_above x the target (4 by default, below the 5.4 x at which a
-    100,000-particle packing jams; 2 here) is unloaded quasi-statically (radii shrinking
-    0.01 % a step) to at most unload_to x the target (1.5 here, apart from the trigger so
-    that the test tells the two apart), and stays jammed; 5 % for the relaxation in the lid
-    that follows. This 500-sphere mono packing jams near 630 Pa."""
-    edited_script(tmp_path, ("variable unload_above index 4.0 ", "variable unload_above index 2.0 "),
-                  ("variable unload_to    index 2.0 ", "variable unload_to    index 1.5 "))
+    100,000-particle packing jams; 2 here), or in a packing of more than large_packing
+    particles above unload_above_large x (2 by default), is unloaded quasi-statically (radii
+    shrinking 0.01 % a step) to at most unload_to x the target (1.5 here, apart from the
+    trigger so that the test tells the two apart), and stays jammed; 5 % for the relaxation in
+    the lid that follows. This 500-sphere mono packing jams near 630 Pa (3.2 x): under the
+    default trigger of its size, so only the edited one unloads it."""
+    edited_script(tmp_path, trigger, ("variable unload_to    index 2.0 ", "variable unload_to    index 1.5 "))
     out = tmp_path / "p"
     run(["pack", "--preset", "mono", "--particles", 500, "--seed", 1, "--out", out, "--script", tmp_path / "pack.in",
          "--quiet"])
