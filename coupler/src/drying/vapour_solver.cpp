@@ -232,6 +232,12 @@ class FactorSolve {
   void need(std::int64_t j, int change) {
     for (; j >= 0; j = parent_[j]) need_[j] += change;
   }
+  // Column j is needed from now on, for good (a gas node of the whole field): its path is
+  // marked up to the first ancestor already marked, so that marking every column costs
+  // one pass over the tree. Not to be mixed with need() on the same solver.
+  void need_for_good(std::int64_t j) {
+    for (; j >= 0 && need_[j] == 0; j = parent_[j]) need_[j] = 1;
+  }
 
   // y (permuted order) holds b on entry and x = (L D L')^-1 b on return. rows: where b can
   // be nonzero, or nullptr for a dense b.
@@ -376,7 +382,14 @@ class RowAdd : public VapourSolver {
     for (std::int64_t i = 0; i < n; ++i)
       if (gas_[i]) gas_nodes_.push_back(i);
     plan_parallel_solve(n, threads > 0 ? static_cast<unsigned>(threads) : hw);
-    if (skip_unread_) init_read_set();
+    if (skip_unread_) {
+      init_read_set();
+    } else {
+      // the whole field: every gas node is read, but a subtree of wet nodes alone (most of
+      // the tree early in a drying: at 100,000 particles, 586,589 nodes) has nothing to
+      // solve, since a wet node's column and row hold its diagonal alone
+      for (std::int64_t i : gas_nodes_) fs_.need_for_good(iperm_[i]);
+    }
   }
   ~RowAdd() override {
     cholmod_free_factor(&l_, &cm_.c);
@@ -398,6 +411,7 @@ class RowAdd : public VapourSolver {
     ++stats_.updates;
     gas_nodes_.push_back(k);
     if (skip_unread_) update_read_set(k);
+    else fs_.need_for_good(iperm_[k]);
     gas_[k] = 1;
     mark_dirty(k);
     for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e)
@@ -447,7 +461,9 @@ class RowAdd : public VapourSolver {
       // in between add their round-off; this resets it, and a factor carried through
       // thousands of row-adds that has lost digits gets one step of iterative refinement.
       for (std::int64_t k = 0; k < n; ++k) y_[k] = b_[perm[k]];
-      fs_.solve(l_, y_.data(), nullptr);
+      // the whole field may skip its wet subtrees here too: their backward solve would
+      // return u* unchanged (the read set's skip, on the other hand, would leave values stale)
+      fs_.solve(l_, y_.data(), nullptr, !skip_unread_);
       for (std::int64_t k = 0; k < n; ++k) {
         x_[perm[k]] = y_[k];
         y_[k] = 0.0;  // the updates expect y = 0 off their rows
@@ -465,7 +481,7 @@ class RowAdd : public VapourSolver {
         y_[iperm_[i]] = row_residual(i);
         rows_.push_back(iperm_[i]);
       }
-      fs_.solve(l_, y_.data(), &rows_, skip_unread_);
+      fs_.solve(l_, y_.data(), &rows_, true);  // unneeded (read set) or wet-only subtrees
       // the update is zero on wet nodes (identity columns): only the gas nodes change, in u too
       for (std::int64_t i : gas_nodes_) {
         double& yi = y_[iperm_[i]];
