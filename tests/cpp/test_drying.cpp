@@ -284,6 +284,42 @@ TEST(Drying, BatchedSolvesApproximateTheExactRun) {
   }
 }
 
+TEST(Drying, CarriedRatesEqualRatesSummedAfresh) {
+  // local and batched carry the cluster rates between full solves and sum again only the
+  // pores a jump touched (re-solved neighbours, new gas links, new menisci, split clusters).
+  // Summed afresh at every jump instead, the rates differ by round-off alone, so the runs
+  // must empty the same pores at the same times: 1e-12 is ~1e4 round-offs of a rate, and a
+  // flux missed or counted twice moves a time by far more (a pore's share of a rate).
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  std::vector<DryingOptions> cases(5);
+  cases[0].mode = SolverMode::local;
+  cases[1].mode = SolverMode::local;
+  cases[1].full_solve_every = 50;
+  cases[1].local_hops = 1;
+  cases[2].mode = SolverMode::batched;
+  cases[2].jumps_per_solve = 10;
+  cases[3].mode = SolverMode::local;
+  cases[3].meniscus = MeniscusPosition::throat;
+  cases[4].mode = SolverMode::local;
+  cases[4].viscosity = true;
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    SCOPED_TRACE(k);
+    DryingOptions fresh = cases[k];
+    fresh.incremental_rates = false;
+    Drying a(net, cases[k]), b(net, fresh);
+    auto ra = dry_all(a), rb = dry_all(b);
+    ASSERT_EQ(ra.size(), rb.size());
+    for (std::size_t j = 0; j < ra.size(); ++j) {
+      ASSERT_EQ(ra[j].emptied_pore, rb[j].emptied_pore) << "jump " << j;
+      ASSERT_NEAR(ra[j].time_s / rb[j].time_s, 1.0, 1e-12) << "jump " << j;
+      ASSERT_NEAR(ra[j].evaporation_rate_kg_s / rb[j].evaporation_rate_kg_s, 1.0, 1e-12) << "jump " << j;
+    }
+    EXPECT_EQ(a.stop_reason(), b.stop_reason());
+    EXPECT_LT(std::abs(a.mass_balance_error()), 1e-12);
+  }
+}
+
 TEST(Drying, LocalSolvesApproximateTheExactRun) {
   // mode = "local": a full solve every jump is the reference itself; fewer full solves
   // hold the field beyond local_hops, and a larger neighbourhood must be closer to exact

@@ -71,6 +71,10 @@ struct DryingOptions {
   // re-solved (the rest held), and the whole field every full_solve_every jumps
   int local_hops = 4;
   int full_solve_every = 10;
+  // local and batched without Kelvin: between full solves the cluster rates are carried
+  // and only the pores the last jump touched are summed again. Not a config key (the two
+  // agree to round-off); false sums every rate afresh at every jump, for the tests.
+  bool incremental_rates = true;
   // threads of the row-add solver's backward solve (0: every core of the machine); the
   // result does not depend on it
   int solver_threads = 0;

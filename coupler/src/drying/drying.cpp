@@ -96,6 +96,7 @@ struct Drying::Impl {
   std::int64_t jumps_since_solve = 1 << 30;
   std::vector<std::int64_t> changed;  // local mode: pores emptied since the last solve
   std::vector<std::int64_t> local_index;  // local mode: scratch, node -> unknown (-1)
+  std::vector<std::int64_t> solved;       // local mode: the nodes of the last local solve
 
   double top_area = 0;
   std::unique_ptr<drying::VapourSolver> solver;
@@ -199,6 +200,18 @@ struct Drying::Impl {
       if (std::isfinite(threshold[q])) cl.heap.emplace(threshold[q], q);
     }
     clusters[c].size -= cl.size;
+    if (incremental) {  // the part takes its pores' fluxes along
+      double moved = 0;
+      std::int64_t count = 0;
+      for (auto q : members)
+        if (in_interface[q]) moved += pore_rate[q], count += pore_rate[q] > 0;
+      if (rate.size() < clusters.size()) rate.resize(clusters.size(), 0.0);
+      if (positive.size() < clusters.size()) positive.resize(clusters.size(), 0);
+      rate[nc] = moved;
+      positive[nc] = count;
+      rate[c] -= moved;
+      positive[c] -= count;
+    }
   }
 
   // Cluster c lost pore p: split it into its connected parts by a lockstep search from p's
@@ -246,10 +259,43 @@ struct Drying::Impl {
   std::vector<InterfaceEdge> interface_edges;
   std::vector<std::int64_t> alive;  // ids of live clusters (compacted as they die)
   std::vector<double> rate;         // per cluster id, kg/s
+  // Incremental rates (local and batched modes without Kelvin). Between full solves the
+  // field changes only in the local ring (or not at all), so only the interface pores next
+  // to a re-solved gas node, a new gas node or a new meniscus are summed again, and their
+  // change goes into their cluster's rate; the sweep over the whole interface (41 % of a
+  // local run at 100,000 particles, measured late in the drying) runs after full solves
+  // only. Every flux is >= 0 (u* <= u <= u_bulk: no Kelvin), so a cluster's rate is zero
+  // exactly when none of its pores has a positive flux (counted), whatever the round-off.
+  // (A cluster that evaporates next to nothing, deep in gas at u* to round-off, may have a
+  // few fluxes of either sign near 1e-25 of a typical one: its rate is noise in both sums.)
+  bool incremental = false;
+  bool rates_due = true;     // the whole field changed: the next cluster_rates() sweeps
+  bool rates_swept = true;   // the rates are a sweep's, not sums carried since one
+  std::vector<std::int64_t> touched;
+  std::vector<std::uint8_t> touched_mark;
+  std::vector<std::int64_t> positive;  // per cluster id: its interface pores with a flux > 0
+  void touch(std::int64_t p) {
+    if (incremental && !touched_mark[p]) {
+      touched_mark[p] = 1;
+      touched.push_back(p);
+    }
+  }
+  // the evaporation flux of wet pore p, kg/s (as the sweep sums it: air, then gas links)
+  double interface_flux(std::int64_t p) const {
+    double f = graph.bulk_from_wet(p) * (u_bulk - u[p]);
+    for (std::int64_t e = graph.start[p]; e < graph.start[p + 1]; ++e)
+      if (gas[graph.adj[e]]) f += graph.from_wet(e) * (u[graph.adj[e]] - u[p]);
+    return f;
+  }
+  void sweep_rates();
   void add_interface(std::int64_t p) {
     if (in_interface[p]) return;
     in_interface[p] = 1;
     interface_list.push_back(p);
+    if (incremental) {
+      pore_rate[p] = 0.0;  // no flux counted for it yet
+      touch(p);
+    }
     for (std::int64_t e = graph.start[p]; e < graph.start[p + 1]; ++e)
       if (gas[graph.adj[e]]) interface_edges.push_back({p, graph.adj[e], graph.from_wet(e)});
   }
@@ -260,6 +306,7 @@ struct Drying::Impl {
       if (q >= np || !in_interface[q] || label[q] < 0) continue;
       for (std::int64_t f = graph.start[q]; f < graph.start[q + 1]; ++f)
         if (graph.adj[f] == k) interface_edges.push_back({q, k, graph.from_wet(f)});
+      touch(q);
     }
   }
   std::vector<std::int64_t> mark_;
@@ -492,6 +539,12 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   m.u.assign(n, m.u_star);
   for (std::int64_t i = np; i < n; ++i) m.u[i] = m.u_bulk;
   if (opt_.heat) m.build_heat_graph(net, opt_);
+  m.incremental = opt_.incremental_rates && (opt_.mode == SolverMode::local || opt_.mode == SolverMode::batched) &&
+                  !opt_.kelvin && !opt_.heat;
+  if (m.incremental) {
+    if (m.pore_rate.empty()) m.pore_rate.assign(np, 0.0);
+    m.touched_mark.assign(np, 0);
+  }
   rebuild_clusters();
   for (double v : liquid_) liquid_total_ += v;
   make_solver();
@@ -553,6 +606,9 @@ void Drying::rebuild_clusters() {
   m.alive.clear();
   m.interface_list.clear();
   m.interface_edges.clear();
+  for (std::int64_t q : m.touched) m.touched_mark[q] = 0;
+  m.touched.clear();
+  m.rates_due = true;
   m.label.assign(np, -1);
   m.mark_.assign(np, -1);
   m.threshold.assign(np, kInf);
@@ -762,6 +818,7 @@ void Drying::update_vapour_field() {
   if (opt_.heat) {  // exact or reference mode (validate): the coupled solve at every jump
     m.heat_solution = m.heat_solver->solve(m.graph, m.heat_graph, m.heat, m.gas, m.u, m.T);
     m.jumps_since_solve = 0;
+    m.rates_due = true;
     return;
   }
   const int batch = opt_.mode == SolverMode::batched ? opt_.jumps_per_solve
@@ -769,8 +826,14 @@ void Drying::update_vapour_field() {
                                                       : 1;
   if (opt_.mode == SolverMode::local && m.jumps_since_solve < batch && !m.changed.empty()) {
     if (opt_.kelvin) kelvin_values(m.u, m.kelvin_pc);
-    drying::local_solve(m.graph, m.gas, m.u_bulk, m.changed, opt_.local_hops, m.local_index, m.u);
+    drying::local_solve(m.graph, m.gas, m.u_bulk, m.changed, opt_.local_hops, m.local_index, m.u, &m.solved);
     m.changed.clear();
+    // the wet pores next to the re-solved nodes evaporate at new rates
+    for (std::int64_t i : m.solved)
+      for (std::int64_t e = m.graph.start[i]; e < m.graph.start[i + 1]; ++e) {
+        const std::int64_t q = m.graph.adj[e];
+        if (q < m.np && m.label[q] >= 0 && m.in_interface[q]) m.touch(q);
+      }
   }
   if (m.jumps_since_solve >= batch) {
     m.changed.clear();
@@ -780,6 +843,7 @@ void Drying::update_vapour_field() {
     }
     m.solver->solve(m.gas, m.u_bulk, m.u);
     m.jumps_since_solve = 0;
+    m.rates_due = true;
   }
 }
 
@@ -792,9 +856,31 @@ void Drying::Impl::cluster_rates() {
     if (clusters[c].alive && clusters[c].size > 0) alive[keep++] = c;
   alive.resize(keep);
   if (rate.size() < clusters.size()) rate.resize(clusters.size(), 0.0);
+  if (!incremental || rates_due) {
+    sweep_rates();
+    return;
+  }
+  rates_swept = false;
+  for (std::int64_t q : touched) {
+    touched_mark[q] = 0;
+    if (label[q] < 0 || !in_interface[q]) continue;  // emptied since: its flux left with it
+    const double f = interface_flux(q);
+    const std::int64_t c = label[q];
+    rate[c] += f - pore_rate[q];
+    positive[c] += (f > 0) - (pore_rate[q] > 0);
+    pore_rate[q] = f;
+  }
+  touched.clear();
+  for (std::int64_t c : alive)
+    if (positive[c] == 0) rate[c] = 0.0;
+}
+
+// The rates from every interface pore (and, in incremental mode, the count of positive
+// fluxes per cluster).
+void Drying::Impl::sweep_rates() {
   for (std::int64_t c : alive) rate[c] = 0.0;
   const bool per_pore = !pore_rate.empty();
-  keep = 0;
+  std::size_t keep = 0;
   for (std::int64_t p : interface_list) {
     if (label[p] < 0) {
       in_interface[p] = 0;
@@ -816,6 +902,14 @@ void Drying::Impl::cluster_rates() {
     if (per_pore) pore_rate[e.wet] += f;
   }
   interface_edges.resize(keep);
+  if (!incremental) return;
+  if (positive.size() < clusters.size()) positive.resize(clusters.size(), 0);
+  for (std::int64_t c : alive) positive[c] = 0;
+  for (std::int64_t p : interface_list) positive[label[p]] += pore_rate[p] > 0;
+  for (std::int64_t q : touched) touched_mark[q] = 0;
+  touched.clear();
+  rates_due = false;
+  rates_swept = true;
 }
 
 // Viscous drainage (DESIGN.md section 9). The liquid cluster c evaporates flows through
@@ -965,6 +1059,11 @@ void Drying::Impl::viscous_drainage(std::int64_t c, std::int64_t first, double r
 // wet neighbours gain a meniscus in the throat to p.
 void Drying::Impl::empty_pore(std::int64_t p, bool track_changes) {
   std::int64_t c = label[p];
+  if (incremental && in_interface[p]) {
+    rate[c] -= pore_rate[p];
+    positive[c] -= pore_rate[p] > 0;
+    pore_rate[p] = 0.0;
+  }
   label[p] = -1;
   in_interface[p] = 0;
   threshold[p] = kInf;
@@ -1007,19 +1106,27 @@ bool Drying::step(JumpRecord& rec) {
   std::vector<Draining> active;
   std::vector<Impl::Drain> drains;
   std::int64_t waiting = 0;
-  for (std::int64_t c : m.alive) {
-    std::int64_t e = m.entry_pore(c);
-    if (e < 0 || !(m.rate[c] > 0)) {
-      ++waiting;
-      continue;
+  auto collect = [&] {
+    for (std::int64_t c : m.alive) {
+      std::int64_t e = m.entry_pore(c);
+      if (e < 0 || !(m.rate[c] > 0)) {
+        ++waiting;
+        continue;
+      }
+      drains.clear();
+      if (opt_.viscosity) m.viscous_drainage(c, e, rho, drains);
+      else drains.push_back({e, m.rate[c]});
+      for (auto [p, r] : drains) {
+        active.push_back({c, p, r});
+        dt = std::min(dt, rho * liquid_[p] / r);
+      }
     }
-    drains.clear();
-    if (opt_.viscosity) m.viscous_drainage(c, e, rho, drains);
-    else drains.push_back({e, m.rate[c]});
-    for (auto [p, r] : drains) {
-      active.push_back({c, p, r});
-      dt = std::min(dt, rho * liquid_[p] / r);
-    }
+  };
+  collect();
+  if (active.empty() && !m.rates_swept) {  // the end of the drying is decided on swept rates
+    m.sweep_rates();
+    waiting = 0;
+    collect();
   }
   std::sort(active.begin(), active.end());
   if (active.empty()) {

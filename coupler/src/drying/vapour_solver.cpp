@@ -747,7 +747,7 @@ namespace poredry::drying {
 
 void local_solve(const VapourGraph& graph, const std::vector<std::uint8_t>& gas, double u_bulk,
                  const std::vector<std::int64_t>& changed, int hops, std::vector<std::int64_t>& local_index,
-                 std::vector<double>& u) {
+                 std::vector<double>& u, std::vector<std::int64_t>* solved) {
   if (local_index.size() != static_cast<std::size_t>(graph.n)) local_index.assign(graph.n, -1);
   std::vector<std::int64_t> nodes, frontier;
   for (auto p : changed)
@@ -802,6 +802,7 @@ void local_solve(const VapourGraph& graph, const std::vector<std::uint8_t>& gas,
     u[nodes[r]] = x[r];
     local_index[nodes[r]] = -1;
   }
+  if (solved) solved->swap(nodes);
 }
 
 }  // namespace poredry::drying

@@ -58,9 +58,10 @@ std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const
 
 // local mode: re-solves the gas nodes within `hops` links of the `changed` pores, holding
 // every other node at its value in u (a Dirichlet ring around the neighbourhood).
-// local_index: scratch of graph.n entries, -1 on entry and on return.
+// local_index: scratch of graph.n entries, -1 on entry and on return. solved: if given, the
+// nodes whose values were solved (the others are unchanged).
 void local_solve(const VapourGraph& graph, const std::vector<std::uint8_t>& gas, double u_bulk,
                  const std::vector<std::int64_t>& changed, int hops, std::vector<std::int64_t>& local_index,
-                 std::vector<double>& u);
+                 std::vector<double>& u, std::vector<std::int64_t>* solved = nullptr);
 
 }  // namespace poredry::drying
