@@ -197,6 +197,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
 
   catch_stop_signals();
   double last_report = 0, worst_energy = 0;
+  const double start_saturation = dry.saturation();  // below 1 in a resumed run
   bool stop_file = false;
   while (!stop_signal() && !stop_file && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
     peak_clusters = std::max(peak_clusters, rec.n_clusters);
@@ -217,10 +218,12 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     if (rec.step % 100 == 0) stop_file = stop_file_seen(a.out);
     if (!a.quiet && now - last_report > 2.0) {
       last_report = now;
-      double done = 1.0 - rec.saturation;
+      // the saturation this process has dried so far, at the pace it has kept (a resumed run
+      // counts from where it resumed; late jumps cost more, so it is a lower bound)
+      const double done = start_saturation - rec.saturation;
       spdlog::info("step {} saturation {:.4f} drying time {:.4g} s, {} clusters, wall {:.1f} s, about {:.0f} s left",
                    rec.step, rec.saturation, rec.time_s, rec.n_clusters, now,
-                   done > 0 ? now * (1 - done) / done : 0.0);
+                   done > 0 ? now * rec.saturation / done : 0.0);
     }
   }
   restore_stop_signals();
