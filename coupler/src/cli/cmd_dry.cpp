@@ -198,6 +198,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   catch_stop_signals();
   double last_report = 0, worst_energy = 0;
   const double start_saturation = dry.saturation();  // below 1 in a resumed run
+  const std::int64_t start_step = rec.step;
   bool stop_file = false;
   while (!stop_signal() && !stop_file && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
     peak_clusters = std::max(peak_clusters, rec.n_clusters);
@@ -245,7 +246,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   spdlog::info("{}: {} jumps, drying time {:.4g} s, saturation {:.4f}, peak {} clusters, mass balance error {:.2e}, "
                "wall {:.2f} s ({:.0f} jumps/s)",
                j["stop_reason"].get<std::string>(), rec.step, dry.time(), dry.saturation(), peak_clusters,
-               j["mass_balance_error"].get<double>(), elapsed(), rec.step / std::max(elapsed(), 1e-9));
+               j["mass_balance_error"].get<double>(), elapsed(), (rec.step - start_step) / std::max(elapsed(), 1e-9));
   spdlog::info("drying curve: {}; summary: {}/summary.json{}", csv_path, a.out,
                a.snapshot_every > 0 ? fmt::format("; snapshots: {}/snapshots.h5", a.out) : "");
   return interrupted ? 128 + signal : 0;
