@@ -125,7 +125,8 @@ def main():
         for mode, r in runs.items():
             s = r["summary"]
             row = {"particles": n, "mode": mode, "pores": s["n_pores"], "jumps": s["n_jumps"],
-                   "wall_s": round(s["wall_time_s"], 1), "jumps_per_s": round(s["n_jumps"] / s["wall_time_s"], 1),
+                   "wall_s": round(s["wall_time_s"], 1), "cpu_s": round(s["cpu_time_s"], 1) if "cpu_time_s" in s else "",
+                   "jumps_per_s": round(s["n_jumps"] / s["wall_time_s"], 1),
                    "peak_memory_mib": round(s["peak_memory_mib"]),
                    "factor_nonzeros": s.get("vapour_solver", {}).get("factor_nonzeros", ""),
                    "threads": s.get("vapour_solver", {}).get("threads", ""),

@@ -339,3 +339,6 @@ def test_solver_threads_leave_the_run_bit_for_bit_and_the_summary_says_what_the_
         assert v["updates"] == s["n_jumps"]     # one row-add per emptied pore
         assert s["n_pores"] < v["factor_nonzeros"] < s["n_pores"] ** 2
         assert 0 < v["solve_s"] < s["wall_time_s"] and 0 < v["update_s"] < s["wall_time_s"]
+        # CPU time of the drying: the main thread and at most t - 1 helpers, so at most t
+        # times the wall time (5 % and 50 ms for the clocks' granularity)
+        assert 0 < s["cpu_time_s"] <= t * s["wall_time_s"] * 1.05 + 0.05

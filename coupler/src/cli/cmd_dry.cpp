@@ -105,8 +105,16 @@ class Snapshots {
   std::int64_t last_ = -1;
 };
 
+// user + system time of every thread of this process so far, s
+double cpu_seconds() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  auto s = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec); };
+  return s(usage.ru_utime) + s(usage.ru_stime);
+}
+
 nlohmann::json dry_summary(const Drying& dry, std::int64_t jumps, std::int64_t peak_clusters, double e0,
-                           double wall_s, const std::string& stop_reason) {
+                           double wall_s, double cpu_s, const std::string& stop_reason) {
   nlohmann::json j;
   j["total_drying_time_s"] = dry.time();
   j["n_pores"] = dry.n_pores();
@@ -119,6 +127,9 @@ nlohmann::json dry_summary(const Drying& dry, std::int64_t jumps, std::int64_t p
   j["peak_clusters"] = peak_clusters;
   j["free_surface_rate_kg_s"] = e0;
   j["wall_time_s"] = wall_s;
+  // next to the wall time: on a shared (virtual) machine the wall time also counts the
+  // time the cores were given to others, the CPU time does not
+  j["cpu_time_s"] = cpu_s;
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
   j["peak_memory_mib"] = usage.ru_maxrss / 1024.0;
@@ -141,6 +152,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   const OutputFolder folder(a.out, {a.dump, a.network, a.config});
   auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  const double cpu0 = cpu_seconds();
 
   const Scene sc = load_scene(a, cfg);
   Drying dry(sc.net, cfg.drying);
@@ -234,7 +246,8 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   csv.close();
   rename_file(csv_tmp, csv_path);
   snaps.finish(rec.step);
-  nlohmann::json j = dry_summary(dry, rec.step, peak_clusters, e0, elapsed(),
+  const double cpu_s = cpu_seconds() - cpu0;
+  nlohmann::json j = dry_summary(dry, rec.step, peak_clusters, e0, elapsed(), cpu_s,
                                  interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached");
   j["options"] = options;
   if (a.resume) j["resumed"] = true;
@@ -244,9 +257,10 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   io::write_json_atomic(a.out + "/summary.json", j);
   if (heat) spdlog::info("heat: energy balance closes to {:.2e} at every jump (the largest relative error)", worst_energy);
   spdlog::info("{}: {} jumps, drying time {:.4g} s, saturation {:.4f}, peak {} clusters, mass balance error {:.2e}, "
-               "wall {:.2f} s ({:.0f} jumps/s)",
+               "wall {:.2f} s ({:.0f} jumps/s), CPU {:.2f} s",
                j["stop_reason"].get<std::string>(), rec.step, dry.time(), dry.saturation(), peak_clusters,
-               j["mass_balance_error"].get<double>(), elapsed(), (rec.step - start_step) / std::max(elapsed(), 1e-9));
+               j["mass_balance_error"].get<double>(), elapsed(), (rec.step - start_step) / std::max(elapsed(), 1e-9),
+               cpu_s);
   spdlog::info("drying curve: {}; summary: {}/summary.json{}", csv_path, a.out,
                a.snapshot_every > 0 ? fmt::format("; snapshots: {}/snapshots.h5", a.out) : "");
   return interrupted ? 128 + signal : 0;
