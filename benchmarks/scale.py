@@ -35,6 +35,9 @@ MODES = {
     "exact": "",
     "local": '[solver]\nmode = "local"\n',
     "batched10": '[solver]\nmode = "batched"\njumps_per_solve = 10\n',
+    # the local mode's error grows about linearly with full_solve_every and falls with size
+    # (docs/benchmarks.md): a rarer full solve for large packings
+    "local40": '[solver]\nmode = "local"\nfull_solve_every = 40\n',
     "reference": '[solver]\nmode = "reference"\n',
 }
 
