@@ -216,7 +216,17 @@ def test_resume_from_a_checkpoint_equals_the_uninterrupted_run(tmp_path, solver)
     run(["dry", dump, "--out", tmp_path / "full", *common])
     run(["dry", dump, "--out", tmp_path / "part", "--max-jumps", 1000, "--checkpoint-every", 300, *common])
     assert (tmp_path / "part" / "checkpoint.h5").exists()
+    first = json.loads((tmp_path / "part" / "summary.json").read_text())
+    with h5py.File(tmp_path / "part" / "checkpoint.h5") as f:
+        wall_ck, cpu_ck = f.attrs["wall_time_total_s"], f.attrs["cpu_time_total_s"]
+    # the checkpoint is written just before the summary: its time is that run's, less the summary's writing
+    assert 0 < wall_ck <= first["wall_time_s"] and 0 < cpu_ck <= first["cpu_time_s"]
+    assert first["wall_time_total_s"] == first["wall_time_s"]
     run(["dry", dump, "--out", tmp_path / "part", "--resume", *common])
+    second = json.loads((tmp_path / "part" / "summary.json").read_text())
+    # the run in two parts reports the time of both (each part's own in wall_time_s)
+    assert second["wall_time_total_s"] == pytest.approx(wall_ck + second["wall_time_s"], rel=1e-12)
+    assert second["cpu_time_total_s"] == pytest.approx(cpu_ck + second["cpu_time_s"], rel=1e-12)
     a, b = rows(tmp_path / "part" / "drying.csv"), rows(tmp_path / "full" / "drying.csv")
     assert len(a) == len(b) > 1000
     assert [x["emptied_pore"] for x in a] == [x["emptied_pore"] for x in b]

@@ -139,6 +139,8 @@ CHECKPOINT_CASES = {
     "huge_step": (lambda f: f.attrs.__setitem__("step", 1e300), "attribute 'step' = 1e+300"),
     "options_not_json": (lambda f: f.attrs.__setitem__("options", "{not json"), "is not the JSON object"),
     "missing_time": (lambda f: f.attrs.__delitem__("time_s"), "attribute 'time_s' missing"),
+    "negative_wall_time": (lambda f: f.attrs.__setitem__("wall_time_total_s", -3.0),
+                           "attribute 'wall_time_total_s' = -3: must be >= 0"),
 }
 
 
@@ -197,7 +199,7 @@ def test_a_boundary_layer_grid_too_fine_is_refused_before_allocating(tmp_path):
 
 
 READER_CASES = {"changed_out_of_range", "nan_u", "gas_short", "negative_liquid", "negative_step", "huge_step",
-                "missing_time"}  # the others are refused when the state meets the network (Drying::restore)
+                "missing_time", "negative_wall_time"}  # the others are refused when the state meets the network (Drying::restore)
 
 
 def test_sanitized_reader_reads_every_damaged_checkpoint(stopped_run, tmp_path):

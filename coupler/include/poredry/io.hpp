@@ -92,6 +92,9 @@ struct DryingCheckpoint {
   double pore_volume_sum = 0;
   std::string options_json;
   DryingState state;
+  // wall and CPU time of the drying up to this checkpoint, over every run that led to it
+  // (a resumed run adds its own); 0: not recorded (a coupled run, or an older file)
+  double wall_time_total_s = 0, cpu_time_total_s = 0;
   // a coupled run: the last event done, the packing at its start, and the particles its
   // current network was built from (two-way: the last rebuild)
   std::int64_t event = -1, dem_step = -1, rebuilds = 0;

@@ -167,6 +167,8 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   for (double v : sc.net.pore_volume) volume_sum += v;
   JumpRecord rec;
   std::int64_t peak_clusters = dry.n_clusters();
+  // the runs before this one, resumed: their time up to the checkpoint (-1: not recorded)
+  double wall_before = 0, cpu_before = 0;
   if (!a.resume) {  // a checkpoint or states of an earlier run in this folder are not ours
     std::error_code ec;
     std::filesystem::remove(ckpt_path, ec);
@@ -187,6 +189,8 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
     check_same_options(ckpt_path, c.options_json, options);
     dry.restore(c.state);
     rec.step = c.step;
+    wall_before = c.wall_time_total_s > 0 ? c.wall_time_total_s : -1;
+    cpu_before = c.cpu_time_total_s;
     peak_clusters = c.peak_clusters;
     spdlog::info("resuming at jump {} (drying time {:.4g} s, saturation {:.4f}) from {}", c.step, dry.time(),
                  dry.saturation(), ckpt_path);
@@ -201,8 +205,12 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   csv.rename(csv_tmp);
   auto checkpoint = [&] {
     csv.flush();
-    io::write_checkpoint_h5(ckpt_path, {rec.step, peak_clusters, dry.n_pores(), volume_sum, options.dump(),
-                                        dry.state()});
+    io::DryingCheckpoint c{rec.step, peak_clusters, dry.n_pores(), volume_sum, options.dump(), dry.state()};
+    if (wall_before >= 0) {
+      c.wall_time_total_s = wall_before + elapsed();
+      c.cpu_time_total_s = cpu_before + cpu_seconds() - cpu0;
+    }
+    io::write_checkpoint_h5(ckpt_path, c);
   };
   Snapshots snaps(a, sc, dry);
   if (!a.resume && snaps.due(0)) snaps.take(0);
@@ -251,6 +259,12 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
                                  interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached");
   j["options"] = options;
   if (a.resume) j["resumed"] = true;
+  // a drying run in parts: the time of all of them together (up to the checkpoints resumed
+  // from; the time of a part after its last checkpoint, lost with it, is not counted)
+  if (wall_before >= 0) {
+    j["wall_time_total_s"] = wall_before + j["wall_time_s"].get<double>();
+    j["cpu_time_total_s"] = cpu_before + cpu_s;
+  }
   // the largest |heat in - latent heat out| / latent heat out over this run's solves
   if (heat) j["energy_balance_error_max"] = worst_energy;
   // on disk before anything is printed: a closed stdout (SIGPIPE) must not cost the summary

@@ -490,6 +490,10 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
     write_attr(file, "evaporated_compensation_kg", st.evaporated_compensation_kg);
     write_attr(file, "liquid_total_m3", st.liquid_total_m3);
     write_attr(file, "jumps_since_solve", st.jumps_since_solve);
+    if (c.wall_time_total_s > 0) {
+      write_attr(file, "wall_time_total_s", c.wall_time_total_s);
+      write_attr(file, "cpu_time_total_s", c.cpu_time_total_s);
+    }
     if (c.event >= 0) {
       write_attr(file, "event", c.event);
       write_attr(file, "dem_step", c.dem_step);
@@ -549,6 +553,10 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
   c.state.liquid_total_m3 = amount("liquid_total_m3");
   c.state.jumps_since_solve = count("jumps_since_solve");
   c.options_json = read_text_attr(file, path, "options", true);
+  if (H5Aexists(file, "wall_time_total_s") > 0) {
+    c.wall_time_total_s = amount("wall_time_total_s");
+    c.cpu_time_total_s = amount("cpu_time_total_s");
+  }
   // shapes and value ranges here; whether they fit the network is Drying::restore's check
   std::size_t rows = 0, nodes = 0;
   c.state.liquid_volume = rd.read<double>("pore.liquid_volume", 1, &rows);
