@@ -42,6 +42,13 @@ MODES = {
 }
 
 
+def drying_seconds(s):
+    """Wall and CPU time of a whole drying from its summary: a run resumed in parts gives
+    the totals over them (wall_time_total_s), a run in one part its own."""
+    return (s.get("wall_time_total_s", s["wall_time_s"]),
+            s.get("cpu_time_total_s", s.get("cpu_time_s")))
+
+
 def fit_exponent(sizes, times):
     """Least-squares slope of log(time) against log(size); None with fewer than two sizes."""
     if len(sizes) < 2:
@@ -123,13 +130,14 @@ def main():
             runs[mode] = poredry.load_run(out)
             if not prefix:
                 sizes.append(n)
-                times.append(runs[mode]["summary"]["wall_time_s"])
+                times.append(drying_seconds(runs[mode]["summary"])[0])
         ref = runs.get("exact")
         for mode, r in runs.items():
             s = r["summary"]
+            wall, cpu = drying_seconds(s)
             row = {"particles": n, "mode": mode, "pores": s["n_pores"], "jumps": s["n_jumps"],
-                   "wall_s": round(s["wall_time_s"], 1), "cpu_s": round(s["cpu_time_s"], 1) if "cpu_time_s" in s else "",
-                   "jumps_per_s": round(s["n_jumps"] / s["wall_time_s"], 1),
+                   "wall_s": round(wall, 1), "cpu_s": round(cpu, 1) if cpu is not None else "",
+                   "jumps_per_s": round(s["n_jumps"] / wall, 1),
                    "peak_memory_mib": round(s["peak_memory_mib"]),
                    "factor_nonzeros": s.get("vapour_solver", {}).get("factor_nonzeros", ""),
                    "threads": s.get("vapour_solver", {}).get("threads", ""),
