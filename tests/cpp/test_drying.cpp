@@ -164,6 +164,11 @@ TEST_P(MassBalance, LiquidPlusEvaporatedIsConserved) {
     prev_t = r.time_s;
     ASSERT_LE(r.saturation, prev_s);  // saturation never rises
     prev_s = r.saturation;
+    // the running total behind the saturation is the pores' own sum: both compensated, they
+    // agree to the last bit or two (1.1e-16 measured; a plain running sum drifts with the
+    // number of drains, 1.4e-9 after 546,628 jumps at 100,000 particles)
+    ASSERT_NEAR(r.saturation, d.liquid_mass() / d.options().liquid_density_kg_m3 / net.void_volume, 1e-15)
+        << "jump " << r.step;
   }
   // pores closed in by overlapping particles (all throats of zero area) never see gas
   std::int64_t enclosed = 0;

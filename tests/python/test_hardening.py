@@ -141,6 +141,9 @@ CHECKPOINT_CASES = {
     "missing_time": (lambda f: f.attrs.__delitem__("time_s"), "attribute 'time_s' missing"),
     "negative_wall_time": (lambda f: f.attrs.__setitem__("wall_time_total_s", -3.0),
                            "attribute 'wall_time_total_s' = -3: must be >= 0"),
+    # a total 1 % off is not round-off: it belongs to another state
+    "liquid_total_of_another_state": (lambda f: f.attrs.__setitem__("liquid_total_m3", f.attrs["liquid_total_m3"] * 1.01),
+                                      "but the pores hold"),
 }
 
 
@@ -152,6 +155,28 @@ def test_a_damaged_checkpoint_is_refused(stopped_run, tmp_path, case):
     p = run(["dry", "--network", stopped_run / "net.h5", "--out", out, "--resume", "--quiet"], check=False)
     assert fragment in error_line(p)
     assert (out / "drying.csv").read_bytes() == before  # the run's results are not lost
+
+
+def test_a_checkpoint_total_off_by_round_off_resumes_from_its_pores(stopped_run, tmp_path):
+    """Checkpoints of older builds hold a running liquid total that drifted from the pores' sum
+    (1.4e-9 of the pore space after 546,628 jumps at 100,000 particles, which their resume
+    refused). Such a total resumes, and the saturation is taken from the pores, not from it."""
+    with h5py.File(stopped_run / "run" / "checkpoint.h5") as f:
+        pores = float(np.sum(f["pore.liquid_volume"][()]))
+    with h5py.File(stopped_run / "net.h5") as f:
+        void = float(np.sum(f["pore.volume"][()]))
+    out = damaged(stopped_run, tmp_path, lambda f: f.attrs.__setitem__("liquid_total_m3", pores + 3e-9 * void))
+    run(["dry", "--network", stopped_run / "net.h5", "--out", out, "--resume", "--max-jumps", 301, "--checkpoint-every", 1,
+         "--quiet"])
+    last = (out / "drying.csv").read_text().splitlines()[-1].split(",")
+    header = (out / "drying.csv").read_text().splitlines()[0].split(",")
+    s301 = float(last[header.index("saturation")])
+    with h5py.File(out / "checkpoint.h5") as f:  # written at jump 301
+        assert f.attrs["step"] == 301
+        after = float(np.sum(f["pore.liquid_volume"][()]))
+        assert f.attrs["liquid_total_m3"] == pytest.approx(after, rel=1e-14, abs=1e-14 * void)
+    # from the drifted total the saturation would be 3e-9 higher; the pores' sum to round-off
+    assert s301 == pytest.approx(after / void, rel=0, abs=1e-15)
 
 
 def test_resume_refuses_another_network(stopped_run, tmp_path):

@@ -288,7 +288,10 @@ class Drying {
   std::vector<double> liquid_;
   double time_ = 0, initial_mass_ = 0;
   NeumaierSum evaporated_;  // kg: millions of small terms
-  double liquid_total_ = 0;  // m^3, kept up to date (saturation every jump without a sum)
+  // m^3, kept up to date (saturation every jump without a sum). Compensated: a 100,000-particle
+  // drying subtracts ~1e10 partial drains from it, and a plain double drifted by 1.4e-9 of the
+  // pore space from the pores' own sum
+  NeumaierSum liquid_total_;
   std::int64_t n_bl_ = 0;
   std::string stop_reason_;
   double wet_u(double p_liquid) const;

@@ -546,7 +546,8 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
     m.touched_mark.assign(np, 0);
   }
   rebuild_clusters();
-  for (double v : liquid_) liquid_total_ += v;
+  liquid_total_ = {};
+  for (double v : liquid_) liquid_total_.add(v);
   make_solver();
 }
 
@@ -651,7 +652,7 @@ void Drying::rebuild_clusters() {
 
 DryingState Drying::state() const {
   const Impl& m = *impl_;
-  return {time_, evaporated_.sum, evaporated_.compensation, liquid_total_, m.jumps_since_solve, liquid_, m.u, m.gas, m.changed};
+  return {time_, evaporated_.sum, evaporated_.compensation, liquid_total_.value(), m.jumps_since_solve, liquid_, m.u, m.gas, m.changed};
 }
 
 void Drying::restore(const DryingState& st) {
@@ -665,9 +666,9 @@ void Drying::restore(const DryingState& st) {
       throw Error(fmt::format("checkpoint: pore {} holds {} m^3 of liquid, its volume is {} m^3 (another network?)", p,
                               st.liquid_volume[p], net_.pore_volume[p]));
   // a damaged or edited checkpoint must fail here, not index outside the network later
-  double total = 0;
+  NeumaierSum total;
   for (std::int64_t p = 0; p < m.np; ++p) {
-    total += st.liquid_volume[p];
+    total.add(st.liquid_volume[p]);
     if (st.gas[p] > 1 || (st.gas[p] == 1 && st.liquid_volume[p] > 0))
       throw Error(fmt::format("checkpoint: pore {} is marked gas but holds {} m^3 of liquid", p, st.liquid_volume[p]));
   }
@@ -678,8 +679,12 @@ void Drying::restore(const DryingState& st) {
   for (auto k : st.changed)
     if (k < 0 || static_cast<std::size_t>(k) >= st.u.size())
       throw Error(fmt::format("checkpoint: local.changed names node {}, the vapour graph has {}", k, st.u.size()));
-  if (!(std::abs(st.liquid_total_m3 - total) <= 1e-9 * net_.void_volume))
-    throw Error(fmt::format("checkpoint: liquid_total_m3 = {} but the pores hold {} m^3", st.liquid_total_m3, total));
+  // the pores are the state and the total follows from them. The tolerance lets through what
+  // older checkpoints hold, written from an uncompensated running total (1.4e-9 of the pore
+  // space off after 546,628 jumps at 100,000 particles), and still stops a total of another state
+  if (!(std::abs(st.liquid_total_m3 - total.value()) <= 1e-6 * net_.void_volume))
+    throw Error(fmt::format("checkpoint: liquid_total_m3 = {} but the pores hold {} m^3", st.liquid_total_m3,
+                            total.value()));
   if (!(st.time_s >= 0 && std::isfinite(st.time_s) && st.evaporated_kg >= 0 && std::isfinite(st.evaporated_kg) &&
         std::isfinite(st.evaporated_compensation_kg)))
     throw Error(fmt::format("checkpoint: time {} s, evaporated {} kg: must be finite and >= 0", st.time_s,
@@ -689,7 +694,7 @@ void Drying::restore(const DryingState& st) {
   m.gas = st.gas;
   time_ = st.time_s;
   evaporated_ = {st.evaporated_kg, st.evaporated_compensation_kg};
-  liquid_total_ = st.liquid_total_m3;
+  liquid_total_ = total;
   m.jumps_since_solve = st.jumps_since_solve;
   m.changed = st.changed;
   stop_reason_.clear();
@@ -699,7 +704,7 @@ void Drying::restore(const DryingState& st) {
 }
 
 double Drying::saturation() const {
-  return net_.void_volume > 0 ? std::max(0.0, liquid_total_) / net_.void_volume : 0.0;
+  return net_.void_volume > 0 ? std::max(0.0, liquid_total_.value()) / net_.void_volume : 0.0;
 }
 
 double Drying::liquid_mass() const {
@@ -1142,7 +1147,7 @@ bool Drying::step(JumpRecord& rec) {
     double tc = rho * liquid_[e] / r;
     double dv = tc <= dt * (1 + 1e-12) ? liquid_[e] : r * dt / rho;
     evaporated_.add(rho * dv);
-    liquid_total_ -= dv;
+    liquid_total_.add(-dv);
     if (dv == liquid_[e]) {
       liquid_[e] = 0.0;
       emptied.push_back(e);
@@ -1154,7 +1159,7 @@ bool Drying::step(JumpRecord& rec) {
   time_ += dt;
   std::sort(emptied.begin(), emptied.end());
   for (std::int64_t p : emptied) m.empty_pore(p, opt_.mode == SolverMode::local);
-  if (liquid_total_ < 0) liquid_total_ = 0;  // round-off at the very end
+  if (liquid_total_.value() < 0) liquid_total_ = {};  // round-off at the very end
   ++m.jumps_since_solve;
   rec.step += 1;
   rec.time_s = time_;
