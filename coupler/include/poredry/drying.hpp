@@ -286,7 +286,7 @@ class Drying {
   DryingOptions opt_;
   std::unique_ptr<Impl> impl_;
   std::vector<double> liquid_;
-  double time_ = 0, initial_mass_ = 0;
+  double time_ = 0, initial_mass_ = 0, pore_space_m3_ = 0;
   NeumaierSum evaporated_;  // kg: millions of small terms
   // m^3, kept up to date (saturation every jump without a sum). Compensated: a 100,000-particle
   // drying subtracts ~1e10 partial drains from it, and a plain double drifted by 1.4e-9 of the

@@ -534,6 +534,9 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   // ---- initial state: saturated, every pore wet ------------------------------------------
   liquid_ = net.pore_volume;
   for (double v : liquid_) initial_mass_ += v * opt_.liquid_density_kg_m3;
+  NeumaierSum space;  // summed as the liquid is: a wet packing is at saturation 1 to the bit
+  for (double v : net.pore_volume) space.add(v);
+  pore_space_m3_ = space.value();
   m.gas.assign(n, 0);
   for (std::int64_t i = np; i < n; ++i) m.gas[i] = 1;
   m.u.assign(n, m.u_star);
@@ -704,7 +707,7 @@ void Drying::restore(const DryingState& st) {
 }
 
 double Drying::saturation() const {
-  return net_.void_volume > 0 ? std::max(0.0, liquid_total_.value()) / net_.void_volume : 0.0;
+  return pore_space_m3_ > 0 ? std::max(0.0, liquid_total_.value()) / pore_space_m3_ : 0.0;
 }
 
 double Drying::liquid_mass() const {
