@@ -219,6 +219,9 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   double last_report = 0, worst_energy = 0;
   const double start_saturation = dry.saturation();  // below 1 in a resumed run
   const std::int64_t start_step = rec.step;
+  // the pace counts from here: reading, building and factorising come before (about 200 s
+  // of a resumed 100,000-particle run, which made its first estimates 25 times too long)
+  const double loop_start = elapsed();
   bool stop_file = false;
   while (!stop_signal() && !stop_file && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
     peak_clusters = std::max(peak_clusters, rec.n_clusters);
@@ -244,7 +247,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
       const double done = start_saturation - rec.saturation;
       spdlog::info("step {} saturation {:.4f} drying time {:.4g} s, {} clusters, wall {:.1f} s, about {:.0f} s left",
                    rec.step, rec.saturation, rec.time_s, rec.n_clusters, now,
-                   done > 0 ? now * rec.saturation / done : 0.0);
+                   done > 0 ? (now - loop_start) * rec.saturation / done : 0.0);
     }
   }
   restore_stop_signals();
