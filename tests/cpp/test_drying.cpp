@@ -13,6 +13,7 @@
 #include "poredry/drying.hpp"
 #include "poredry/error.hpp"
 #include "poredry/network.hpp"
+#include "poredry/numerics.hpp"
 #include "poredry/particles.hpp"
 // the vapour solvers are internal to the drying stage: their own test reaches in
 #include "../../coupler/src/drying/vapour_solver.hpp"
@@ -27,6 +28,14 @@ std::vector<JumpRecord> dry_all(Drying& d) {
   JumpRecord r;
   while (d.step(r)) out.push_back(r);
   return out;
+}
+
+// the pores' volumes summed as the drying sums its liquid (net.void_volume comes from the
+// cells' geometry and differs in the last bits: 1.1e-15 relative on mono500)
+double pore_space(const Network& net) {
+  NeumaierSum s;
+  for (double v : net.pore_volume) s.add(v);
+  return s.value();
 }
 
 double duration_factor(const DryingOptions& o) {
@@ -167,7 +176,7 @@ TEST_P(MassBalance, LiquidPlusEvaporatedIsConserved) {
     // the running total behind the saturation is the pores' own sum: both compensated, they
     // agree to the last bit or two (1.1e-16 measured; a plain running sum drifts with the
     // number of drains, 1.4e-9 after 546,628 jumps at 100,000 particles)
-    ASSERT_NEAR(r.saturation, d.liquid_mass() / d.options().liquid_density_kg_m3 / net.void_volume, 1e-15)
+    ASSERT_NEAR(r.saturation, d.liquid_mass() / d.options().liquid_density_kg_m3 / pore_space(net), 1e-15)
         << "jump " << r.step;
   }
   // pores closed in by overlapping particles (all throats of zero area) never see gas
