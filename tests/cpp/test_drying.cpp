@@ -6,6 +6,7 @@
 #include <limits>
 #include <map>
 #include <random>
+#include <set>
 
 #include <gtest/gtest.h>
 
@@ -330,6 +331,63 @@ TEST(Drying, CarriedRatesEqualRatesSummedAfresh) {
       ASSERT_NEAR(ra[j].evaporation_rate_kg_s / rb[j].evaporation_rate_kg_s, 1.0, 1e-12) << "jump " << j;
     }
     EXPECT_EQ(a.stop_reason(), b.stop_reason());
+    EXPECT_LT(std::abs(a.mass_balance_error()), 1e-12);
+  }
+}
+
+TEST(Drying, LazyDrainsEqualDrainsAtEveryJump) {
+  // Lazy draining keeps each cluster's emptying time in a heap and writes a drain into its
+  // pore only when it ends or is read; the eager pass drains every cluster at every jump.
+  // The same drying to round-off: the same pores at the same times (1e-12, as above), the
+  // same rates and cluster counts, and at every jump the saturation is the pores' own sum
+  // with the drains so far taken out (1e-15: a few round-offs of a saturation of order 1). The
+  // pores' liquid agrees to 1e-10 of their volume: the eager pass takes a drain out in as
+  // many rounded pieces as it lasts jumps, the lazy one at once (measured: 2.1e-12 at most).
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  std::vector<DryingOptions> cases(3);
+  cases[0].mode = SolverMode::local;
+  cases[1].mode = SolverMode::local;
+  cases[1].full_solve_every = 50;
+  cases[1].local_hops = 1;
+  cases[2].mode = SolverMode::batched;
+  cases[2].jumps_per_solve = 10;
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    SCOPED_TRACE(k);
+    DryingOptions eager = cases[k];
+    eager.lazy_draining = false;
+    Drying a(net, cases[k]), b(net, eager), unread(net, cases[k]);
+    const double rho = cases[k].liquid_density_kg_m3;
+    JumpRecord ra, rb, ru;
+    std::int64_t jumps = 0;
+    double worst = 0;  // the liquid's largest difference, relative to its pore's volume
+    while (a.step(ra)) {
+      ASSERT_TRUE(b.step(rb)) << "jump " << jumps;
+      ASSERT_EQ(ra.emptied_pore, rb.emptied_pore) << "jump " << jumps;
+      ASSERT_EQ(ra.n_emptied, rb.n_emptied) << "jump " << jumps;
+      ASSERT_NEAR(ra.time_s / rb.time_s, 1.0, 1e-12) << "jump " << jumps;
+      ASSERT_NEAR(ra.evaporation_rate_kg_s / rb.evaporation_rate_kg_s, 1.0, 1e-12) << "jump " << jumps;
+      ASSERT_EQ(ra.n_clusters, rb.n_clusters) << "jump " << jumps;
+      // a run whose liquid is never read dries to the bit as this one
+      ASSERT_TRUE(unread.step(ru));
+      ASSERT_EQ(ra.time_s, ru.time_s) << "jump " << jumps;
+      ASSERT_EQ(ra.saturation, ru.saturation) << "jump " << jumps;
+      if (jumps % 7 == 0) {  // the liquid as read: the drains so far taken out of a copy
+        std::set<std::int64_t> labels;
+        for (std::int64_t l : a.cluster_labels())
+          if (l >= 0) labels.insert(l);
+        ASSERT_EQ(ra.n_clusters, static_cast<std::int64_t>(labels.size())) << "jump " << jumps;
+        ASSERT_NEAR(ra.saturation, a.liquid_mass() / rho / pore_space(net), 1e-15) << "jump " << jumps;
+        for (std::size_t p = 0; p < net.pore_volume.size(); ++p)
+          worst = std::max(worst, std::abs(a.liquid_volume()[p] - b.liquid_volume()[p]) / net.pore_volume[p]);
+      }
+      ++jumps;
+    }
+    EXPECT_FALSE(b.step(rb));
+    EXPECT_EQ(a.stop_reason(), b.stop_reason());
+    EXPECT_GT(jumps, 1000);
+    EXPECT_LT(worst, 1e-10);
+    std::printf("lazy draining, case %zu: liquid differs by %.2g of a pore's volume at most\n", k, worst);
     EXPECT_LT(std::abs(a.mass_balance_error()), 1e-12);
   }
 }

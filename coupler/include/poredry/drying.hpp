@@ -75,6 +75,10 @@ struct DryingOptions {
   // and only the pores the last jump touched are summed again. Not a config key (the two
   // agree to round-off); false sums every rate afresh at every jump, for the tests.
   bool incremental_rates = true;
+  // with incremental rates and no viscosity, a cluster's entry pore empties at a time known
+  // when its drain starts: a heap of those times, not a pass over every live cluster at
+  // every jump. Not a config key either (the same drying to round-off); false, for the tests.
+  bool lazy_draining = true;
   // threads of the row-add solver's backward solve (0: every core of the machine); the
   // result does not depend on it
   int solver_threads = 0;
@@ -255,7 +259,7 @@ class Drying {
   std::int64_t n_clusters() const;
   std::int64_t n_pores() const { return static_cast<std::int64_t>(net_.n_pores()); }
   std::int64_t n_boundary_nodes() const { return n_bl_; }
-  const std::vector<double>& liquid_volume() const { return liquid_; }
+  const std::vector<double>& liquid_volume() const;  // per pore, m^3
   // heat: the temperature of every pore in the current state, K (empty with heat off)
   std::vector<double> pore_temperatures() const;
   // heat: (heat in from the air - latent heat out) / latent heat out of the last solve
@@ -285,7 +289,8 @@ class Drying {
   const Network& net_;
   DryingOptions opt_;
   std::unique_ptr<Impl> impl_;
-  std::vector<double> liquid_;
+  std::vector<double> liquid_;  // per pore, m^3; with lazy draining, at each drain's start
+  mutable std::vector<double> liquid_now_;  // lazy draining: liquid_volume()'s copy
   double time_ = 0, initial_mass_ = 0, pore_space_m3_ = 0;
   NeumaierSum evaporated_;  // kg: millions of small terms
   // m^3, kept up to date (saturation every jump without a sum). Compensated: a 100,000-particle
@@ -299,6 +304,13 @@ class Drying {
   void rebuild_clusters();
   void make_solver();
   void seal_gas_pockets();  // restore: gas pores no vapour path reaches
+  // the step's drainage: a pass over every cluster, or the lazy drains (DryingOptions::lazy_draining)
+  bool drain_every_cluster(double& total_rate, std::vector<std::int64_t>& emptied);
+  bool drain_lazily(double& total_rate, std::vector<std::int64_t>& emptied);
+  void redrain_clusters();
+  void start_draining(std::int64_t c);
+  void stop_draining(std::int64_t c);
+  void settle(std::int64_t c);
   // u of every interface pore at its meniscus' Kelvin value; pc: scratch for the clusters'
   // capillary pressures
   void kelvin_values(std::vector<double>& u, std::vector<double>& pc) const;

@@ -105,6 +105,7 @@ struct Drying::Impl {
     if (pe < threshold[p]) {
       threshold[p] = pe;
       clusters[label[p]].heap.emplace(pe, p);
+      mark_redrain(label[p]);  // a cluster that drains nothing yet may get an entry pore
     }
   }
 
@@ -200,6 +201,9 @@ struct Drying::Impl {
       if (std::isfinite(threshold[q])) cl.heap.emplace(threshold[q], q);
     }
     clusters[c].size -= cl.size;
+    ++live_clusters;
+    mark_redrain(c);
+    mark_redrain(nc);
     if (incremental) {  // the part takes its pores' fluxes along
       double moved = 0;
       std::int64_t count = 0;
@@ -225,8 +229,9 @@ struct Drying::Impl {
     }
     clusters[c].size -= 1;
     if (clusters[c].partial == p) clusters[c].partial = -1;
+    mark_redrain(c);
     if (seeds.empty()) {
-      if (clusters[c].size == 0) clusters[c] = Cluster{};
+      if (clusters[c].size == 0) clusters[c] = Cluster{}, --live_clusters;
       return;
     }
     if (seeds.size() == 1) return;
@@ -274,6 +279,44 @@ struct Drying::Impl {
   std::vector<std::int64_t> touched;
   std::vector<std::uint8_t> touched_mark;
   std::vector<std::int64_t> positive;  // per cluster id: its interface pores with a flux > 0
+  // Lazy draining (incremental rates, inviscid). A cluster drains its entry pore at one rate
+  // until that rate or its entry pore changes, so the time its entry pore empties is known
+  // when it starts. A heap of those times gives the next jump without visiting every live
+  // cluster at every jump (27,000 of them late at 100,000 particles: 15 % of a jump); only the
+  // clusters a jump touched are drained anew, and the volume a drain took is written into
+  // its pore when the drain ends (liquid_volume() takes it out of a copy).
+  bool lazy = false;
+  std::int64_t live_clusters = 0;  // clusters with pores (n_clusters() at every jump, O(1))
+  struct EntryDrain {
+    std::int64_t pore = -1;  // the entry pore it drains (-1: none)
+    double rate = 0;         // kg/s
+    double since = 0;        // s: the pore holds its liquid_ volume at this time
+    std::int64_t stamp = 0;  // heap entries of an older stamp are stale
+  };
+  std::vector<EntryDrain> entry_drain;  // per cluster id
+  struct Emptying {
+    // the time the pore empties, as the exact sum t_hi + t_lo of the start time and the
+    // draining time: late in a drying t is ~1e4 s and one ulp of it (1e-12 s) is more than
+    // the 1e-12 relative tie window of a short jump
+    double t_hi, t_lo;
+    std::int64_t cluster, stamp;
+    bool operator>(const Emptying& o) const {
+      return std::tie(t_hi, t_lo, cluster) > std::tie(o.t_hi, o.t_lo, o.cluster);
+    }
+  };
+  std::priority_queue<Emptying, std::vector<Emptying>, std::greater<>> emptying;
+  NeumaierSum draining_rate;  // kg/s, the sum of the drains' rates
+  bool redrain_all = true;    // the rates were swept: every cluster drains anew
+  std::vector<std::int64_t> redrain;  // clusters whose rate, entry pore or life changed
+  std::vector<std::uint8_t> redrain_mark;
+  void mark_redrain(std::int64_t c) {
+    if (!lazy) return;
+    if (static_cast<std::size_t>(c) >= redrain_mark.size()) redrain_mark.resize(clusters.size() + 1024, 0);
+    if (!redrain_mark[c]) {
+      redrain_mark[c] = 1;
+      redrain.push_back(c);
+    }
+  }
   void touch(std::int64_t p) {
     if (incremental && !touched_mark[p]) {
       touched_mark[p] = 1;
@@ -548,6 +591,7 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
     if (m.pore_rate.empty()) m.pore_rate.assign(np, 0.0);
     m.touched_mark.assign(np, 0);
   }
+  m.lazy = m.incremental && opt_.lazy_draining && !opt_.viscosity;
   rebuild_clusters();
   liquid_total_ = {};
   for (double v : liquid_) liquid_total_.add(v);
@@ -613,6 +657,12 @@ void Drying::rebuild_clusters() {
   for (std::int64_t q : m.touched) m.touched_mark[q] = 0;
   m.touched.clear();
   m.rates_due = true;
+  m.entry_drain.clear();
+  m.emptying = {};
+  m.draining_rate = {};
+  for (std::int64_t c : m.redrain) m.redrain_mark[c] = 0;
+  m.redrain.clear();
+  m.redrain_all = true;
   m.label.assign(np, -1);
   m.mark_.assign(np, -1);
   m.threshold.assign(np, kInf);
@@ -644,6 +694,7 @@ void Drying::rebuild_clusters() {
       if (m.gas[m.tadj[e]]) m.lower_threshold(p, m.tpe[e]);
   }
   for (std::size_t c = 0; c < m.clusters.size(); ++c) m.alive.push_back(static_cast<std::int64_t>(c));
+  m.live_clusters = static_cast<std::int64_t>(m.clusters.size());
   m.in_interface.assign(np, 0);
   for (std::int64_t p = 0; p < np; ++p) {
     if (m.label[p] < 0) continue;
@@ -655,7 +706,8 @@ void Drying::rebuild_clusters() {
 
 DryingState Drying::state() const {
   const Impl& m = *impl_;
-  return {time_, evaporated_.sum, evaporated_.compensation, liquid_total_.value(), m.jumps_since_solve, liquid_, m.u, m.gas, m.changed};
+  return {time_, evaporated_.sum, evaporated_.compensation, liquid_total_.value(), m.jumps_since_solve,
+          liquid_volume(), m.u, m.gas, m.changed};
 }
 
 void Drying::restore(const DryingState& st) {
@@ -713,15 +765,11 @@ double Drying::saturation() const {
 double Drying::liquid_mass() const {
   // summed afresh: the mass balance compares it with the evaporated mass
   NeumaierSum l;
-  for (double v : liquid_) l.add(v);
+  for (double v : liquid_volume()) l.add(v);
   return l.value() * opt_.liquid_density_kg_m3;
 }
 
-std::int64_t Drying::n_clusters() const {
-  std::int64_t k = 0;
-  for (auto c : impl_->alive) k += impl_->clusters[c].alive && impl_->clusters[c].size > 0;
-  return k;
-}
+std::int64_t Drying::n_clusters() const { return impl_->live_clusters; }
 
 bool Drying::done() const { return !stop_reason_.empty(); }
 
@@ -744,8 +792,9 @@ std::vector<double> Drying::liquid_pressures() const {
 
 std::vector<double> Drying::pore_pressures() const {
   std::vector<double> p = liquid_pressures();
+  const std::vector<double>& liquid = liquid_volume();
   for (std::size_t i = 0; i < p.size(); ++i) {
-    double s = net_.pore_volume[i] > 0 ? liquid_[i] / net_.pore_volume[i] : 1.0;
+    double s = net_.pore_volume[i] > 0 ? liquid[i] / net_.pore_volume[i] : 1.0;
     p[i] *= s < 1.0 ? s : 1.0;
   }
   return p;
@@ -859,10 +908,12 @@ void Drying::update_vapour_field() {
 // gas (DESIGN.md section 4, Eq. 2). The live-cluster and interface lists are compacted as
 // pores empty and clusters die.
 void Drying::Impl::cluster_rates() {
-  std::size_t keep = 0;
-  for (std::int64_t c : alive)
-    if (clusters[c].alive && clusters[c].size > 0) alive[keep++] = c;
-  alive.resize(keep);
+  if (!lazy || rates_due) {  // lazy draining visits the live clusters only after a sweep
+    std::size_t keep = 0;
+    for (std::int64_t c : alive)
+      if (clusters[c].alive && clusters[c].size > 0) alive[keep++] = c;
+    alive.resize(keep);
+  }
   if (rate.size() < clusters.size()) rate.resize(clusters.size(), 0.0);
   if (!incremental || rates_due) {
     sweep_rates();
@@ -877,9 +928,11 @@ void Drying::Impl::cluster_rates() {
     rate[c] += f - pore_rate[q];
     positive[c] += (f > 0) - (pore_rate[q] > 0);
     pore_rate[q] = f;
+    mark_redrain(c);
   }
   touched.clear();
-  for (std::int64_t c : alive)
+  // a count changes only where a rate does: with lazy draining those clusters are marked
+  for (std::int64_t c : lazy ? redrain : alive)
     if (positive[c] == 0) rate[c] = 0.0;
 }
 
@@ -918,6 +971,7 @@ void Drying::Impl::sweep_rates() {
   touched.clear();
   rates_due = false;
   rates_swept = true;
+  redrain_all = true;
 }
 
 // Viscous drainage (DESIGN.md section 9). The liquid cluster c evaporates flows through
@@ -1092,7 +1146,6 @@ void Drying::Impl::empty_pore(std::int64_t p, bool track_changes) {
 bool Drying::step(JumpRecord& rec) {
   if (done()) return false;
   Impl& m = *impl_;
-  const double rho = opt_.liquid_density_kg_m3;
   update_vapour_field();
   m.cluster_rates();
   // heat: the evaporating menisci's temperatures during this step
@@ -1103,8 +1156,33 @@ bool Drying::step(JumpRecord& rec) {
     for (std::int64_t p : m.interface_list) sum += m.T[p], menisci_min = std::min(menisci_min, m.T[p]);
     menisci_mean = sum / static_cast<double>(m.interface_list.size());
   }
-  // each evaporating cluster drains through its entry pore; the first to empty sets dt
-  // (with viscosity, through every receding meniscus at its share of the rate)
+  std::vector<std::int64_t> emptied;
+  double total_rate = 0;
+  if (!(m.lazy ? drain_lazily(total_rate, emptied) : drain_every_cluster(total_rate, emptied))) return false;
+  std::sort(emptied.begin(), emptied.end());
+  for (std::int64_t p : emptied) m.empty_pore(p, opt_.mode == SolverMode::local);
+  if (liquid_total_.value() < 0) liquid_total_ = {};  // round-off at the very end
+  ++m.jumps_since_solve;
+  rec.step += 1;
+  rec.time_s = time_;
+  rec.saturation = saturation();
+  rec.evaporation_rate_kg_s = total_rate;
+  rec.n_clusters = n_clusters();
+  rec.emptied_pore = emptied.front();
+  rec.n_emptied = static_cast<std::int64_t>(emptied.size());
+  if (opt_.heat) {
+    rec.meniscus_temperature_mean_K = menisci_mean;
+    rec.meniscus_temperature_min_K = menisci_min;
+  }
+  return true;
+}
+
+// Every evaporating cluster drains through its entry pore; the first to empty sets dt (with
+// viscosity, through every receding meniscus at its share of the rate). False: nothing
+// drains (stop_reason_ says why).
+bool Drying::drain_every_cluster(double& total_rate, std::vector<std::int64_t>& emptied) {
+  Impl& m = *impl_;
+  const double rho = opt_.liquid_density_kg_m3;
   double dt = kInf;
   struct Draining {
     std::int64_t cluster, pore;
@@ -1142,8 +1220,6 @@ bool Drying::step(JumpRecord& rec) {
                            : "dry: every pore is empty";
     return false;
   }
-  std::vector<std::int64_t> emptied;
-  double total_rate = 0;
   for (std::size_t k = 0; k < active.size(); ++k)
     if (k == 0 || active[k].cluster != active[k - 1].cluster) total_rate += m.rate[active[k].cluster];
   for (auto [c, e, r] : active) {
@@ -1160,21 +1236,130 @@ bool Drying::step(JumpRecord& rec) {
     }
   }
   time_ += dt;
-  std::sort(emptied.begin(), emptied.end());
-  for (std::int64_t p : emptied) m.empty_pore(p, opt_.mode == SolverMode::local);
-  if (liquid_total_.value() < 0) liquid_total_ = {};  // round-off at the very end
-  ++m.jumps_since_solve;
-  rec.step += 1;
-  rec.time_s = time_;
-  rec.saturation = saturation();
-  rec.evaporation_rate_kg_s = total_rate;
-  rec.n_clusters = n_clusters();
-  rec.emptied_pore = emptied.front();
-  rec.n_emptied = static_cast<std::int64_t>(emptied.size());
-  if (opt_.heat) {
-    rec.meniscus_temperature_mean_K = menisci_mean;
-    rec.meniscus_temperature_min_K = menisci_min;
+  return true;
+}
+
+// Cluster c's drain written into its pore up to now.
+void Drying::settle(std::int64_t c) {
+  if (static_cast<std::size_t>(c) >= impl_->entry_drain.size()) return;  // split off since: drains nothing yet
+  Impl::EntryDrain& d = impl_->entry_drain[c];
+  if (d.pore < 0) return;
+  liquid_[d.pore] = std::max(0.0, liquid_[d.pore] - d.rate * (time_ - d.since) / opt_.liquid_density_kg_m3);
+  d.since = time_;
+}
+
+// The liquid as it is now. With lazy draining the drains' volumes so far come out of a copy:
+// reading leaves the run's own arithmetic as it was, so a run with snapshots dries as without.
+const std::vector<double>& Drying::liquid_volume() const {
+  const Impl& m = *impl_;
+  if (!m.lazy) return liquid_;
+  liquid_now_ = liquid_;
+  const double rho = opt_.liquid_density_kg_m3;
+  for (const auto* list : {&m.alive, &m.redrain})
+    for (std::int64_t c : *list) {
+      if (static_cast<std::size_t>(c) >= m.entry_drain.size()) continue;  // split off since: drains nothing yet
+      const Impl::EntryDrain& d = m.entry_drain[c];
+      if (d.pore >= 0) liquid_now_[d.pore] = std::max(0.0, liquid_[d.pore] - d.rate * (time_ - d.since) / rho);
+    }
+  return liquid_now_;
+}
+
+void Drying::stop_draining(std::int64_t c) {
+  Impl& m = *impl_;
+  settle(c);
+  Impl::EntryDrain& d = m.entry_drain[c];
+  if (d.pore < 0) return;
+  m.draining_rate.add(-d.rate);
+  d.pore = -1;
+  d.rate = 0;
+  ++d.stamp;
+}
+
+// Cluster c starts to drain its entry pore now, at its rate, if it has both.
+void Drying::start_draining(std::int64_t c) {
+  Impl& m = *impl_;
+  if (!m.clusters[c].alive || m.clusters[c].size == 0) return;
+  const std::int64_t e = m.entry_pore(c);
+  if (e < 0 || !(m.rate[c] > 0)) return;
+  m.clusters[c].partial = e;  // its entry pore until it is empty
+  Impl::EntryDrain& d = m.entry_drain[c];
+  d = {e, m.rate[c], time_, d.stamp + 1};
+  m.draining_rate.add(d.rate);
+  const double t = opt_.liquid_density_kg_m3 * liquid_[e] / d.rate;
+  const double hi = time_ + t, z = hi - time_;  // Knuth's two-sum: hi + lo = time_ + t exactly
+  const double lo = (time_ - (hi - z)) + (t - z);
+  m.emptying.push({hi, lo, c, d.stamp});
+}
+
+// The clusters marked since the last jump drain anew (all of them after a sweep of the rates).
+void Drying::redrain_clusters() {
+  Impl& m = *impl_;
+  if (m.entry_drain.size() < m.clusters.size()) m.entry_drain.resize(m.clusters.size());
+  for (std::int64_t c : m.redrain) stop_draining(c);
+  if (m.redrain_all) {
+    for (std::int64_t c : m.alive) stop_draining(c);
+    m.emptying = {};
+    m.draining_rate = {};  // afresh, not carried through millions of changes
+    for (std::int64_t c : m.alive) start_draining(c);
+    m.redrain_all = false;
+  } else {
+    for (std::int64_t c : m.redrain) start_draining(c);
   }
+  for (std::int64_t c : m.redrain) m.redrain_mark[c] = 0;
+  m.redrain.clear();
+}
+
+// Lazy draining: the next pore to empty is the heap's first (with any that empty within 1e-12
+// of its time); the others drain on, to be settled when their drain ends.
+bool Drying::drain_lazily(double& total_rate, std::vector<std::int64_t>& emptied) {
+  Impl& m = *impl_;
+  const double rho = opt_.liquid_density_kg_m3;
+  auto first_valid = [&]() -> const Impl::Emptying* {
+    while (!m.emptying.empty()) {
+      const Impl::Emptying& t = m.emptying.top();
+      if (t.stamp == m.entry_drain[t.cluster].stamp && m.entry_drain[t.cluster].pore >= 0) return &t;
+      m.emptying.pop();
+    }
+    return nullptr;
+  };
+  redrain_clusters();
+  if (!first_valid() && !m.rates_swept) {  // the end of the drying is decided on swept rates
+    m.sweep_rates();
+    redrain_clusters();
+  }
+  const Impl::Emptying* first = first_valid();
+  if (!first) {
+    std::int64_t waiting = 0;
+    for (std::int64_t c : m.alive) waiting += m.clusters[c].alive && m.clusters[c].size > 0;
+    stop_reason_ = waiting ? fmt::format("{} liquid cluster(s) left, none evaporating (no gas access or zero rate)", waiting)
+                           : "dry: every pore is empty";
+    return false;
+  }
+  const double dt = std::max(0.0, (first->t_hi - time_) + first->t_lo);
+  const double t_next = time_ + dt;
+  const double step = t_next - time_;  // exact: the drains settle by differences of these times
+  total_rate = m.draining_rate.value();
+  NeumaierSum out, emptied_rate;  // m^3 out of the pores in this jump; kg/s of the emptied
+  while (const Impl::Emptying* t = first_valid()) {
+    if (!((t->t_hi - time_) + t->t_lo <= dt * (1 + 1e-12))) break;
+    const std::int64_t c = t->cluster;
+    m.emptying.pop();
+    Impl::EntryDrain& d = m.entry_drain[c];
+    // what was left at the start of this jump goes whole
+    out.add(std::max(0.0, liquid_[d.pore] - d.rate * (time_ - d.since) / rho));
+    emptied_rate.add(d.rate);
+    liquid_[d.pore] = 0.0;
+    emptied.push_back(d.pore);
+    m.draining_rate.add(-d.rate);
+    d.pore = -1;
+    d.rate = 0;
+    ++d.stamp;
+    m.mark_redrain(c);
+  }
+  out.add((total_rate - emptied_rate.value()) * step / rho);
+  evaporated_.add(rho * out.value());
+  liquid_total_.add(-out.value());
+  time_ = t_next;
   return true;
 }
 
