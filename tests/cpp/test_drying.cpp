@@ -299,6 +299,19 @@ TEST(Drying, BatchedSolvesApproximateTheExactRun) {
   }
 }
 
+// the approximate modes that carry their rates: local, local with 1 hop and a full solve
+// every 50 jumps, batched 10
+std::vector<DryingOptions> carried_rate_modes() {
+  std::vector<DryingOptions> cases(3);
+  cases[0].mode = SolverMode::local;
+  cases[1].mode = SolverMode::local;
+  cases[1].full_solve_every = 50;
+  cases[1].local_hops = 1;
+  cases[2].mode = SolverMode::batched;
+  cases[2].jumps_per_solve = 10;
+  return cases;
+}
+
 TEST(Drying, CarriedRatesEqualRatesSummedAfresh) {
   // local and batched carry the cluster rates between full solves and sum again only the
   // pores a jump touched (re-solved neighbours, new gas links, new menisci, split clusters).
@@ -307,13 +320,8 @@ TEST(Drying, CarriedRatesEqualRatesSummedAfresh) {
   // flux missed or counted twice moves a time by far more (a pore's share of a rate).
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
-  std::vector<DryingOptions> cases(5);
-  cases[0].mode = SolverMode::local;
-  cases[1].mode = SolverMode::local;
-  cases[1].full_solve_every = 50;
-  cases[1].local_hops = 1;
-  cases[2].mode = SolverMode::batched;
-  cases[2].jumps_per_solve = 10;
+  std::vector<DryingOptions> cases = carried_rate_modes();
+  cases.resize(5);
   cases[3].mode = SolverMode::local;
   cases[3].meniscus = MeniscusPosition::throat;
   cases[4].mode = SolverMode::local;
@@ -337,7 +345,7 @@ TEST(Drying, CarriedRatesEqualRatesSummedAfresh) {
 
 TEST(Drying, LazyDrainsEqualDrainsAtEveryJump) {
   // Lazy draining keeps each cluster's emptying time in a heap and writes a drain into its
-  // pore only when it ends or is read; the eager pass drains every cluster at every jump.
+  // pore only when it ends; the eager pass drains every cluster at every jump.
   // The same drying to round-off: the same pores at the same times (1e-12, as above), the
   // same rates and cluster counts, and at every jump the saturation is the pores' own sum
   // with the drains so far taken out (1e-15: a few round-offs of a saturation of order 1). The
@@ -345,13 +353,7 @@ TEST(Drying, LazyDrainsEqualDrainsAtEveryJump) {
   // many rounded pieces as it lasts jumps, the lazy one at once (measured: 2.1e-12 at most).
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
-  std::vector<DryingOptions> cases(3);
-  cases[0].mode = SolverMode::local;
-  cases[1].mode = SolverMode::local;
-  cases[1].full_solve_every = 50;
-  cases[1].local_hops = 1;
-  cases[2].mode = SolverMode::batched;
-  cases[2].jumps_per_solve = 10;
+  const std::vector<DryingOptions> cases = carried_rate_modes();
   for (std::size_t k = 0; k < cases.size(); ++k) {
     SCOPED_TRACE(k);
     DryingOptions eager = cases[k];
