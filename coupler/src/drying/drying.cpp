@@ -292,8 +292,10 @@ struct Drying::Impl {
     double rate = 0;         // kg/s
     double since = 0;        // s: the pore holds its liquid_ volume at this time
     std::int64_t stamp = 0;  // heap entries of an older stamp are stale
+    // what the pore holds at time `now`, had it held v at `since`
+    double left(double v, double now, double rho) const { return std::max(0.0, v - rate * (now - since) / rho); }
   };
-  std::vector<EntryDrain> entry_drain;  // per cluster id
+  std::vector<EntryDrain> entry_drain;  // per cluster id (marked or rebuilt ones are sized)
   struct Emptying {
     // the time the pore empties, as the exact sum t_hi + t_lo of the start time and the
     // draining time: late in a drying t is ~1e4 s and one ulp of it (1e-12 s) is more than
@@ -312,6 +314,7 @@ struct Drying::Impl {
   void mark_redrain(std::int64_t c) {
     if (!lazy) return;
     if (static_cast<std::size_t>(c) >= redrain_mark.size()) redrain_mark.resize(clusters.size() + 1024, 0);
+    if (static_cast<std::size_t>(c) >= entry_drain.size()) entry_drain.resize(clusters.size());
     if (!redrain_mark[c]) {
       redrain_mark[c] = 1;
       redrain.push_back(c);
@@ -657,7 +660,6 @@ void Drying::rebuild_clusters() {
   for (std::int64_t q : m.touched) m.touched_mark[q] = 0;
   m.touched.clear();
   m.rates_due = true;
-  m.entry_drain.clear();
   m.emptying = {};
   m.draining_rate = {};
   for (std::int64_t c : m.redrain) m.redrain_mark[c] = 0;
@@ -695,6 +697,7 @@ void Drying::rebuild_clusters() {
   }
   for (std::size_t c = 0; c < m.clusters.size(); ++c) m.alive.push_back(static_cast<std::int64_t>(c));
   m.live_clusters = static_cast<std::int64_t>(m.clusters.size());
+  m.entry_drain.assign(m.lazy ? m.clusters.size() : 0, {});
   m.in_interface.assign(np, 0);
   for (std::int64_t p = 0; p < np; ++p) {
     if (m.label[p] < 0) continue;
@@ -1143,6 +1146,12 @@ void Drying::Impl::empty_pore(std::int64_t p, bool track_changes) {
   }
 }
 
+// why a drying stops when no cluster drains: `waiting` live clusters without gas access or rate
+static std::string nothing_drains(std::int64_t waiting) {
+  return waiting ? fmt::format("{} liquid cluster(s) left, none evaporating (no gas access or zero rate)", waiting)
+                 : "dry: every pore is empty";
+}
+
 bool Drying::step(JumpRecord& rec) {
   if (done()) return false;
   Impl& m = *impl_;
@@ -1216,8 +1225,7 @@ bool Drying::drain_every_cluster(double& total_rate, std::vector<std::int64_t>& 
   }
   std::sort(active.begin(), active.end());
   if (active.empty()) {
-    stop_reason_ = waiting ? fmt::format("{} liquid cluster(s) left, none evaporating (no gas access or zero rate)", waiting)
-                           : "dry: every pore is empty";
+    stop_reason_ = nothing_drains(waiting);
     return false;
   }
   for (std::size_t k = 0; k < active.size(); ++k)
@@ -1241,10 +1249,9 @@ bool Drying::drain_every_cluster(double& total_rate, std::vector<std::int64_t>& 
 
 // Cluster c's drain written into its pore up to now.
 void Drying::settle(std::int64_t c) {
-  if (static_cast<std::size_t>(c) >= impl_->entry_drain.size()) return;  // split off since: drains nothing yet
   Impl::EntryDrain& d = impl_->entry_drain[c];
   if (d.pore < 0) return;
-  liquid_[d.pore] = std::max(0.0, liquid_[d.pore] - d.rate * (time_ - d.since) / opt_.liquid_density_kg_m3);
+  liquid_[d.pore] = d.left(liquid_[d.pore], time_, opt_.liquid_density_kg_m3);
   d.since = time_;
 }
 
@@ -1257,9 +1264,8 @@ const std::vector<double>& Drying::liquid_volume() const {
   const double rho = opt_.liquid_density_kg_m3;
   for (const auto* list : {&m.alive, &m.redrain})
     for (std::int64_t c : *list) {
-      if (static_cast<std::size_t>(c) >= m.entry_drain.size()) continue;  // split off since: drains nothing yet
       const Impl::EntryDrain& d = m.entry_drain[c];
-      if (d.pore >= 0) liquid_now_[d.pore] = std::max(0.0, liquid_[d.pore] - d.rate * (time_ - d.since) / rho);
+      if (d.pore >= 0) liquid_now_[d.pore] = d.left(liquid_[d.pore], time_, rho);
     }
   return liquid_now_;
 }
@@ -1294,7 +1300,6 @@ void Drying::start_draining(std::int64_t c) {
 // The clusters marked since the last jump drain anew (all of them after a sweep of the rates).
 void Drying::redrain_clusters() {
   Impl& m = *impl_;
-  if (m.entry_drain.size() < m.clusters.size()) m.entry_drain.resize(m.clusters.size());
   for (std::int64_t c : m.redrain) stop_draining(c);
   if (m.redrain_all) {
     for (std::int64_t c : m.alive) stop_draining(c);
@@ -1328,11 +1333,8 @@ bool Drying::drain_lazily(double& total_rate, std::vector<std::int64_t>& emptied
     redrain_clusters();
   }
   const Impl::Emptying* first = first_valid();
-  if (!first) {
-    std::int64_t waiting = 0;
-    for (std::int64_t c : m.alive) waiting += m.clusters[c].alive && m.clusters[c].size > 0;
-    stop_reason_ = waiting ? fmt::format("{} liquid cluster(s) left, none evaporating (no gas access or zero rate)", waiting)
-                           : "dry: every pore is empty";
+  if (!first) {  // no cluster drains: every live one waits
+    stop_reason_ = nothing_drains(m.live_clusters);
     return false;
   }
   const double dt = std::max(0.0, (first->t_hi - time_) + first->t_lo);
@@ -1346,7 +1348,7 @@ bool Drying::drain_lazily(double& total_rate, std::vector<std::int64_t>& emptied
     m.emptying.pop();
     Impl::EntryDrain& d = m.entry_drain[c];
     // what was left at the start of this jump goes whole
-    out.add(std::max(0.0, liquid_[d.pore] - d.rate * (time_ - d.since) / rho));
+    out.add(d.left(liquid_[d.pore], time_, rho));
     emptied_rate.add(d.rate);
     liquid_[d.pore] = 0.0;
     emptied.push_back(d.pore);
