@@ -199,10 +199,13 @@ class EventOutput {
   std::vector<io::DryingSnapshot> pending_;
 };
 
-void report_event(const EventRecord& rec, double wall) {
+// The pace counts from the first event of this process and from its saturation then: a resumed
+// run has read its checkpoint and relaxed before, and has dried only part of the sample.
+void report_event(const EventRecord& rec, double wall, double loop_start, double start_saturation) {
   // time left, from the liquid left at the mean pace so far (the events slow down late)
-  const double done = 1.0 - rec.saturation;
-  const std::string left = done > 0.01 ? fmt::format("{:.0f} s", wall * rec.saturation / done) : "?";
+  const double done = start_saturation - rec.saturation;
+  const std::string left =
+      done > 0.01 ? fmt::format("{:.0f} s", (wall - loop_start) * rec.saturation / done) : "?";
   spdlog::info("event {} saturation {:.4f} drying time {:.4g} s, {} clusters, max force {:.3g} N; DEM {} steps{}, "
                "moved {:.3g} m, strain {:.3g}, {} rebuilds; wall {:.1f} s, about {} left",
                rec.event, rec.saturation, rec.time_s, rec.n_clusters, rec.max_force_N, rec.relax_steps,
@@ -328,6 +331,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   catch_stop_signals();
   EventRecord rec;
   long capped = 0;
+  const double loop_start = elapsed(), start_saturation = run.drying().saturation();
   for (bool more = true; more;) {
     more = run.advance(rec);
     // a stop asked for during the event ends the run at its boundary (rank 0 decides)
@@ -340,7 +344,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     dem.on_root([&] {
       capped += rec.relax_capped;
       output.record(rec, rec.event % co.output_every == 0 || !more);
-      if (!a.quiet) report_event(rec, elapsed());
+      if (!a.quiet) report_event(rec, elapsed(), loop_start, start_saturation);
     });
     if (interrupted || (more && co.checkpoint_every > 0 && run.events_done() % co.checkpoint_every == 0)) {
       // at an event boundary: the DEM state by LIGGGHTS itself (collective), then the drying
