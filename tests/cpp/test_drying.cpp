@@ -394,6 +394,51 @@ TEST(Drying, LazyDrainsEqualDrainsAtEveryJump) {
   }
 }
 
+TEST(Drying, LookaheadDriesAsWithout) {
+  // exact mode's lookahead takes the fields of forecast jumps from one block solve: the same
+  // drying to round-off (pores, times and rates to 1e-12, as the carried rates above), with
+  // most jumps answered from a block (1,000 particles, measured: 85 % at lookahead 7)
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions gravity;
+  gravity.gravity = true;
+  for (const DryingOptions& base : {DryingOptions{}, gravity})
+    for (int count : {3, 7, 15}) {
+      SCOPED_TRACE(testing::Message() << (base.gravity ? "gravity" : "paper") << ", lookahead " << count);
+      DryingOptions with = base, without = base;
+      with.lookahead = count;
+      without.lookahead = 0;
+      Drying a(net, with), b(net, without);
+      JumpRecord ra, rb;
+      std::int64_t jumps = 0;
+      while (a.step(ra)) {
+        ASSERT_TRUE(b.step(rb)) << "jump " << jumps;
+        ASSERT_EQ(ra.emptied_pore, rb.emptied_pore) << "jump " << jumps;
+        ASSERT_NEAR(ra.time_s / rb.time_s, 1.0, 1e-12) << "jump " << jumps;
+        ASSERT_NEAR(ra.evaporation_rate_kg_s / rb.evaporation_rate_kg_s, 1.0, 1e-12) << "jump " << jumps;
+        ASSERT_EQ(ra.n_clusters, rb.n_clusters) << "jump " << jumps;
+        ++jumps;
+      }
+      EXPECT_FALSE(b.step(rb));
+      EXPECT_GT(jumps, 1000);
+      const SolverStats sa = a.solver_stats();
+      EXPECT_EQ(b.solver_stats().lookahead_hits, 0);
+      std::printf("lookahead %d%s: %lld jumps, %lld blocks, %lld from a block\n", count, base.gravity ? ", gravity" : "",
+                  static_cast<long long>(jumps), static_cast<long long>(sa.lookahead_blocks),
+                  static_cast<long long>(sa.lookahead_hits));
+      EXPECT_GT(sa.lookahead_hits, jumps / 2);
+      EXPECT_LT(std::abs(a.mass_balance_error()), 1e-12);
+    }
+  // Kelvin changes the wet values at every solve: no lookahead
+  DryingOptions kelvin;
+  kelvin.kelvin = true;
+  Drying k(net, kelvin);
+  JumpRecord rk;
+  for (int j = 0; j < 50 && k.step(rk); ++j) {
+  }
+  EXPECT_EQ(k.solver_stats().lookahead_hits + k.solver_stats().lookahead_blocks, 0);
+}
+
 TEST(Drying, LocalSolvesApproximateTheExactRun) {
   // mode = "local": a full solve every jump is the reference itself; fewer full solves
   // hold the field beyond local_hops, and a larger neighbourhood must be closer to exact
@@ -624,6 +669,92 @@ TEST(VapourSolver, UpdatesAndThreadsEqualAFreshFactorisation) {
     EXPECT_EQ(st.threads, 1);
     EXPECT_EQ(three->stats().threads, 3);  // the nested-dissection tree split three ways
   }
+}
+
+// Lookahead: a block solve prepares the fields after forecast nodes turn to gas, and the
+// solves that follow take them from there while the forecast holds. Against the solver
+// without it, at the nodes the exact mode reads (gas nodes next to a wet one and their gas
+// neighbours), for forecasts right, half right, wrong, empty and malformed, one to five
+// nodes turning to gas between solves, each block width (3, 7, 15 forecast nodes).
+TEST(VapourSolver, LookaheadFieldsEqualUpdatesWhateverTheForecast) {
+  for (bool throat : {false, true})
+    for (int count : {3, 7, 15}) {
+      SCOPED_TRACE(testing::Message() << (throat ? "throat" : "centre") << ", lookahead " << count);
+      std::mt19937 rng(11);
+      const int m = 10;
+      auto gr = random_lattice(m, throat, rng);
+      // links to the air below the top layer too (the column boundary layer's surface
+      // pores have them): a forecast node's own bulk term
+      for (std::int64_t a = 0; a < gr.n; a += 7) {
+        gr.bulk[a] = 0.3 + 0.1 * static_cast<double>(a % 5);
+        if (throat) gr.bulk_wet[a] = 1.5 * gr.bulk[a];
+      }
+      std::vector<std::uint8_t> gas(gr.n, 0);
+      for (std::int64_t a = gr.n - m * m; a < gr.n; ++a) gas[a] = 1;
+      std::vector<std::int64_t> order;
+      for (std::int64_t a = 0; a < gr.n - m * m; ++a) order.push_back(a);
+      std::shuffle(order.begin(), order.end(), rng);
+      auto plain = drying::make_rowadd_solver(gr, gas, 2, false), ahead = drying::make_rowadd_solver(gr, gas, 2, false);
+      std::size_t next = 0;
+      int call = 0;
+      ahead->set_lookahead(
+          [&](int n) {
+            std::vector<std::int64_t> f;
+            const int kind = call++ % 5;
+            if (next == order.size()) return f;  // every node is gas
+            for (int q = 0; q < n; ++q) {
+              const std::size_t at = next + static_cast<std::size_t>(q);
+              const bool right = kind == 0 || (kind == 1 && q < n / 2);
+              if (kind == 3) break;                      // nothing forecast
+              if (kind == 4) f.push_back(q % 2 ? -5 : gr.n - 1);  // out of range, or a gas node
+              else if (right && at < order.size()) f.push_back(order[at]);
+              else f.push_back(order[std::uniform_int_distribution<std::size_t>(next, order.size() - 1)(rng)]);
+            }
+            return f;
+          },
+          count);
+      std::vector<double> u0(gr.n, 1.0), u1(gr.n, 1.0), ur(gr.n, 1.0);
+      std::uniform_int_distribution<int> group(1, 5);
+      double worst = 0;
+      std::size_t read_nodes = 0;
+      while (next < order.size()) {
+        for (int q = group(rng); q > 0 && next < order.size(); --q) {
+          const std::int64_t k = order[next++];
+          plain->set_gas(k);
+          ahead->set_gas(k);
+          gas[k] = 1;
+        }
+        plain->solve(gas, 0.0, u0);
+        ahead->solve(gas, 0.0, u1);
+        std::fill(ur.begin(), ur.end(), 1.0);
+        drying::make_reference_solver(gr, gas)->solve(gas, 0.0, ur);
+        std::vector<std::uint8_t> near_wet(gr.n, 0);
+        for (std::int64_t a = 0; a < gr.n; ++a)
+          for (std::int64_t e = gr.start[a]; e < gr.start[a + 1]; ++e) near_wet[a] |= !gas[gr.adj[e]];
+        for (std::int64_t a = 0; a < gr.n; ++a) {
+          bool is_read = gas[a] && near_wet[a];
+          for (std::int64_t e = gr.start[a]; e < gr.start[a + 1]; ++e) is_read |= gas[a] && gas[gr.adj[e]] && near_wet[gr.adj[e]];
+          if (!is_read) continue;
+          ++read_nodes;
+          worst = std::max({worst, std::abs(u1[a] - u0[a]), std::abs(u1[a] - ur[a])});
+        }
+      }
+      const SolverStats st = ahead->stats();
+      std::printf("  %s, lookahead %d: %lld solves, %lld blocks, %lld from a block; largest difference %.2e\n",
+                  throat ? "throat" : "centre", count, static_cast<long long>(st.solves),
+                  static_cast<long long>(st.lookahead_blocks), static_cast<long long>(st.lookahead_hits), worst);
+      // as the update path (UpdatesAndThreadsEqualAFreshFactorisation): 1e-12 of u* = 1
+      EXPECT_LT(worst, 1e-12);
+      EXPECT_GT(read_nodes, 1000u);
+      if (throat) {  // links that change with the states: no lookahead
+        EXPECT_EQ(st.lookahead_blocks + st.lookahead_hits, 0);
+      } else {
+        // the right forecasts are taken (one solve in five is forecast right, one or more
+        // groups of 1-5 nodes then follow from its block), the wrong ones cost a block
+        EXPECT_GT(st.lookahead_hits, st.solves / 20);
+        EXPECT_GT(st.lookahead_blocks, st.solves / 3);
+      }
+    }
 }
 
 TEST(VapourSolver, TheBackwardSolveSplitsBelowALongTopSeparator) {

@@ -82,6 +82,10 @@ struct DryingOptions {
   // threads of the row-add solver's backward solve (0: every core of the machine); the
   // result does not depend on it
   int solver_threads = 0;
+  // exact mode: a solve also prepares the fields after the next `lookahead` forecast pores
+  // empty (one pass over the factor for all of them), and the jumps that empty those pores
+  // take their fields from it without a solve. The same drying to round-off; 0 turns it off.
+  int lookahead = 7;
   // physics beyond the paper's assumptions, off by default ([physics] in the config)
   bool kelvin = false;         // meniscus vapour pressure p_v* exp(p_l M / (rho R T)), p_l < 0
   bool gravity = false;        // hydrostatic liquid pressure in the invasion thresholds
@@ -223,6 +227,9 @@ struct SolverStats {
   double factorise_s = 0, update_s = 0, solve_s = 0;
   std::int64_t solves = 0, updates = 0;
   int threads = 1;  // of the backward solve (1 when its tree has no balanced split)
+  // exact mode's lookahead: solves that started a block (a pass over the factor), and
+  // solves the block answered (the nodes turned to gas were among the forecast ones)
+  std::int64_t lookahead_blocks = 0, lookahead_hits = 0;
 };
 
 struct DryingState {

@@ -138,7 +138,8 @@ nlohmann::json dry_summary(const Drying& dry, std::int64_t jumps, std::int64_t p
   j["vapour_solver"] = {{"ordering", st.ordering},       {"factor_nonzeros", st.factor_nonzeros},
                         {"factorise_s", st.factorise_s}, {"update_s", st.update_s},
                         {"solve_s", st.solve_s},         {"solves", st.solves},
-                        {"updates", st.updates},         {"threads", st.threads}};
+                        {"updates", st.updates},         {"threads", st.threads},
+                        {"lookahead_blocks", st.lookahead_blocks}, {"lookahead_hits", st.lookahead_hits}};
   return j;
 }
 

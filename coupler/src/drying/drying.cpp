@@ -123,6 +123,65 @@ struct Drying::Impl {
     return -1;
   }
 
+  // The pore cluster c would drain after the pores in `taken` (its own among them) empty:
+  // the least threshold among its other interface pores and the wet neighbours of the
+  // taken ones (invasion percolation a few steps on, splits ignored). -1: none.
+  std::int64_t next_entry_after(std::int64_t c, const std::vector<std::int64_t>& taken) const {
+    auto is_taken = [&](std::int64_t p) { return std::find(taken.begin(), taken.end(), p) != taken.end(); };
+    std::pair<double, std::int64_t> best{std::numeric_limits<double>::infinity(), -1};
+    std::vector<std::pair<double, std::int64_t>> popped;
+    const Cluster& cl = clusters[c];
+    while (!cl.heap.empty()) {
+      auto top = cl.heap.top();
+      if (label[top.second] != c || top.first != threshold[top.second]) {
+        cl.heap.pop();  // stale, as in entry_pore
+        continue;
+      }
+      if (!is_taken(top.second)) {
+        best = top;
+        break;
+      }
+      popped.push_back(top);
+      cl.heap.pop();
+    }
+    for (auto& e : popped) cl.heap.push(e);
+    for (std::int64_t p : taken) {
+      if (label[p] != c) continue;
+      for (std::int64_t e = tstart[p]; e < tstart[p + 1]; ++e) {
+        const std::int64_t q = tadj[e];
+        if (label[q] != c || is_taken(q)) continue;
+        const std::pair<double, std::int64_t> cand{std::min(threshold[q], tpe[e]), q};
+        if (cand < best) best = cand;
+      }
+    }
+    return best.second;
+  }
+  // The wet pores likeliest to empty next, at most `count`: the clusters' drains carried on
+  // at their last rates, each cluster's entry pores in invasion order.
+  std::vector<std::int64_t> forecast_emptying(int count, const std::vector<double>& liquid, double rho) const {
+    struct Event {
+      double t;
+      std::int64_t c, p;
+      bool operator>(const Event& o) const { return t > o.t; }
+    };
+    std::priority_queue<Event, std::vector<Event>, std::greater<>> events;
+    for (std::int64_t c : alive) {
+      if (static_cast<std::size_t>(c) >= rate.size() || !(rate[c] > 0)) continue;
+      const std::int64_t e = entry_pore(c);
+      if (e < 0) continue;
+      events.push({rho * liquid[e] / rate[c], c, e});
+    }
+    std::vector<std::int64_t> taken;
+    while (static_cast<int>(taken.size()) < count && !events.empty()) {
+      const Event ev = events.top();
+      events.pop();
+      taken.push_back(ev.p);
+      const std::int64_t next = next_entry_after(ev.c, taken);
+      if (next >= 0) events.push({ev.t + rho * liquid[next] / rate[ev.c], ev.c, next});
+    }
+    return taken;
+  }
+
   // Lockstep searches through cluster c from k seeds, one pore per running search per
   // sweep; searches that meet merge (union-find, the smaller into the larger). It stops as
   // soon as at most one search is left running: the finished ones are complete parts.
@@ -644,6 +703,11 @@ void Drying::make_solver() {
     // the local mode's ring reads gas values anywhere; the other modes read only those
     // next to wet pores
     m.solver = drying::make_rowadd_solver(m.graph, m.gas, opt_.solver_threads, opt_.mode == SolverMode::local);
+  // the lookahead's fields hold one u* on every wet pore: not with Kelvin (heat has its own solver)
+  if (opt_.mode == SolverMode::exact && opt_.lookahead > 0 && !opt_.kelvin && !opt_.heat)
+    m.solver->set_lookahead(
+        [this](int count) { return impl_->forecast_emptying(count, liquid_, opt_.liquid_density_kg_m3); },
+        opt_.lookahead);
 }
 
 Drying::~Drying() = default;

@@ -7,6 +7,7 @@
 #include <cholmod.h>
 
 #include <Eigen/Sparse>
+#include <Eigen/Dense>
 #include <Eigen/SparseCholesky>
 
 #include <fmt/format.h>
@@ -314,6 +315,76 @@ class FactorSolve {
     for (auto& t : helpers) t.join();
   }
 
+  // solve() for K right-hand sides at once, y row-major (n x K, node j's K values
+  // together): the factor, which bounds the cost, is read once for all of them. rows: where
+  // some column of b can be nonzero. Unneeded subtrees are always skipped (update solves).
+  template <int K>
+  void solve_block(const cholmod_factor* l, double* y, const std::vector<std::int64_t>& rows) {
+    const bool skip = postordered_;
+    const int* p = static_cast<const int*>(l->p);
+    const int* nz = static_cast<const int*>(l->nz);
+    const int* li = static_cast<const int*>(l->i);
+    const double* lx = static_cast<const double*>(l->x);
+    const std::int64_t n = static_cast<std::int64_t>(l->n);
+    reach_.resize(n);
+    std::int64_t top = n;
+    for (auto r : rows) {
+      segment_.clear();
+      for (std::int64_t j = r; j >= 0 && !seen_[j]; j = nz[j] > 1 ? li[p[j] + 1] : -1) {
+        seen_[j] = 1;
+        segment_.push_back(j);
+      }
+      while (!segment_.empty()) {
+        reach_[--top] = segment_.back();
+        segment_.pop_back();
+      }
+    }
+    for (std::int64_t t = top; t < n; ++t) {
+      const std::int64_t j = reach_[t];
+      seen_[j] = 0;
+      double* yj = y + j * K;
+      bool any = false;
+      for (int k = 0; k < K; ++k) any |= yj[k] != 0.0;
+      if (any)
+        for (int q = p[j] + 1; q < p[j] + nz[j]; ++q) {
+          double* yi = y + static_cast<std::int64_t>(li[q]) * K;
+          const double v = lx[q];
+          for (int k = 0; k < K; ++k) yi[k] -= v * yj[k];
+        }
+      const double d = 1.0 / lx[p[j]];
+      for (int k = 0; k < K; ++k) yj[k] *= d;
+    }
+    auto backward = [&](std::int64_t begin, std::int64_t end) {
+      for (std::int64_t j = end - 1; j >= begin; --j) {
+        if (skip && need_[j] == 0) {
+          j -= size_[j] - 1;
+          continue;
+        }
+        double s[K];
+        double* yj = y + j * K;
+        for (int k = 0; k < K; ++k) s[k] = yj[k];
+        for (int q = p[j] + 1; q < p[j] + nz[j]; ++q) {
+          const double* yi = y + static_cast<std::int64_t>(li[q]) * K;
+          const double v = lx[q];
+          for (int k = 0; k < K; ++k) s[k] -= v * yi[k];
+        }
+        for (int k = 0; k < K; ++k) yj[k] = s[k];
+      }
+    };
+    if (top_.empty()) {
+      backward(0, n);
+      return;
+    }
+    for (auto it = top_.rbegin(); it != top_.rend(); ++it) backward(*it, *it + 1);
+    auto bin = [&](std::size_t k) {
+      for (auto it = bins_[k].rbegin(); it != bins_[k].rend(); ++it) backward(it->first, it->second);
+    };
+    std::vector<std::thread> helpers;
+    for (std::size_t k = 1; k < bins_.size(); ++k) helpers.emplace_back(bin, k);
+    bin(0);
+    for (auto& t : helpers) t.join();
+  }
+
  private:
   std::vector<std::int64_t> top_;                                   // solved first, serially
   std::vector<std::vector<std::pair<std::int64_t, std::int64_t>>> bins_;  // column ranges, one list per thread
@@ -440,6 +511,15 @@ class RowAdd : public VapourSolver {
     stats_.update_s += seconds_since(t0);
   }
 
+  void set_lookahead(Forecast forecast, int count) override {
+    // the Schur complement below assumes links that do not change with the states (the
+    // meniscus at the pore centre) and one Dirichlet value u* on every wet node (no Kelvin)
+    if (!gr_.g_gas_wet.empty()) return;
+    forecast_ = count > 0 ? std::move(forecast) : Forecast{};
+    la_count_ = std::min(count, kMaxLookahead);
+    la_width_ = la_count_ < 4 ? 4 : la_count_ < 8 ? 8 : 16;  // the residual and Z's columns
+    la_open_ = false;
+  }
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
     const auto t0 = std::chrono::steady_clock::now();
     ++stats_.solves;
@@ -472,6 +552,11 @@ class RowAdd : public VapourSolver {
       full_due_ = false;
       gas_count_at_full_ = static_cast<std::int64_t>(gas_nodes_.size());
       std::copy(x_.begin(), x_.end(), u.begin());
+      la_open_ = false;
+    } else if (lookahead_hit()) {
+      apply_lookahead(u);
+    } else if (forecast_) {
+      block_update(u);
     } else {
       // Only the rows of the nodes turned to gas since the last solve and of their gas
       // neighbours changed: x += A^-1 r with r = b - A x nonzero there alone.
@@ -494,9 +579,129 @@ class RowAdd : public VapourSolver {
     dirty_.clear();
     stats_.solve_s += seconds_since(t0);
   }
-  void invalidate_rhs() { rhs_ready_ = false; }
+  void invalidate_rhs() override {
+    rhs_ready_ = false;
+    la_open_ = false;
+  }
 
  private:
+  // Lookahead (exact mode). A solve that starts a block also solves for Z = A^-1 W, one
+  // column per pore forecast to turn to gas next (W: its links to the gas nodes), in one
+  // pass over the factor for all columns. While the nodes turned to gas since are among the
+  // forecast ones (the set Q), the field of the new gas region follows without a solve:
+  // with d = x_Q - u*, the old gas nodes hold x = x0 + Z d, and Q's own rows give the small
+  // symmetric system S d = r, S = D - G_QQ - W_Q' Z_Q (the Schur complement of the old gas
+  // region), r = bulk (u_bulk - u*) + W_Q' (x0 - u*). It is exact to round-off: a wrong
+  // forecast costs the next solve, not accuracy.
+  bool lookahead_hit() const {
+    if (!la_open_) return false;
+    for (std::size_t i = la_start_; i < gas_nodes_.size(); ++i)
+      if (std::find(la_p_.begin(), la_p_.end(), gas_nodes_[i]) == la_p_.end()) return false;
+    return true;
+  }
+  void block_update(std::vector<double>& u) {
+    ++stats_.lookahead_blocks;
+    la_p_.clear();
+    for (std::int64_t p : forecast_(la_count_))
+      if (p >= 0 && p < gr_.n && !gas_[p] && static_cast<int>(la_p_.size()) < la_count_ &&
+          std::find(la_p_.begin(), la_p_.end(), p) == la_p_.end())
+        la_p_.push_back(p);
+    const int width = la_width_;
+    const std::size_t n = static_cast<std::size_t>(gr_.n);
+    if (yk_.size() != n * static_cast<std::size_t>(width)) yk_.assign(n * static_cast<std::size_t>(width), 0.0);
+    rows_.clear();
+    for (std::int64_t i : dirty_) {
+      if (!gas_[i]) continue;
+      yk_[iperm_[i] * width] = row_residual(i);
+      rows_.push_back(iperm_[i]);
+    }
+    for (std::size_t c = 0; c < la_p_.size(); ++c) {
+      const std::int64_t p = la_p_[c];
+      for (std::int64_t e = gr_.start[p]; e < gr_.start[p + 1]; ++e) {
+        const std::int64_t i = gr_.adj[e];
+        if (i == p || !gas_[i]) continue;
+        yk_[iperm_[i] * width + 1 + static_cast<std::int64_t>(c)] += gr_.g[e];
+        rows_.push_back(iperm_[i]);
+      }
+    }
+    if (width == 4) fs_.solve_block<4>(l_, yk_.data(), rows_);
+    else if (width == 8) fs_.solve_block<8>(l_, yk_.data(), rows_);
+    else fs_.solve_block<16>(l_, yk_.data(), rows_);
+    // The nodes whose values are read again (exact mode: the read set; it only loses nodes
+    // while Q's gain theirs directly), compact with their x0 and Z rows.
+    const std::size_t m = la_p_.size();
+    if (la_index_.size() != n) la_index_.assign(n, -1);
+    for (std::int64_t i : la_nodes_) la_index_[i] = -1;
+    la_nodes_.clear();
+    la_x0_.clear();
+    la_z_.clear();
+    for (std::int64_t i : gas_nodes_) {
+      double* yi = &yk_[iperm_[i] * width];
+      x_[i] += yi[0];
+      u[i] = x_[i];
+      if (skip_unread_ && !read_[i]) {
+        std::fill(yi, yi + width, 0.0);
+        continue;
+      }
+      la_index_[i] = static_cast<std::int64_t>(la_nodes_.size());
+      la_nodes_.push_back(i);
+      la_x0_.push_back(x_[i]);
+      la_z_.insert(la_z_.end(), yi + 1, yi + 1 + m);
+      std::fill(yi, yi + width, 0.0);  // the next block expects zeros (wet rows stay zero: identity)
+    }
+    // the parts of the small system that do not depend on which of the pores turn to gas
+    la_s_.assign(m * m, 0.0);
+    la_r_.assign(m, 0.0);
+    for (std::size_t c = 0; c < m; ++c) {
+      const std::int64_t p = la_p_[c];
+      double d = gr_.bulk[p];
+      la_r_[c] = gr_.bulk[p] * (u_bulk_ - u_star_);
+      for (std::int64_t e = gr_.start[p]; e < gr_.start[p + 1]; ++e) {
+        const std::int64_t i = gr_.adj[e];
+        if (i == p) continue;
+        d += gr_.g[e];
+        if (gas_[i]) {
+          const std::int64_t k = la_index_[i];  // next to wet p: read
+          if (k < 0) throw Error(fmt::format("internal: gas node {} next to wet node {} is not read", i, p));
+          la_r_[c] += gr_.g[e] * (la_x0_[k] - u_star_);
+          for (std::size_t b = 0; b < m; ++b) la_s_[c * m + b] -= gr_.g[e] * la_z_[k * m + b];
+        } else {
+          const auto at = std::find(la_p_.begin(), la_p_.end(), i);
+          if (at != la_p_.end()) la_s_[c * m + static_cast<std::size_t>(at - la_p_.begin())] -= gr_.g[e];
+        }
+      }
+      la_s_[c * m + c] += d > 0 ? d : 1.0;  // as diagonal(): a node without links holds a unit row
+    }
+    la_start_ = gas_nodes_.size();
+    la_open_ = true;
+  }
+  void apply_lookahead(std::vector<double>& u) {
+    ++stats_.lookahead_hits;
+    const std::size_t m = la_p_.size();
+    std::vector<std::size_t> q;  // Q, as indices into the forecast
+    for (std::size_t i = la_start_; i < gas_nodes_.size(); ++i)
+      q.push_back(static_cast<std::size_t>(std::find(la_p_.begin(), la_p_.end(), gas_nodes_[i]) - la_p_.begin()));
+    const auto nq = static_cast<Eigen::Index>(q.size());
+    Eigen::MatrixXd s(nq, nq);
+    Eigen::VectorXd r(nq);
+    for (Eigen::Index a = 0; a < nq; ++a) {
+      r[a] = la_r_[q[a]];
+      for (Eigen::Index b = 0; b < nq; ++b) s(a, b) = la_s_[q[a] * m + q[b]];
+    }
+    const Eigen::VectorXd d = s.llt().solve(r);  // S is definite: a Schur complement of A
+    for (std::size_t k = 0; k < la_nodes_.size(); ++k) {
+      const double* z = &la_z_[k * m];
+      double v = la_x0_[k];
+      for (Eigen::Index a = 0; a < nq; ++a) v += z[q[a]] * d[a];
+      x_[la_nodes_[k]] = v;
+      u[la_nodes_[k]] = v;
+    }
+    for (Eigen::Index a = 0; a < nq; ++a) {
+      const std::int64_t p = la_p_[q[a]];
+      x_[p] = u_star_ + d[a];
+      u[p] = x_[p];
+    }
+  }
   static double wet_value(const std::vector<std::uint8_t>& gas, const std::vector<double>& u) {
     for (std::size_t i = 0; i < gas.size(); ++i)
       if (!gas[i]) return u[i];
@@ -678,10 +883,19 @@ class RowAdd : public VapourSolver {
   }
 
   static constexpr int kFullEvery = 64;  // gas nodes between solves from the whole right-hand side
+  static constexpr int kMaxLookahead = 15;  // the widest block solve holds 16 columns
   SolverStats stats_;
   FactorSolve fs_;
   bool rhs_ready_ = false;
   bool full_due_ = true;
+  Forecast forecast_;
+  int la_count_ = 0, la_width_ = 4;
+  bool la_open_ = false;
+  std::size_t la_start_ = 0;
+  std::vector<std::int64_t> la_p_;
+  std::vector<double> yk_;  // a block's right-hand sides and solutions, factor order, row-major
+  std::vector<std::int64_t> la_nodes_, la_index_;  // the block's read nodes; node -> their index (-1)
+  std::vector<double> la_x0_, la_z_, la_s_, la_r_;  // x0 and Z on them (row-major); S and r over the forecast
   std::vector<std::int64_t> gas_nodes_;  // in the order they turned to gas
   bool skip_unread_ = false;
   std::vector<std::int32_t> wet_links_, r1_links_;  // per node: wet neighbours, gas neighbours in R1
@@ -721,6 +935,7 @@ class Owning : public VapourSolver {
       : graph_(scaled(g)), solver_(graph_, gas, extra...) {}
   void set_gas(std::int64_t k) override { solver_.set_gas(k); }
   void invalidate_rhs() override { solver_.invalidate_rhs(); }
+  void set_lookahead(Forecast forecast, int count) override { solver_.set_lookahead(std::move(forecast), count); }
   SolverStats stats() const override { return solver_.stats(); }
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
     solver_.solve(gas, u_bulk, u);

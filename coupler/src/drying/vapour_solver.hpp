@@ -3,6 +3,7 @@
 // The matrix over all nodes has the Laplacian rows of gas nodes and identity rows for the
 // wet (Dirichlet) ones, so that a node turning to gas changes exactly one row and column.
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -42,6 +43,10 @@ class VapourSolver {
   virtual void invalidate_rhs() {}
   // Solves for u on gas nodes; u holds the Dirichlet values on entry for wet nodes.
   virtual void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) = 0;
+  // Lookahead: the wet nodes likeliest to turn to gas next, at most `count` of them, asked
+  // for when a solve cannot reuse the last one's.
+  using Forecast = std::function<std::vector<std::int64_t>(int count)>;
+  virtual void set_lookahead(Forecast /*forecast*/, int /*count*/) {}
 };
 
 // reference: assembles and factorises the gas submatrix from scratch at every solve.

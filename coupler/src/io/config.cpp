@@ -145,6 +145,8 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          c.drying.jumps_per_solve = whole_int(n, w, 1);
        }},
+      {"solver", "lookahead", "7", "mode = \"exact\": pores forecast to empty next whose fields one solve prepares (0: off, at most 15); results do not depend on it",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.lookahead = static_cast<int>(whole(n, w, 0, 15)); }},
       {"solver", "threads", "0", "threads of the exact solver's backward solve (0: every core); results do not depend on it",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.solver_threads = static_cast<int>(whole(n, w, 0, 256)); }},
       {"physics", "model", "\"paper\"", "\"paper\": the paper's assumptions, kelvin, gravity and viscosity as set below; "
