@@ -33,6 +33,8 @@ from tradeoff import ROOT, curve_errors, poredry
 
 MODES = {
     "exact": "",
+    # exact without its lookahead (one solve per jump): the same drying, the cost before it
+    "exact-nolookahead": '[solver]\nlookahead = 0\n',
     "local": '[solver]\nmode = "local"\n',
     "batched10": '[solver]\nmode = "batched"\njumps_per_solve = 10\n',
     # the local mode's error grows about linearly with full_solve_every and falls with size
