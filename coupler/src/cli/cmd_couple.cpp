@@ -331,7 +331,9 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   catch_stop_signals();
   EventRecord rec;
   long capped = 0;
-  const double loop_start = elapsed(), start_saturation = run.drying().saturation();
+  const double loop_start = elapsed();
+  double start_saturation = 1.0;  // the drying lives on rank 0 alone
+  dem.on_root([&] { start_saturation = run.drying().saturation(); });
   for (bool more = true; more;) {
     more = run.advance(rec);
     // a stop asked for during the event ends the run at its boundary (rank 0 decides)
