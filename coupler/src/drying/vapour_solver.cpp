@@ -256,23 +256,7 @@ class FactorSolve {
       y[j] = yj / lx[p[j]];
     };
     if (rows) {
-      // the reach of the rows on the factor's etree (a column's parent is its first
-      // off-diagonal row: CHOLMOD keeps the rows of a column sorted), in a topological order
-      // without a sort: each new path segment goes before those found earlier
-      reach_.resize(n);
-      segment_.clear();
-      std::int64_t top = n;
-      for (auto r : *rows) {
-        segment_.clear();
-        for (std::int64_t j = r; j >= 0 && !seen_[j]; j = nz[j] > 1 ? li[p[j] + 1] : -1) {
-          seen_[j] = 1;
-          segment_.push_back(j);
-        }
-        while (!segment_.empty()) {
-          reach_[--top] = segment_.back();
-          segment_.pop_back();
-        }
-      }
+      const std::int64_t top = find_reach(l, *rows);
       for (std::int64_t t = top; t < n; ++t) {
         forward_column(reach_[t]);
         seen_[reach_[t]] = 0;
@@ -301,18 +285,7 @@ class FactorSolve {
         y[j] = (s0 + s1) + (s2 + s3);
       }
     };
-    if (top_.empty()) {
-      backward(0, n);
-      return;
-    }
-    for (auto it = top_.rbegin(); it != top_.rend(); ++it) backward(*it, *it + 1);
-    auto bin = [&](std::size_t k) {
-      for (auto it = bins_[k].rbegin(); it != bins_[k].rend(); ++it) backward(it->first, it->second);
-    };
-    std::vector<std::thread> helpers;
-    for (std::size_t k = 1; k < bins_.size(); ++k) helpers.emplace_back(bin, k);
-    bin(0);
-    for (auto& t : helpers) t.join();
+    run_backward(n, backward);
   }
 
   // solve() for K right-hand sides at once, y row-major (n x K, node j's K values
@@ -326,19 +299,7 @@ class FactorSolve {
     const int* li = static_cast<const int*>(l->i);
     const double* lx = static_cast<const double*>(l->x);
     const std::int64_t n = static_cast<std::int64_t>(l->n);
-    reach_.resize(n);
-    std::int64_t top = n;
-    for (auto r : rows) {
-      segment_.clear();
-      for (std::int64_t j = r; j >= 0 && !seen_[j]; j = nz[j] > 1 ? li[p[j] + 1] : -1) {
-        seen_[j] = 1;
-        segment_.push_back(j);
-      }
-      while (!segment_.empty()) {
-        reach_[--top] = segment_.back();
-        segment_.pop_back();
-      }
-    }
+    const std::int64_t top = find_reach(l, rows);
     for (std::int64_t t = top; t < n; ++t) {
       const std::int64_t j = reach_[t];
       seen_[j] = 0;
@@ -371,6 +332,36 @@ class FactorSolve {
         for (int k = 0; k < K; ++k) yj[k] = s[k];
       }
     };
+    run_backward(n, backward);
+  }
+
+ private:
+  // The reach of the rows on the factor's etree (a column's parent is its first off-diagonal
+  // row: CHOLMOD keeps the rows of a column sorted), in a topological order without a sort:
+  // each new path segment goes before those found earlier. It is reach_[top, n); returns top.
+  std::int64_t find_reach(const cholmod_factor* l, const std::vector<std::int64_t>& rows) {
+    const int* p = static_cast<const int*>(l->p);
+    const int* nz = static_cast<const int*>(l->nz);
+    const int* li = static_cast<const int*>(l->i);
+    const std::int64_t n = static_cast<std::int64_t>(l->n);
+    reach_.resize(n);
+    std::int64_t top = n;
+    for (auto r : rows) {
+      segment_.clear();
+      for (std::int64_t j = r; j >= 0 && !seen_[j]; j = nz[j] > 1 ? li[p[j] + 1] : -1) {
+        seen_[j] = 1;
+        segment_.push_back(j);
+      }
+      while (!segment_.empty()) {
+        reach_[--top] = segment_.back();
+        segment_.pop_back();
+      }
+    }
+    return top;
+  }
+  // The backward solve's schedule: the top separators serially, then each thread's subtrees.
+  template <class Backward>
+  void run_backward(std::int64_t n, const Backward& backward) {
     if (top_.empty()) {
       backward(0, n);
       return;
@@ -385,7 +376,6 @@ class FactorSolve {
     for (auto& t : helpers) t.join();
   }
 
- private:
   std::vector<std::int64_t> top_;                                   // solved first, serially
   std::vector<std::vector<std::pair<std::int64_t, std::int64_t>>> bins_;  // column ranges, one list per thread
   std::vector<std::uint8_t> seen_;
