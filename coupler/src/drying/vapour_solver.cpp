@@ -424,6 +424,13 @@ class RowAdd : public VapourSolver {
     // Factorise without the explicit zeros: the factor holds only what the gas nodes fill
     // in and grows with every row-add, so early solves (mostly wet network) stay cheap.
     // The fill-reducing order is still that of the whole graph.
+    // Each column is given room for its fill in the whole graph (the analysis's column
+    // count, which bounds every gas region's): a row-add then writes in place, where a
+    // packed factor moves every column it lengthens to the end of L and leaves the factor's
+    // columns scattered in memory for the solves to walk.
+    cm_.c.final_pack = 0;
+    cm_.c.grow0 = 1.0;  // no slack beyond that bound, in L or in its columns
+    cm_.c.grow2 = 0;
     cholmod_sparse* m0 = cholmod_copy_sparse(a_, &cm_.c);
     cholmod_drop(0.0, m0, &cm_.c);
     cholmod_factorize(m0, l_, &cm_.c);
