@@ -179,14 +179,15 @@ def plot(rows, cost, path):
     measured = [r for r in rows if "err_drying_time" in r and not r.get("note")]
     if measured:
         largest = max(r["particles"] for r in measured)
-        for r in (r for r in measured if r["particles"] == largest and r["mode"] != "exact"):
+        for r in (r for r in measured if r["particles"] == largest):
             err = max(float(r["err_drying_time"]), float(r["err_saturation"]), float(r["err_rate"]))
-            a2.loglog(r["wall_s"], max(err, 1e-6), "o", color=colour.get(r["mode"]))
-            a2.annotate(r["mode"], (r["wall_s"], max(err, 1e-6)))
-        ex = [r for r in measured if r["particles"] == largest and r["mode"] == "exact"]
-        if ex:
-            a2.axvline(ex[0]["wall_s"], color="k", ls="--", label="exact")
-            a2.legend()
+            if err < 1e-9:  # exact to round-off (exact itself, or exact without its lookahead): a cost, no error
+                a2.axvline(r["wall_s"], color=colour.get(r["mode"]), ls="--", label=r["mode"])
+                continue
+            a2.loglog(r["wall_s"], err, "o", color=colour.get(r["mode"]))
+            a2.annotate(r["mode"], (r["wall_s"], err))
+        if a2.get_legend_handles_labels()[0]:
+            a2.legend(loc="upper right")
         a2.set_title(f"{largest} particles")
     a2.axhline(0.01, color="r", ls=":")
     a2.set_xlabel("wall time [s]")
