@@ -272,6 +272,8 @@ TEST(Config, DefaultsParseAndBadValuesAreRefused) {
   expect_config_error("[environment]\ntemperatur_K = 300.0\n", "cfg.toml:2: [environment] temperatur_K: unknown key (did you mean 'temperature_K'?)");
   expect_config_error("[enviroment]\n", "unknown table [enviroment] (did you mean 'environment'?)");
   expect_config_error("[solver]\njumps_per_solve = 5\n", "needs mode = \"batched\"");
+  expect_config_error("[solver]\nheld_flux_tolerance = 1.5\n", "[solver] held_flux_tolerance = 1.5: must be in [0, 1]");
+  expect_config_error("[solver]\nmode = \"compensate\"\n", "\"local\" or \"compensated\"");
   expect_config_error("[boundary_layer]\nmodel = \"grdi\"\n", "use \"grid\" or \"column\"");
 }
 
@@ -300,9 +302,10 @@ TEST(Drying, BatchedSolvesApproximateTheExactRun) {
 }
 
 // the approximate modes that carry their rates: local, local with 1 hop and a full solve
-// every 50 jumps, batched 10
+// every 50 jumps, batched 10, compensated
 std::vector<DryingOptions> carried_rate_modes() {
-  std::vector<DryingOptions> cases(3);
+  std::vector<DryingOptions> cases(4);
+  cases[3].mode = SolverMode::compensated;
   cases[0].mode = SolverMode::local;
   cases[1].mode = SolverMode::local;
   cases[1].full_solve_every = 50;
@@ -321,11 +324,11 @@ TEST(Drying, CarriedRatesEqualRatesSummedAfresh) {
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
   std::vector<DryingOptions> cases = carried_rate_modes();
-  cases.resize(5);
-  cases[3].mode = SolverMode::local;
-  cases[3].meniscus = MeniscusPosition::throat;
+  cases.resize(6);
   cases[4].mode = SolverMode::local;
-  cases[4].viscosity = true;
+  cases[4].meniscus = MeniscusPosition::throat;
+  cases[5].mode = SolverMode::local;
+  cases[5].viscosity = true;
   for (std::size_t k = 0; k < cases.size(); ++k) {
     SCOPED_TRACE(k);
     DryingOptions fresh = cases[k];
@@ -474,6 +477,68 @@ TEST(Drying, LocalSolvesApproximateTheExactRun) {
   EXPECT_LT(err[1], err[0]);
   EXPECT_LT(err[0], 0.30);
   EXPECT_LT(err[1], 0.082);
+}
+
+TEST(Drying, CompensatedSolvesApproximateTheExactRun) {
+  // mode = "compensated": held_flux_tolerance 0 solves the whole field after every jump
+  // whose local re-solve held any flux, which is the exact drying; above 0 the run conserves
+  // mass, its recorded rates integrate to the evaporated mass over the compensated clock,
+  // and it beats the local mode at no fewer full solves
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  Drying exact(net, {});
+  auto re = dry_all(exact);
+  DryingOptions limit;
+  limit.mode = SolverMode::compensated;
+  limit.held_flux_tolerance = 0;
+  Drying a(net, limit);
+  auto ra = dry_all(a);
+  ASSERT_EQ(ra.size(), re.size());
+  for (std::size_t k = 0; k < re.size(); ++k) {
+    ASSERT_EQ(ra[k].emptied_pore, re[k].emptied_pore) << "jump " << k;
+    ASSERT_NEAR(ra[k].time_s / re[k].time_s, 1.0, 1e-9) << "jump " << k;
+    ASSERT_NEAR(ra[k].evaporation_rate_kg_s / re[k].evaporation_rate_kg_s, 1.0, 1e-9) << "jump " << k;
+  }
+  for (double tol : {0.1, 0.3}) {
+    SCOPED_TRACE(tol);
+    DryingOptions o;
+    o.mode = SolverMode::compensated;
+    o.held_flux_tolerance = tol;
+    Drying d(net, o);
+    auto rd = dry_all(d);
+    const double err = std::abs(d.time() / exact.time() - 1);
+    const std::int64_t solves = d.solver_stats().solves;
+    EXPECT_NEAR(d.mass_balance_error(), 0.0, 1e-12);
+    EXPECT_EQ(d.stop_reason(), exact.stop_reason());
+    EXPECT_NEAR(d.liquid_mass(), exact.liquid_mass(), 1e-20);
+    // each jump's recorded rate over its step of drying time is what it took out: the clock
+    // and the rate carry the same factor (1e-9: the partial drains of ~2,700 jumps)
+    NeumaierSum out;
+    double t = 0, s = 1;
+    for (const JumpRecord& r : rd) {
+      out.add(r.evaporation_rate_kg_s * (r.time_s - t));
+      EXPECT_LE(r.saturation, s);
+      t = r.time_s, s = r.saturation;
+    }
+    EXPECT_NEAR(out.value() / d.evaporated_mass(), 1.0, 1e-9);
+    // a local mode with at least as many full solves, at a fixed cadence and uncompensated
+    DryingOptions l;
+    l.mode = SolverMode::local;
+    l.full_solve_every = static_cast<int>(static_cast<std::int64_t>(rd.size()) / solves);
+    Drying ld(net, l);
+    dry_all(ld);
+    const double err_local = std::abs(ld.time() / exact.time() - 1);
+    std::printf("compensated, held_flux_tolerance %.1f: %lld full solves, drying-time error %.3g; local every %d "
+                "jumps (%lld full solves): %.3g\n",
+                tol, static_cast<long long>(solves), err, l.full_solve_every,
+                static_cast<long long>(ld.solver_stats().solves), err_local);
+    EXPECT_GE(ld.solver_stats().solves, solves);
+    EXPECT_LT(err, err_local);
+    // measured 0.0046 (102 full solves) and 0.011 (48), against 0.052 and 0.10 for the local
+    // mode: bounds about twice
+    EXPECT_LT(err, tol < 0.2 ? 0.01 : 0.025);
+    EXPECT_GT(err, 0.0);  // an approximation: not the exact times
+  }
 }
 
 namespace {

@@ -269,7 +269,9 @@ TEST(Checkpoint, RestoredRunContinuesIdentically) {
   viscous.liquid_viscosity_Pa_s = 10.0;
   DryingOptions throat;  // state-dependent links: the factor rebuilt from the gas flags alone
   throat.meniscus = MeniscusPosition::throat;
-  for (const DryingOptions& o : {DryingOptions{}, batched, kelvin, local, viscous, throat}) {
+  DryingOptions compensated;  // its clock, held flux and far-field share carried over
+  compensated.mode = SolverMode::compensated;
+  for (const DryingOptions& o : {DryingOptions{}, batched, kelvin, local, viscous, throat, compensated}) {
     // the throat meniscus downdates the factor before every row-add: the restored run's
     // fresh factor differs from the updated one by more round-off (1.01e-12 measured)
     const double tol = o.meniscus == MeniscusPosition::throat ? 1e-11 : 1e-12;

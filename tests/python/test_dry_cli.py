@@ -207,7 +207,7 @@ def test_interrupt_keeps_the_results_so_far(tmp_path, sig):
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["resumed"] is True
 
 
-@pytest.mark.parametrize("solver", ['mode = "exact"', 'mode = "batched"\njumps_per_solve = 5'])
+@pytest.mark.parametrize("solver", ['mode = "exact"', 'mode = "batched"\njumps_per_solve = 5', 'mode = "compensated"'])
 def test_resume_from_a_checkpoint_equals_the_uninterrupted_run(tmp_path, solver):
     cfg = tmp_path / "c.toml"
     cfg.write_text(f"[solver]\n{solver}\n")

@@ -18,11 +18,12 @@ namespace poredry {
 enum class BoundaryLayerModel { grid, column };
 inline constexpr std::array<Choice<BoundaryLayerModel>, 2> kBoundaryLayerModels{
     {{BoundaryLayerModel::grid, "grid"}, {BoundaryLayerModel::column, "column"}}};
-enum class SolverMode { exact, reference, batched, local };
-inline constexpr std::array<Choice<SolverMode>, 4> kSolverModes{{{SolverMode::exact, "exact"},
+enum class SolverMode { exact, reference, batched, local, compensated };
+inline constexpr std::array<Choice<SolverMode>, 5> kSolverModes{{{SolverMode::exact, "exact"},
                                                                  {SolverMode::reference, "reference"},
                                                                  {SolverMode::batched, "batched"},
-                                                                 {SolverMode::local, "local"}}};
+                                                                 {SolverMode::local, "local"},
+                                                                 {SolverMode::compensated, "compensated"}}};
 // Where a wet interface pore's meniscus sits for the vapour (DESIGN.md section 9): at its
 // centre (the paper's Eq. 1, links of full centre-to-centre length) or in the throat to its
 // gas neighbour (links from the gas node's centre to the facet, network throat_centre_to_facet;
@@ -71,6 +72,12 @@ struct DryingOptions {
   // re-solved (the rest held), and the whole field every full_solve_every jumps
   int local_hops = 4;
   int full_solve_every = 10;
+  // compensated: local re-solves as in local, and a full solve once the flux they handed to
+  // their held rings since the last one (the far field they leave out) exceeds this share
+  // of the evaporation rate; in between, the drying clock runs at the rate the far field
+  // would add (the held flux times the share of it the wet pores took up at the last full
+  // solve). 0: a full solve at every jump that holds any flux (the exact drying).
+  double held_flux_tolerance = 0.1;
   // local and batched without Kelvin: between full solves the cluster rates are carried
   // and only the pores the last jump touched are summed again. Not a config key (the two
   // agree to round-off); false sums every rate afresh at every jump, for the tests.
@@ -239,6 +246,11 @@ struct DryingState {
   std::vector<double> u;              // per vapour node (batched mode reuses the field)
   std::vector<std::uint8_t> gas;      // per vapour node
   std::vector<std::int64_t> changed;  // local mode: pores emptied since the last solve
+  // compensated mode: the draining clock (its drains' times; the drying time runs slower
+  // than it by the far-field factor; < 0: the drying time itself), the flux the local
+  // re-solves held since the last full solve, kg/s, the share of it the wet pores took, and
+  // the last jump's evaporation rate on the clock, kg/s (what the held flux is compared with)
+  double clock_s = -1, held_flux_kg_s = 0, far_field_share = 0.6, last_rate_kg_s = 0;
 };
 
 class Drying {
@@ -254,7 +266,7 @@ class Drying {
   bool done() const;
   const std::string& stop_reason() const { return stop_reason_; }
 
-  double time() const { return time_; }
+  double time() const { return drying_time_; }
   double saturation() const;
   double liquid_mass() const;       // kg
   double evaporated_mass() const { return evaporated_.value(); }  // kg, integral of the rate
@@ -298,7 +310,9 @@ class Drying {
   std::unique_ptr<Impl> impl_;
   std::vector<double> liquid_;  // per pore, m^3; with lazy draining, at each drain's start
   mutable std::vector<double> liquid_now_;  // lazy draining: liquid_volume()'s copy
-  double time_ = 0, initial_mass_ = 0, pore_space_m3_ = 0;
+  // time_ is the clock the drains run on; drying_time_ the drying time. They are the same but
+  // in the compensated mode, whose drains run on the local re-solves' rates.
+  double time_ = 0, drying_time_ = 0, initial_mass_ = 0, pore_space_m3_ = 0;
   NeumaierSum evaporated_;  // kg: millions of small terms
   // m^3, kept up to date (saturation every jump without a sum). Compensated: a 100,000-particle
   // drying subtracts ~1e10 partial drains from it, and a plain double drifted by 1.4e-9 of the

@@ -97,6 +97,19 @@ struct Drying::Impl {
   std::vector<std::int64_t> changed;  // local mode: pores emptied since the last solve
   std::vector<std::int64_t> local_index;  // local mode: scratch, node -> unknown (-1)
   std::vector<std::int64_t> solved;       // local mode: the nodes of the last local solve
+  // compensated mode: the flux the local re-solves handed to their held rings since the last
+  // full solve (kg/s; one sign, measured), the share of it that the wet pores, not the air,
+  // took up at the last full solve, and the evaporation rate of the last jump (kg/s)
+  double held_flux = 0, far_field_share = 0.6, last_rate = 0;
+  bool local_solves() const { return mode == SolverMode::local || mode == SolverMode::compensated; }
+  SolverMode mode = SolverMode::exact;
+  // the evaporation rate of the current field summed over every interface pore, kg/s
+  double interface_rate() const {
+    double sum = 0;
+    for (std::int64_t p : interface_list)
+      if (label[p] >= 0 && in_interface[p]) sum += interface_flux(p);
+    return sum;
+  }
 
   double top_area = 0;
   std::unique_ptr<drying::VapourSolver> solver;
@@ -647,7 +660,8 @@ Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(o
   m.u.assign(n, m.u_star);
   for (std::int64_t i = np; i < n; ++i) m.u[i] = m.u_bulk;
   if (opt_.heat) m.build_heat_graph(net, opt_);
-  m.incremental = opt_.incremental_rates && (opt_.mode == SolverMode::local || opt_.mode == SolverMode::batched) &&
+  m.mode = opt_.mode;
+  m.incremental = opt_.incremental_rates && (m.local_solves() || opt_.mode == SolverMode::batched) &&
                   !opt_.kelvin && !opt_.heat;
   if (m.incremental) {
     if (m.pore_rate.empty()) m.pore_rate.assign(np, 0.0);
@@ -702,7 +716,7 @@ void Drying::make_solver() {
   else
     // the local mode's ring reads gas values anywhere; the other modes read only those
     // next to wet pores
-    m.solver = drying::make_rowadd_solver(m.graph, m.gas, opt_.solver_threads, opt_.mode == SolverMode::local);
+    m.solver = drying::make_rowadd_solver(m.graph, m.gas, opt_.solver_threads, m.local_solves());
   // the lookahead's fields hold one u* on every wet pore: not with Kelvin (heat has its own solver)
   if (opt_.mode == SolverMode::exact && opt_.lookahead > 0 && !opt_.kelvin && !opt_.heat)
     m.solver->set_lookahead(
@@ -773,8 +787,9 @@ void Drying::rebuild_clusters() {
 
 DryingState Drying::state() const {
   const Impl& m = *impl_;
-  return {time_, evaporated_.sum, evaporated_.compensation, liquid_total_.value(), m.jumps_since_solve,
-          liquid_volume(), m.u, m.gas, m.changed};
+  return {drying_time_, evaporated_.sum, evaporated_.compensation, liquid_total_.value(), m.jumps_since_solve,
+          liquid_volume(), m.u, m.gas, m.changed,
+          opt_.mode == SolverMode::compensated ? time_ : -1.0, m.held_flux, m.far_field_share, m.last_rate};
 }
 
 void Drying::restore(const DryingState& st) {
@@ -811,10 +826,19 @@ void Drying::restore(const DryingState& st) {
         std::isfinite(st.evaporated_compensation_kg)))
     throw Error(fmt::format("checkpoint: time {} s, evaporated {} kg: must be finite and >= 0", st.time_s,
                             st.evaporated_kg));
+  if (!(std::isfinite(st.clock_s) && std::isfinite(st.held_flux_kg_s) && st.far_field_share >= 0 &&
+        st.far_field_share <= 1 && st.last_rate_kg_s >= 0 && std::isfinite(st.last_rate_kg_s)))
+    throw Error(fmt::format("checkpoint: clock {} s, held flux {} kg/s, far-field share {}, last rate {} kg/s: must be "
+                            "finite, the share in [0, 1], the rate >= 0",
+                            st.clock_s, st.held_flux_kg_s, st.far_field_share, st.last_rate_kg_s));
   liquid_ = st.liquid_volume;
   m.u = st.u;
   m.gas = st.gas;
-  time_ = st.time_s;
+  drying_time_ = st.time_s;
+  time_ = st.clock_s >= 0 ? st.clock_s : st.time_s;
+  m.held_flux = st.held_flux_kg_s;
+  m.far_field_share = st.far_field_share;
+  m.last_rate = st.last_rate_kg_s;
   evaporated_ = {st.evaporated_kg, st.evaporated_compensation_kg};
   liquid_total_ = total;
   m.jumps_since_solve = st.jumps_since_solve;
@@ -945,13 +969,23 @@ void Drying::update_vapour_field() {
     m.rates_due = true;
     return;
   }
+  const bool compensated = opt_.mode == SolverMode::compensated;
   const int batch = opt_.mode == SolverMode::batched ? opt_.jumps_per_solve
                     : opt_.mode == SolverMode::local  ? opt_.full_solve_every
+                    : compensated                     ? 1 << 30  // when the held flux says (and at the start)
                                                       : 1;
-  if (opt_.mode == SolverMode::local && m.jumps_since_solve < batch && !m.changed.empty()) {
+  bool full = m.jumps_since_solve >= batch;
+  if (m.local_solves() && !full && !m.changed.empty()) {
     if (opt_.kelvin) kelvin_values(m.u, m.kelvin_pc);
-    drying::local_solve(m.graph, m.gas, m.u_bulk, m.changed, opt_.local_hops, m.local_index, m.u, &m.solved);
+    double held = 0;
+    drying::local_solve(m.graph, m.gas, m.u_bulk, m.changed, opt_.local_hops, m.local_index, m.u, &m.solved,
+                        compensated ? &held : nullptr);
     m.changed.clear();
+    if (compensated) {
+      m.held_flux += held;
+      // the last jump's rate: what the held flux is wrong by, as a share of the whole
+      full = !(std::abs(m.held_flux) <= opt_.held_flux_tolerance * m.last_rate);
+    }
     // the wet pores next to the re-solved nodes evaporate at new rates
     for (std::int64_t i : m.solved)
       for (std::int64_t e = m.graph.start[i]; e < m.graph.start[i + 1]; ++e) {
@@ -959,13 +993,22 @@ void Drying::update_vapour_field() {
         if (q < m.np && m.label[q] >= 0 && m.in_interface[q]) m.touch(q);
       }
   }
-  if (m.jumps_since_solve >= batch) {
+  if (full) {
     m.changed.clear();
     if (opt_.kelvin) {
       kelvin_values(m.u, m.kelvin_pc);
       m.solver->invalidate_rhs();
     }
+    // the full solve tells how much of the held flux the wet pores take up (the rest goes to
+    // the air): measured 0.5-0.75 (sd 0.13) over a drying at 5,000 particles, smoothed here
+    const bool measure = compensated && m.held_flux != 0;
+    const double before = measure ? m.interface_rate() : 0.0;
     m.solver->solve(m.gas, m.u_bulk, m.u);
+    if (measure) {
+      const double share = (m.interface_rate() - before) / m.held_flux;
+      m.far_field_share = std::clamp(0.5 * m.far_field_share + 0.5 * share, 0.0, 1.0);
+    }
+    m.held_flux = 0;
     m.jumps_since_solve = 0;
     m.rates_due = true;
   }
@@ -1231,13 +1274,29 @@ bool Drying::step(JumpRecord& rec) {
   }
   std::vector<std::int64_t> emptied;
   double total_rate = 0;
+  const double clock = time_;
   if (!(m.lazy ? drain_lazily(total_rate, emptied) : drain_every_cluster(total_rate, emptied))) return false;
+  m.last_rate = total_rate;
+  if (opt_.mode == SolverMode::compensated) {
+    // the far field the local re-solves held would raise every rate by the share of the held
+    // flux the wet pores take up: the drains keep the local rates and their clock, and the
+    // drying runs faster than that clock by the same factor (the jumps come in the same order)
+    // (at most the tolerance's worth: a rate that just fell, as a cluster died, is solved in
+    // full at the next jump)
+    const double bound = opt_.held_flux_tolerance * total_rate;
+    const double speed = total_rate > 0 ? 1.0 + m.far_field_share * std::clamp(m.held_flux, -bound, bound) / total_rate
+                                        : 1.0;
+    drying_time_ += (time_ - clock) / speed;
+    total_rate *= speed;
+  } else {
+    drying_time_ = time_;
+  }
   std::sort(emptied.begin(), emptied.end());
-  for (std::int64_t p : emptied) m.empty_pore(p, opt_.mode == SolverMode::local);
+  for (std::int64_t p : emptied) m.empty_pore(p, m.local_solves());
   if (liquid_total_.value() < 0) liquid_total_ = {};  // round-off at the very end
   ++m.jumps_since_solve;
   rec.step += 1;
-  rec.time_s = time_;
+  rec.time_s = drying_time_;
   rec.saturation = saturation();
   rec.evaporation_rate_kg_s = total_rate;
   rec.n_clusters = n_clusters();

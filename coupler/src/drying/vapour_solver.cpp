@@ -959,7 +959,7 @@ namespace poredry::drying {
 
 void local_solve(const VapourGraph& graph, const std::vector<std::uint8_t>& gas, double u_bulk,
                  const std::vector<std::int64_t>& changed, int hops, std::vector<std::int64_t>& local_index,
-                 std::vector<double>& u, std::vector<std::int64_t>* solved) {
+                 std::vector<double>& u, std::vector<std::int64_t>* solved, double* held_flux) {
   if (local_index.size() != static_cast<std::size_t>(graph.n)) local_index.assign(graph.n, -1);
   std::vector<std::int64_t> nodes, frontier;
   for (auto p : changed)
@@ -1010,6 +1010,18 @@ void local_solve(const VapourGraph& graph, const std::vector<std::uint8_t>& gas,
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(a);
   if (ldlt.info() != Eigen::Success) throw Error("vapour system: the local factorisation failed");
   Eigen::VectorXd x = ldlt.solve(b);
+  if (held_flux) {
+    // the change of the flux into the held gas ring: where the true change would spread on
+    double f = 0;
+    for (std::int64_t r = 0; r < k; ++r) {
+      const std::int64_t i = nodes[r];
+      for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
+        const std::int64_t j = graph.adj[e];
+        if (local_index[j] < 0 && gas[j]) f += graph.g[e] * (x[r] - u[i]);
+      }
+    }
+    *held_flux = f;
+  }
   for (std::int64_t r = 0; r < k; ++r) {
     u[nodes[r]] = x[r];
     local_index[nodes[r]] = -1;

@@ -67,6 +67,6 @@ std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const
 // nodes whose values were solved (the others are unchanged).
 void local_solve(const VapourGraph& graph, const std::vector<std::uint8_t>& gas, double u_bulk,
                  const std::vector<std::int64_t>& changed, int hops, std::vector<std::int64_t>& local_index,
-                 std::vector<double>& u, std::vector<std::int64_t>* solved = nullptr);
+                 std::vector<double>& u, std::vector<std::int64_t>* solved = nullptr, double* held_flux = nullptr);
 
 }  // namespace poredry::drying

@@ -112,6 +112,12 @@ void DryingOptions::validate() const {
   if (mode == SolverMode::local && (local_hops < 1 || full_solve_every < 1))
     throw Error(fmt::format("[solver] local_hops = {} and full_solve_every = {}: both must be >= 1", local_hops,
                             full_solve_every));
+  if (mode == SolverMode::compensated && local_hops < 1)
+    throw Error(fmt::format("[solver] local_hops = {}: must be >= 1", local_hops));
+  if (!(held_flux_tolerance >= 0 && held_flux_tolerance <= 1))
+    throw Error(fmt::format("[solver] held_flux_tolerance = {}: must be in [0, 1] (a share of the evaporation rate; "
+                            "0.1 by default)",
+                            held_flux_tolerance));
   if (jumps_per_solve > 1 && mode != SolverMode::batched)
     throw Error(fmt::format("[solver] jumps_per_solve = {} needs mode = \"batched\" (exact and reference solve at "
                             "every jump)",

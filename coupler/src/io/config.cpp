@@ -133,14 +133,16 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          c.network.entry_radius = choice(kEntryRadii, n, w);
        }},
-      {"solver", "mode", "\"exact\"", "\"exact\" (CHOLMOD row-add per jump), \"reference\" (refactorise every jump), \"batched\", \"local\"",
+      {"solver", "mode", "\"exact\"", "\"exact\" (CHOLMOD row-add per jump), \"reference\" (refactorise every jump), \"batched\", \"local\", \"compensated\"",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          c.drying.mode = choice(kSolverModes, n, w);
        }},
-      {"solver", "local_hops", "4", "mode = \"local\": gas pores within this many throats of an emptied pore are re-solved",
+      {"solver", "local_hops", "4", "mode = \"local\" or \"compensated\": gas pores within this many throats of an emptied pore are re-solved",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.local_hops = static_cast<int>(whole(n, w, 1, 1000)); }},
       {"solver", "full_solve_every", "10", "mode = \"local\": the whole vapour field is solved every this many jumps",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solve_every = whole_int(n, w, 1); }},
+      {"solver", "held_flux_tolerance", "0.1", "mode = \"compensated\": the whole vapour field is solved once the flux the local re-solves held at their rings since the last full solve exceeds this share of the evaporation rate, in [0, 1] (0: at every jump, the exact drying)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.held_flux_tolerance = ranged(n, w, 0.0, 1.0, "(a share of the evaporation rate)"); }},
       {"solver", "jumps_per_solve", "1", "Haines jumps per vapour solve (> 1 only with mode = \"batched\")",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          c.drying.jumps_per_solve = whole_int(n, w, 1);

@@ -490,6 +490,12 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
     write_attr(file, "evaporated_compensation_kg", st.evaporated_compensation_kg);
     write_attr(file, "liquid_total_m3", st.liquid_total_m3);
     write_attr(file, "jumps_since_solve", st.jumps_since_solve);
+    if (st.clock_s >= 0) {  // the compensated mode's draining clock and far-field estimate
+      write_attr(file, "clock_s", st.clock_s);
+      write_attr(file, "held_flux_kg_s", st.held_flux_kg_s);
+      write_attr(file, "far_field_share", st.far_field_share);
+      write_attr(file, "last_rate_kg_s", st.last_rate_kg_s);
+    }
     if (c.wall_time_total_s > 0) {
       write_attr(file, "wall_time_total_s", c.wall_time_total_s);
       write_attr(file, "cpu_time_total_s", c.cpu_time_total_s);
@@ -552,6 +558,14 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
   c.state.evaporated_compensation_kg = need("evaporated_compensation_kg");
   c.state.liquid_total_m3 = amount("liquid_total_m3");
   c.state.jumps_since_solve = count("jumps_since_solve");
+  if (H5Aexists(file, "clock_s") > 0) {
+    c.state.clock_s = amount("clock_s");
+    c.state.held_flux_kg_s = need("held_flux_kg_s");
+    c.state.far_field_share = need("far_field_share");
+    c.state.last_rate_kg_s = amount("last_rate_kg_s");
+    if (!(c.state.far_field_share >= 0 && c.state.far_field_share <= 1))
+      throw Error(fmt::format("{}: attribute 'far_field_share' = {}: must be in [0, 1]", path, c.state.far_field_share));
+  }
   c.options_json = read_text_attr(file, path, "options", true);
   if (H5Aexists(file, "wall_time_total_s") > 0) {
     c.wall_time_total_s = amount("wall_time_total_s");
