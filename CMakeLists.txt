@@ -23,6 +23,9 @@ find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
 find_library(UMFPACK_LIBRARY umfpack REQUIRED)
 find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
+# hypre (algebraic multigrid for the approximate modes' full solves) ships no CMake config either.
+find_path(HYPRE_INCLUDE_DIR HYPRE.h PATH_SUFFIXES hypre REQUIRED)
+find_library(HYPRE_LIBRARY HYPRE REQUIRED)
 add_library(poredry_cholmod INTERFACE)
 target_include_directories(poredry_cholmod INTERFACE ${CHOLMOD_INCLUDE_DIR})
 target_link_libraries(poredry_cholmod INTERFACE ${CHOLMOD_LIBRARY} ${UMFPACK_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
@@ -51,6 +54,7 @@ add_library(poredry_core
   coupler/src/drying/drying.cpp
   coupler/src/drying/scene.cpp
   coupler/src/drying/vapour_solver.cpp
+  coupler/src/drying/amg_solver.cpp
   coupler/src/drying/water.cpp
   coupler/src/drying/heat.cpp
   coupler/src/forces/capillary.cpp
@@ -62,9 +66,9 @@ add_library(poredry_core
   coupler/src/io/network_h5.cpp
   coupler/src/io/vtk.cpp
 )
-target_include_directories(poredry_core PUBLIC coupler/include PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
+target_include_directories(poredry_core PUBLIC coupler/include PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR} ${HYPRE_INCLUDE_DIR})
 target_link_libraries(poredry_core PUBLIC CGAL::CGAL Eigen3::Eigen HDF5::HDF5 spdlog::spdlog
-  fmt::fmt nlohmann_json::nlohmann_json poredry_cholmod)
+  fmt::fmt nlohmann_json::nlohmann_json poredry_cholmod ${HYPRE_LIBRARY} MPI::MPI_CXX)
 
 # Only this library sees LIGGGHTS headers.
 add_library(poredry_liggghts

@@ -7,7 +7,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
 
 debs=(build-essential cmake ninja-build pkg-config
-      liggghts libliggghts-dev libcgal-dev libeigen3-dev libsuitesparse-dev
+      liggghts libliggghts-dev libcgal-dev libeigen3-dev libsuitesparse-dev libhypre-dev
       libopenmpi-dev openmpi-bin libhdf5-dev libtomlplusplus-dev libspdlog-dev
       libfmt-dev libcli11-dev libgtest-dev nlohmann-json3-dev
       python3-venv python3-dev)

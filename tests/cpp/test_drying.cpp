@@ -272,6 +272,7 @@ TEST(Config, DefaultsParseAndBadValuesAreRefused) {
   expect_config_error("[environment]\ntemperatur_K = 300.0\n", "cfg.toml:2: [environment] temperatur_K: unknown key (did you mean 'temperature_K'?)");
   expect_config_error("[enviroment]\n", "unknown table [enviroment] (did you mean 'environment'?)");
   expect_config_error("[solver]\njumps_per_solve = 5\n", "needs mode = \"batched\"");
+  expect_config_error("[solver]\nfull_solver = \"amg\"\n", "full_solver = \"amg\" is for the approximate modes");
   expect_config_error("[solver]\nheld_flux_tolerance = 1.5\n", "[solver] held_flux_tolerance = 1.5: must be in [0, 1]");
   expect_config_error("[solver]\nmode = \"compensate\"\n", "\"local\" or \"compensated\"");
   expect_config_error("[boundary_layer]\nmodel = \"grdi\"\n", "use \"grid\" or \"column\"");
@@ -538,6 +539,38 @@ TEST(Drying, CompensatedSolvesApproximateTheExactRun) {
     // mode: bounds about twice
     EXPECT_LT(err, tol < 0.2 ? 0.01 : 0.025);
     EXPECT_GT(err, 0.0);  // an approximation: not the exact times
+  }
+}
+
+TEST(Drying, AmgFullSolvesDryAsTheFactor) {
+  // full_solver = "amg": conjugate gradients to 1e-12 of the right-hand side instead of the
+  // row-add factor. The approximate modes then empty the same pores at the same times but
+  // for the solves' residual (measured: 6.3e-10 at most, compensated; bounded at 1e-7)
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  std::vector<DryingOptions> cases(3);
+  cases[0].mode = SolverMode::compensated;
+  cases[1].mode = SolverMode::local;
+  cases[2].mode = SolverMode::batched;
+  cases[2].jumps_per_solve = 10;
+  for (DryingOptions& o : cases) {
+    SCOPED_TRACE(to_string(o.mode));
+    Drying factor(net, o);
+    o.full_solver = FullSolver::amg;
+    Drying amg(net, o);
+    auto rf = dry_all(factor), ra = dry_all(amg);
+    ASSERT_EQ(ra.size(), rf.size());
+    double worst = 0;
+    for (std::size_t k = 0; k < rf.size(); ++k) {
+      ASSERT_EQ(ra[k].emptied_pore, rf[k].emptied_pore) << "jump " << k;
+      worst = std::max(worst, std::abs(ra[k].time_s / rf[k].time_s - 1));
+    }
+    std::printf("%s with amg full solves: times within %.2g of the factor's, %lld solves\n", to_string(o.mode),
+                worst, static_cast<long long>(amg.solver_stats().solves));
+    EXPECT_LT(worst, 1e-7);
+    EXPECT_EQ(amg.solver_stats().solves, factor.solver_stats().solves);
+    EXPECT_EQ(amg.stop_reason(), factor.stop_reason());
+    EXPECT_LT(std::abs(amg.mass_balance_error()), 1e-12);
   }
 }
 

@@ -19,6 +19,10 @@ enum class BoundaryLayerModel { grid, column };
 inline constexpr std::array<Choice<BoundaryLayerModel>, 2> kBoundaryLayerModels{
     {{BoundaryLayerModel::grid, "grid"}, {BoundaryLayerModel::column, "column"}}};
 enum class SolverMode { exact, reference, batched, local, compensated };
+// how the approximate modes solve the whole field: the row-add factor, or multigrid-
+// preconditioned conjugate gradients (no factor to keep up at every jump)
+enum class FullSolver { factor, amg };
+inline constexpr std::array<Choice<FullSolver>, 2> kFullSolvers{{{FullSolver::factor, "factor"}, {FullSolver::amg, "amg"}}};
 inline constexpr std::array<Choice<SolverMode>, 5> kSolverModes{{{SolverMode::exact, "exact"},
                                                                  {SolverMode::reference, "reference"},
                                                                  {SolverMode::batched, "batched"},
@@ -39,6 +43,7 @@ inline constexpr std::array<Choice<HeatBottom>, 3> kHeatBottoms{
     {{HeatBottom::adiabatic, "adiabatic"}, {HeatBottom::temperature, "temperature"}, {HeatBottom::flux, "flux"}}};
 inline const char* to_string(HeatBottom b) { return choice_name(kHeatBottoms, b); }
 inline const char* to_string(SolverMode m) { return choice_name(kSolverModes, m); }
+inline const char* to_string(FullSolver s) { return choice_name(kFullSolvers, s); }
 inline const char* to_string(BoundaryLayerModel m) { return choice_name(kBoundaryLayerModels, m); }
 
 // The vapour variable (DESIGN.md section 4, Eq. 1 with the Stefan correction): the balance
@@ -78,6 +83,9 @@ struct DryingOptions {
   // would add (the held flux times the share of it the wet pores took up at the last full
   // solve). 0: a full solve at every jump that holds any flux (the exact drying).
   double held_flux_tolerance = 0.1;
+  // batched, local and compensated: how their full solves are made (exact and reference
+  // need the factor)
+  FullSolver full_solver = FullSolver::factor;
   // local and batched without Kelvin: between full solves the cluster rates are carried
   // and only the pores the last jump touched are summed again. Not a config key (the two
   // agree to round-off); false sums every rate afresh at every jump, for the tests.

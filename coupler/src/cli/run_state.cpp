@@ -41,6 +41,7 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
           {"local_hops", o.mode == SolverMode::local || o.mode == SolverMode::compensated ? o.local_hops : 0},
           {"full_solve_every", o.mode == SolverMode::local ? o.full_solve_every : 0},
           {"held_flux_tolerance", o.mode == SolverMode::compensated ? o.held_flux_tolerance : 0.0},
+          {"full_solver", to_string(o.full_solver)},
           {"entry_radius", cfg.entry_pressures_from == "network file (not recorded)"
                                ? std::string("not recorded")
                                : to_string(cfg.network.entry_radius)},

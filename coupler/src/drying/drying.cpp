@@ -713,6 +713,9 @@ void Drying::make_solver() {
   // against 1.9 s on the 2,000-particle poly scene)
   if (opt_.mode == SolverMode::reference)
     m.solver = drying::make_reference_solver(m.graph, m.gas);
+  else if (opt_.full_solver == FullSolver::amg)
+    // 1e-12 of the right-hand side's norm: the rates to ~1e-9 of the factor's (tests)
+    m.solver = drying::make_amg_solver(m.graph, 1e-12);
   else
     // the local mode's ring reads gas values anywhere; the other modes read only those
     // next to wet pores

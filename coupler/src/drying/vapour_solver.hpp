@@ -61,6 +61,12 @@ std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& graph, co
 std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const std::vector<std::uint8_t>& gas,
                                                  int threads = 0, bool whole_field = true);
 
+// amg: conjugate gradients preconditioned with algebraic multigrid (hypre's BoomerAMG) to a
+// relative residual of `tolerance`, without a factor (set_gas costs nothing); the hierarchy
+// is kept over solves while it still converges in no more than twice its first iterations.
+// For the full solves of the approximate modes on large networks.
+std::unique_ptr<VapourSolver> make_amg_solver(const VapourGraph& graph, double tolerance);
+
 // local mode: re-solves the gas nodes within `hops` links of the `changed` pores, holding
 // every other node at its value in u (a Dirichlet ring around the neighbourhood).
 // local_index: scratch of graph.n entries, -1 on entry and on return. solved: if given, the

@@ -118,6 +118,10 @@ void DryingOptions::validate() const {
     throw Error(fmt::format("[solver] held_flux_tolerance = {}: must be in [0, 1] (a share of the evaporation rate; "
                             "0.1 by default)",
                             held_flux_tolerance));
+  if (full_solver == FullSolver::amg && (mode == SolverMode::exact || mode == SolverMode::reference))
+    throw Error(fmt::format("[solver] full_solver = \"amg\" is for the approximate modes (\"batched\", \"local\", "
+                            "\"compensated\"); mode = \"{}\" solves with its factor at every jump",
+                            to_string(mode)));
   if (jumps_per_solve > 1 && mode != SolverMode::batched)
     throw Error(fmt::format("[solver] jumps_per_solve = {} needs mode = \"batched\" (exact and reference solve at "
                             "every jump)",

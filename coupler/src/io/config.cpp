@@ -143,6 +143,8 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solve_every = whole_int(n, w, 1); }},
       {"solver", "held_flux_tolerance", "0.1", "mode = \"compensated\": the whole vapour field is solved once the flux the local re-solves held at their rings since the last full solve exceeds this share of the evaporation rate, in [0, 1] (0: at every jump, the exact drying)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.held_flux_tolerance = ranged(n, w, 0.0, 1.0, "(a share of the evaporation rate)"); }},
+      {"solver", "full_solver", "\"factor\"", "mode = \"batched\", \"local\" or \"compensated\": the whole field by the row-add factor (\"factor\", kept up at every jump) or by conjugate gradients with algebraic multigrid (\"amg\", no factor: for large networks)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solver = choice(kFullSolvers, n, w); }},
       {"solver", "jumps_per_solve", "1", "Haines jumps per vapour solve (> 1 only with mode = \"batched\")",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          c.drying.jumps_per_solve = whole_int(n, w, 1);
