@@ -543,9 +543,10 @@ TEST(Drying, CompensatedSolvesApproximateTheExactRun) {
 }
 
 TEST(Drying, AmgFullSolvesDryAsTheFactor) {
-  // full_solver = "amg": conjugate gradients to 1e-12 of the right-hand side instead of the
-  // row-add factor. The approximate modes then empty the same pores at the same times but
-  // for the solves' residual (measured: 6.3e-10 at most, compensated; bounded at 1e-7)
+  // full_solver = "amg": conjugate gradients to 1e-6 of the drive instead of the row-add
+  // factor. The approximate modes then empty the same pores at the same times but for the
+  // solves' residual (measured: 2.6e-5 at most, compensated, early in the drying; bounded at
+  // 1e-4, a hundredth of these modes' own error)
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
   std::vector<DryingOptions> cases(3);
@@ -567,7 +568,7 @@ TEST(Drying, AmgFullSolvesDryAsTheFactor) {
     }
     std::printf("%s with amg full solves: times within %.2g of the factor's, %lld solves\n", to_string(o.mode),
                 worst, static_cast<long long>(amg.solver_stats().solves));
-    EXPECT_LT(worst, 1e-7);
+    EXPECT_LT(worst, 1e-4);
     EXPECT_EQ(amg.solver_stats().solves, factor.solver_stats().solves);
     EXPECT_EQ(amg.stop_reason(), factor.stop_reason());
     EXPECT_LT(std::abs(amg.mass_balance_error()), 1e-12);

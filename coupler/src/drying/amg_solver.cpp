@@ -102,6 +102,15 @@ class Amg : public VapourSolver {
   void solve(const std::vector<std::uint8_t>& gas, double u_bulk, std::vector<double>& u) override {
     const auto t0 = std::chrono::steady_clock::now();
     const std::int64_t n = g_.n;
+    // unknowns relative to a wet node's value (u* without Kelvin): the right-hand side is then
+    // the drive itself, not u* on every wet row, and the tolerance is relative to that drive
+    // (relative to u*, a residual of 1e-10 moved a 20,000-particle drying time by 14 %)
+    double ref = u_bulk;
+    for (std::int64_t i = 0; i < n; ++i)
+      if (!gas[i]) {
+        ref = u[i];
+        break;
+      }
     auto a = std::make_unique<Matrix>();
     check(HYPRE_IJMatrixCreate(MPI_COMM_SELF, 0, n - 1, 0, n - 1, &a->ij), "IJMatrixCreate");
     HYPRE_IJMatrixSetObjectType(a->ij, HYPRE_PARCSR);
@@ -118,7 +127,7 @@ class Amg : public VapourSolver {
     for (std::int64_t i = 0; i < n; ++i) {
       const std::size_t row_start = cols.size();
       rows[static_cast<std::size_t>(i)] = i;
-      double diag = g_.bulk[i], rhs = g_.bulk[i] * u_bulk;
+      double diag = g_.bulk[i], rhs = g_.bulk[i] * (u_bulk - ref);
       for (std::int64_t e = g_.start[i]; e < g_.start[i + 1]; ++e) {
         const std::int64_t j = g_.adj[e];
         if (!gas[i]) {
@@ -129,18 +138,18 @@ class Amg : public VapourSolver {
           vals.push_back(-g_.g[e]);
         } else {
           diag += g_.to_wet(e);
-          rhs += g_.to_wet(e) * u[j];
+          rhs += g_.to_wet(e) * (u[j] - ref);
         }
       }
       if (!gas[i]) {
         diag = diag > 0 ? diag : 1.0;  // an isolated wet pore
-        rhs = diag * u[i];
+        rhs = diag * (u[i] - ref);
       }
       cols.push_back(i);
       vals.push_back(diag);
       sizes[static_cast<std::size_t>(i)] = static_cast<HYPRE_Int>(cols.size() - row_start);
       b[static_cast<std::size_t>(i)] = rhs;
-      x[static_cast<std::size_t>(i)] = u[i];  // the last field: a start close to the answer
+      x[static_cast<std::size_t>(i)] = u[i] - ref;  // the last field: a start close to the answer
     }
     check(HYPRE_IJMatrixSetValues(a->ij, static_cast<HYPRE_Int>(n), sizes.data(), rows.data(), cols.data(), vals.data()),
           "IJMatrixSetValues");
@@ -195,7 +204,7 @@ class Amg : public VapourSolver {
     if (setup) fresh_iterations_ = its;
     HYPRE_IJVectorGetValues(xv.ij, static_cast<HYPRE_Int>(n), rows.data(), x.data());
     for (std::int64_t i = 0; i < n; ++i)
-      if (gas[i]) u[i] = x[static_cast<std::size_t>(i)];
+      if (gas[i]) u[i] = ref + x[static_cast<std::size_t>(i)];
     ++solves_;
     solve_s_ += seconds_since(t0);
   }

@@ -714,8 +714,10 @@ void Drying::make_solver() {
   if (opt_.mode == SolverMode::reference)
     m.solver = drying::make_reference_solver(m.graph, m.gas);
   else if (opt_.full_solver == FullSolver::amg)
-    // 1e-12 of the right-hand side's norm: the rates to ~1e-9 of the factor's (tests)
-    m.solver = drying::make_amg_solver(m.graph, 1e-12);
+    // 1e-6 of the drive: the compensated drying time within 3.5e-7 (5,000 particles) and
+    // 1.4e-6 (20,000) of the factor's, at the cost of the unshifted solve that missed by 1e-5
+    // and 1.2e-4; 1e-10 costs twice as much for 1e-11
+    m.solver = drying::make_amg_solver(m.graph, 1e-6);
   else
     // the local mode's ring reads gas values anywhere; the other modes read only those
     // next to wet pores
