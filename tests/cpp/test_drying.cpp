@@ -535,7 +535,7 @@ TEST(Drying, CompensatedSolvesApproximateTheExactRun) {
                 static_cast<long long>(ld.solver_stats().solves), err_local);
     EXPECT_GE(ld.solver_stats().solves, solves);
     EXPECT_LT(err, err_local);
-    // measured 0.0046 (102 full solves) and 0.011 (48), against 0.052 and 0.10 for the local
+    // measured 0.0048 (102 full solves) and 0.012 (48), against 0.052 and 0.10 for the local
     // mode: bounds about twice
     EXPECT_LT(err, tol < 0.2 ? 0.01 : 0.025);
     EXPECT_GT(err, 0.0);  // an approximation: not the exact times

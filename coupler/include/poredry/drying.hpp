@@ -258,7 +258,7 @@ struct DryingState {
   // than it by the far-field factor; < 0: the drying time itself), the flux the local
   // re-solves held since the last full solve, kg/s, the share of it the wet pores took, and
   // the last jump's evaporation rate on the clock, kg/s (what the held flux is compared with)
-  double clock_s = -1, held_flux_kg_s = 0, far_field_share = 0.6, last_rate_kg_s = 0;
+  double clock_s = -1, held_flux_kg_s = 0, far_field_share = 0, last_rate_kg_s = 0;
 };
 
 class Drying {

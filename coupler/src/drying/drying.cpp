@@ -100,7 +100,7 @@ struct Drying::Impl {
   // compensated mode: the flux the local re-solves handed to their held rings since the last
   // full solve (kg/s; one sign, measured), the share of it that the wet pores, not the air,
   // took up at the last full solve, and the evaporation rate of the last jump (kg/s)
-  double held_flux = 0, far_field_share = 0.6, last_rate = 0;
+  double held_flux = 0, far_field_share = 0, last_rate = 0;
   bool local_solves() const { return mode == SolverMode::local || mode == SolverMode::compensated; }
   SolverMode mode = SolverMode::exact;
   // the evaporation rate of the current field summed over every interface pore, kg/s
@@ -1005,7 +1005,9 @@ void Drying::update_vapour_field() {
       m.solver->invalidate_rhs();
     }
     // the full solve tells how much of the held flux the wet pores take up (the rest goes to
-    // the air): measured 0.5-0.75 (sd 0.13) over a drying at 5,000 particles, smoothed here
+    // the air): measured 0.5-0.75 (sd 0.13) over a drying at 5,000 particles, smoothed here.
+    // Nothing is made up before the first measure: a guess of 0.6 overshot the rate by 7 % of
+    // E0 in the first 2,000 jumps at 100,000 particles (0.026 without it)
     const bool measure = compensated && m.held_flux != 0;
     const double before = measure ? m.interface_rate() : 0.0;
     m.solver->solve(m.gas, m.u_bulk, m.u);
