@@ -40,6 +40,12 @@ MODES = {
     # the local mode's error grows about linearly with full_solve_every and falls with size
     # (docs/benchmarks.md): a rarer full solve for large packings
     "local40": '[solver]\nmode = "local"\nfull_solve_every = 40\n',
+    # local re-solves, a full solve when the flux they held reaches held_flux_tolerance (0.1 by
+    # default) of the rate, the far field made up in the clock meanwhile; with the row-add
+    # factor or with multigrid full solves (no factor: what 100,000 particles need)
+    "compensated": '[solver]\nmode = "compensated"\n',
+    "compensated-amg": '[solver]\nmode = "compensated"\nfull_solver = "amg"\n',
+    "compensated20-amg": '[solver]\nmode = "compensated"\nheld_flux_tolerance = 0.2\nfull_solver = "amg"\n',
     "reference": '[solver]\nmode = "reference"\n',
 }
 
@@ -142,6 +148,7 @@ def main():
                    "jumps_per_s": round(s["n_jumps"] / wall, 1),
                    "peak_memory_mib": round(s["peak_memory_mib"]),
                    "factor_nonzeros": s.get("vapour_solver", {}).get("factor_nonzeros", ""),
+                   "full_solves": s.get("vapour_solver", {}).get("solves", ""),
                    "threads": s.get("vapour_solver", {}).get("threads", ""),
                    "pack_s": round(pack_s, 1) if pack_s else "", "network_s": round(net_s, 1) if net_s else ""}
             if ref is not None:
