@@ -443,6 +443,19 @@ TEST(Drying, LookaheadDriesAsWithout) {
   EXPECT_EQ(k.solver_stats().lookahead_hits + k.solver_stats().lookahead_blocks, 0);
 }
 
+// an approximate mode with its knobs at the exact end: the exact run's pores, at its times
+// and rates (1e-9: the solves' round-off over a few thousand jumps)
+void expect_exact_drying(const Network& net, const DryingOptions& o, const std::vector<JumpRecord>& exact) {
+  Drying a(net, o);
+  auto ra = dry_all(a);
+  ASSERT_EQ(ra.size(), exact.size());
+  for (std::size_t k = 0; k < exact.size(); ++k) {
+    ASSERT_EQ(ra[k].emptied_pore, exact[k].emptied_pore) << "jump " << k;
+    ASSERT_NEAR(ra[k].time_s / exact[k].time_s, 1.0, 1e-9) << "jump " << k;
+    ASSERT_NEAR(ra[k].evaporation_rate_kg_s / exact[k].evaporation_rate_kg_s, 1.0, 1e-9) << "jump " << k;
+  }
+}
+
 TEST(Drying, LocalSolvesApproximateTheExactRun) {
   // mode = "local": a full solve every jump is the reference itself; fewer full solves
   // hold the field beyond local_hops, and a larger neighbourhood must be closer to exact
@@ -453,13 +466,7 @@ TEST(Drying, LocalSolvesApproximateTheExactRun) {
   DryingOptions every;
   every.mode = SolverMode::local;
   every.full_solve_every = 1;
-  Drying a(net, every);
-  auto ra = dry_all(a);
-  ASSERT_EQ(ra.size(), re.size());
-  for (std::size_t k = 0; k < re.size(); ++k) {
-    ASSERT_EQ(ra[k].emptied_pore, re[k].emptied_pore);
-    ASSERT_NEAR(ra[k].time_s / re[k].time_s, 1.0, 1e-9);
-  }
+  expect_exact_drying(net, every, re);
   double err[2];
   int i = 0;
   for (int hops : {1, 8}) {
@@ -492,14 +499,7 @@ TEST(Drying, CompensatedSolvesApproximateTheExactRun) {
   DryingOptions limit;
   limit.mode = SolverMode::compensated;
   limit.held_flux_tolerance = 0;
-  Drying a(net, limit);
-  auto ra = dry_all(a);
-  ASSERT_EQ(ra.size(), re.size());
-  for (std::size_t k = 0; k < re.size(); ++k) {
-    ASSERT_EQ(ra[k].emptied_pore, re[k].emptied_pore) << "jump " << k;
-    ASSERT_NEAR(ra[k].time_s / re[k].time_s, 1.0, 1e-9) << "jump " << k;
-    ASSERT_NEAR(ra[k].evaporation_rate_kg_s / re[k].evaporation_rate_kg_s, 1.0, 1e-9) << "jump " << k;
-  }
+  expect_exact_drying(net, limit, re);
   for (double tol : {0.1, 0.3}) {
     SCOPED_TRACE(tol);
     DryingOptions o;
