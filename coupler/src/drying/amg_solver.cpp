@@ -5,6 +5,7 @@
 #include <HYPRE.h>
 #include <HYPRE_krylov.h>
 #include <HYPRE_parcsr_ls.h>
+#include <_hypre_parcsr_mv.h>
 #include <mpi.h>
 
 #include <chrono>
@@ -47,34 +48,37 @@ void check(HYPRE_Int rc, const char* what) {
 // identity row (scaled by the node's own conductance sum, so that every row has the same
 // scale) for a wet one. Its dimension never changes, so a multigrid hierarchy built for an
 // earlier gas region still preconditions a later one (it only grows: a wet node of now was
-// wet then).
+// wet then). Built straight into hypre's compressed rows, one process's whole matrix in its
+// diagonal block: through the IJ interface (hashed and sorted) the assembly took 8 % of a
+// 20,000-particle drying.
 struct Matrix {
-  HYPRE_IJMatrix ij = nullptr;
-  HYPRE_ParCSRMatrix par = nullptr;
-  Matrix() = default;
+  hypre_ParCSRMatrix* par = nullptr;
+  Matrix(HYPRE_BigInt n, HYPRE_Int nonzeros) {
+    HYPRE_BigInt starts[2] = {0, n};
+    par = hypre_ParCSRMatrixCreate(MPI_COMM_SELF, n, n, starts, starts, 0, nonzeros, 0);
+    check(hypre_ParCSRMatrixInitialize(par), "ParCSRMatrixInitialize");
+  }
   Matrix(const Matrix&) = delete;
   Matrix& operator=(const Matrix&) = delete;
-  ~Matrix() {
-    if (ij) HYPRE_IJMatrixDestroy(ij);
-  }
+  ~Matrix() { hypre_ParCSRMatrixDestroy(par); }
+  HYPRE_Int* row_start() const { return hypre_CSRMatrixI(hypre_ParCSRMatrixDiag(par)); }
+  HYPRE_Int* column() const { return hypre_CSRMatrixJ(hypre_ParCSRMatrixDiag(par)); }
+  double* value() const { return hypre_CSRMatrixData(hypre_ParCSRMatrixDiag(par)); }
+  HYPRE_ParCSRMatrix handle() const { return reinterpret_cast<HYPRE_ParCSRMatrix>(par); }
 };
 
 struct Vector {
-  HYPRE_IJVector ij = nullptr;
-  HYPRE_ParVector par = nullptr;
-  Vector(HYPRE_BigInt n, const double* values) {
-    check(HYPRE_IJVectorCreate(MPI_COMM_SELF, 0, n - 1, &ij), "IJVectorCreate");
-    HYPRE_IJVectorSetObjectType(ij, HYPRE_PARCSR);
-    HYPRE_IJVectorInitialize(ij);
-    std::vector<HYPRE_BigInt> rows(static_cast<std::size_t>(n));
-    for (HYPRE_BigInt i = 0; i < n; ++i) rows[static_cast<std::size_t>(i)] = i;
-    check(HYPRE_IJVectorSetValues(ij, static_cast<HYPRE_Int>(n), rows.data(), values), "IJVectorSetValues");
-    check(HYPRE_IJVectorAssemble(ij), "IJVectorAssemble");
-    HYPRE_IJVectorGetObject(ij, reinterpret_cast<void**>(&par));
+  hypre_ParVector* par = nullptr;
+  explicit Vector(HYPRE_BigInt n) {
+    HYPRE_BigInt starts[2] = {0, n};
+    par = hypre_ParVectorCreate(MPI_COMM_SELF, n, starts);
+    check(hypre_ParVectorInitialize(par), "ParVectorInitialize");
   }
   Vector(const Vector&) = delete;
   Vector& operator=(const Vector&) = delete;
-  ~Vector() { HYPRE_IJVectorDestroy(ij); }
+  ~Vector() { hypre_ParVectorDestroy(par); }
+  double* value() const { return hypre_VectorData(hypre_ParVectorLocalVector(par)); }
+  HYPRE_ParVector handle() const { return reinterpret_cast<HYPRE_ParVector>(par); }
 };
 
 HYPRE_Int keep_hierarchy(HYPRE_Solver, HYPRE_Matrix, HYPRE_Vector, HYPRE_Vector) { return 0; }
@@ -83,8 +87,9 @@ class Amg : public VapourSolver {
  public:
   Amg(const VapourGraph& g, double tolerance) : g_(g), tolerance_(tolerance) {
     ensure_hypre();
-    if (g.n > std::numeric_limits<HYPRE_Int>::max())
-      throw Error(fmt::format("vapour system: {} nodes is more than this hypre build indexes", g.n));
+    if (g.n + g.start[g.n] > std::numeric_limits<HYPRE_Int>::max())
+      throw Error(fmt::format("vapour system: {} nodes and {} links are more than this hypre build indexes "
+                              "(32-bit): use full_solver = \"factor\"", g.n, g.start[g.n] / 2));
   }
   ~Amg() override { drop_hierarchy(); }
 
@@ -111,22 +116,23 @@ class Amg : public VapourSolver {
         ref = u[i];
         break;
       }
-    auto a = std::make_unique<Matrix>();
-    check(HYPRE_IJMatrixCreate(MPI_COMM_SELF, 0, n - 1, 0, n - 1, &a->ij), "IJMatrixCreate");
-    HYPRE_IJMatrixSetObjectType(a->ij, HYPRE_PARCSR);
-    std::vector<HYPRE_Int> sizes(static_cast<std::size_t>(n));
-    for (std::int64_t i = 0; i < n; ++i)
-      sizes[static_cast<std::size_t>(i)] = gas[i] ? static_cast<HYPRE_Int>(g_.start[i + 1] - g_.start[i] + 1) : 1;
-    HYPRE_IJMatrixSetRowSizes(a->ij, sizes.data());
-    HYPRE_IJMatrixInitialize(a->ij);
-    std::vector<double> b(static_cast<std::size_t>(n)), x(static_cast<std::size_t>(n));
-    std::vector<HYPRE_BigInt> cols, rows(static_cast<std::size_t>(n));
-    std::vector<double> vals;
-    cols.reserve(static_cast<std::size_t>(n + g_.start[n]));
-    vals.reserve(cols.capacity());
+    HYPRE_Int nonzeros = 0;  // a gas row holds its gas neighbours, a wet row its diagonal alone
     for (std::int64_t i = 0; i < n; ++i) {
-      const std::size_t row_start = cols.size();
-      rows[static_cast<std::size_t>(i)] = i;
+      ++nonzeros;
+      if (gas[i])
+        for (std::int64_t e = g_.start[i]; e < g_.start[i + 1]; ++e) nonzeros += gas[g_.adj[e]] != 0;
+    }
+    auto a = std::make_unique<Matrix>(n, nonzeros);
+    Vector bv(n), xv(n);
+    HYPRE_Int* row = a->row_start();
+    HYPRE_Int* col = a->column();
+    double* val = a->value();
+    double* b = bv.value();
+    double* x = xv.value();
+    HYPRE_Int k = 0;
+    for (std::int64_t i = 0; i < n; ++i) {
+      row[i] = k;
+      const HYPRE_Int diagonal = k++;  // hypre's smoothers read a row's diagonal first
       double diag = g_.bulk[i], rhs = g_.bulk[i] * (u_bulk - ref);
       for (std::int64_t e = g_.start[i]; e < g_.start[i + 1]; ++e) {
         const std::int64_t j = g_.adj[e];
@@ -134,8 +140,8 @@ class Amg : public VapourSolver {
           diag += g_.link(e, false, gas[j] != 0);
         } else if (gas[j]) {
           diag += g_.g[e];
-          cols.push_back(j);
-          vals.push_back(-g_.g[e]);
+          col[k] = static_cast<HYPRE_Int>(j);
+          val[k++] = -g_.g[e];
         } else {
           diag += g_.to_wet(e);
           rhs += g_.to_wet(e) * (u[j] - ref);
@@ -145,17 +151,14 @@ class Amg : public VapourSolver {
         diag = diag > 0 ? diag : 1.0;  // an isolated wet pore
         rhs = diag * (u[i] - ref);
       }
-      cols.push_back(i);
-      vals.push_back(diag);
-      sizes[static_cast<std::size_t>(i)] = static_cast<HYPRE_Int>(cols.size() - row_start);
-      b[static_cast<std::size_t>(i)] = rhs;
-      x[static_cast<std::size_t>(i)] = u[i] - ref;  // the last field: a start close to the answer
+      col[diagonal] = static_cast<HYPRE_Int>(i);
+      val[diagonal] = diag;
+      b[i] = rhs;
+      x[i] = u[i] - ref;  // the last field: a start close to the answer
     }
-    check(HYPRE_IJMatrixSetValues(a->ij, static_cast<HYPRE_Int>(n), sizes.data(), rows.data(), cols.data(), vals.data()),
-          "IJMatrixSetValues");
-    check(HYPRE_IJMatrixAssemble(a->ij), "IJMatrixAssemble");
-    HYPRE_IJMatrixGetObject(a->ij, reinterpret_cast<void**>(&a->par));
-    Vector bv(n, b.data()), xv(n, x.data());
+    row[n] = k;
+    hypre_ParCSRMatrixSetNumNonzeros(a->par);
+    hypre_MatvecCommPkgCreate(a->par);
 
     // a new hierarchy when the last solve took twice the iterations of the first solve on
     // its hierarchy (the gas region has moved on from the one it was built for)
@@ -170,11 +173,13 @@ class Amg : public VapourSolver {
       HYPRE_BoomerAMGSetInterpType(amg_, 6);
       HYPRE_BoomerAMGSetPMaxElmts(amg_, 4);
       HYPRE_BoomerAMGSetAggNumLevels(amg_, 1);
-      HYPRE_BoomerAMGSetRelaxType(amg_, 8);  // symmetric l1 Gauss-Seidel: keeps CG's preconditioner SPD
+      // symmetric Gauss-Seidel keeps CG's preconditioner SPD; in one process its l1 variant (8)
+      // takes the same iterations, each 9 % slower (20,000 particles)
+      HYPRE_BoomerAMGSetRelaxType(amg_, 6);
       HYPRE_BoomerAMGSetStrongThreshold(amg_, 0.25);
       hierarchy_matrix_ = std::move(a);
     }
-    HYPRE_ParCSRMatrix current = setup ? hierarchy_matrix_->par : a->par;
+    HYPRE_ParCSRMatrix current = setup ? hierarchy_matrix_->handle() : a->handle();
     HYPRE_Solver pcg = nullptr;
     HYPRE_ParCSRPCGCreate(MPI_COMM_SELF, &pcg);
     HYPRE_PCGSetTol(pcg, tolerance_);
@@ -185,9 +190,9 @@ class Amg : public VapourSolver {
                               : reinterpret_cast<HYPRE_PtrToSolverFcn>(keep_hierarchy),
                         amg_);
     const auto t1 = std::chrono::steady_clock::now();
-    HYPRE_ParCSRPCGSetup(pcg, current, bv.par, xv.par);
+    HYPRE_ParCSRPCGSetup(pcg, current, bv.handle(), xv.handle());
     if (setup) setup_s_ += seconds_since(t1), ++setups_;
-    HYPRE_Int rc = HYPRE_ParCSRPCGSolve(pcg, current, bv.par, xv.par);
+    HYPRE_Int rc = HYPRE_ParCSRPCGSolve(pcg, current, bv.handle(), xv.handle());
     HYPRE_Int its = 0;
     double residual = 0;
     HYPRE_PCGGetNumIterations(pcg, &its);
@@ -202,9 +207,8 @@ class Amg : public VapourSolver {
     HYPRE_ClearAllErrors();
     iterations_ = its;
     if (setup) fresh_iterations_ = its;
-    HYPRE_IJVectorGetValues(xv.ij, static_cast<HYPRE_Int>(n), rows.data(), x.data());
     for (std::int64_t i = 0; i < n; ++i)
-      if (gas[i]) u[i] = ref + x[static_cast<std::size_t>(i)];
+      if (gas[i]) u[i] = ref + x[i];
     ++solves_;
     solve_s_ += seconds_since(t0);
   }
