@@ -257,8 +257,10 @@ struct DryingState {
   // compensated mode: the draining clock (its drains' times; the drying time runs slower
   // than it by the far-field factor; < 0: the drying time itself), the flux the local
   // re-solves held since the last full solve, kg/s, the share of it the wet pores took, and
-  // the last jump's evaporation rate on the clock, kg/s (what the held flux is compared with)
+  // the last jump's evaporation rate on the clock, kg/s (what the held flux is compared with),
+  // and how many full solves have measured that share
   double clock_s = -1, held_flux_kg_s = 0, far_field_share = 0, last_rate_kg_s = 0;
+  std::int64_t far_field_measures = 0;
 };
 
 class Drying {

@@ -158,6 +158,7 @@ void CoupledDrying::rebuild(const ParticleSet& gathered) {
   st.liquid_total_m3 = total;
   st.jumps_since_solve = 1 << 30;  // the new gas region is solved before the next jump
   st.far_field_share = old.far_field_share;  // (compensated mode) the best estimate so far
+  st.far_field_measures = old.far_field_measures;
   st.changed.clear();
   dry->restore(st);
   expelled_kg_ += tr.expelled_m3 * dry_opt_.liquid_density_kg_m3;

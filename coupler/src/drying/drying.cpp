@@ -101,6 +101,7 @@ struct Drying::Impl {
   // full solve (kg/s; one sign, measured), the share of it that the wet pores, not the air,
   // took up at the last full solve, and the evaporation rate of the last jump (kg/s)
   double held_flux = 0, far_field_share = 0, last_rate = 0;
+  std::int64_t far_field_measures = 0;  // full solves that measured the share
   bool local_solves() const { return mode == SolverMode::local || mode == SolverMode::compensated; }
   SolverMode mode = SolverMode::exact;
   // the evaporation rate of the current field summed over every interface pore, kg/s
@@ -795,7 +796,8 @@ DryingState Drying::state() const {
   const Impl& m = *impl_;
   return {drying_time_, evaporated_.sum, evaporated_.compensation, liquid_total_.value(), m.jumps_since_solve,
           liquid_volume(), m.u, m.gas, m.changed,
-          opt_.mode == SolverMode::compensated ? time_ : -1.0, m.held_flux, m.far_field_share, m.last_rate};
+          opt_.mode == SolverMode::compensated ? time_ : -1.0, m.held_flux, m.far_field_share, m.last_rate,
+          m.far_field_measures};
 }
 
 void Drying::restore(const DryingState& st) {
@@ -833,10 +835,12 @@ void Drying::restore(const DryingState& st) {
     throw Error(fmt::format("checkpoint: time {} s, evaporated {} kg: must be finite and >= 0", st.time_s,
                             st.evaporated_kg));
   if (!(std::isfinite(st.clock_s) && std::isfinite(st.held_flux_kg_s) && st.far_field_share >= 0 &&
-        st.far_field_share <= 1 && st.last_rate_kg_s >= 0 && std::isfinite(st.last_rate_kg_s)))
-    throw Error(fmt::format("checkpoint: clock {} s, held flux {} kg/s, far-field share {}, last rate {} kg/s: must be "
-                            "finite, the share in [0, 1], the rate >= 0",
-                            st.clock_s, st.held_flux_kg_s, st.far_field_share, st.last_rate_kg_s));
+        st.far_field_share <= 1 && st.last_rate_kg_s >= 0 && std::isfinite(st.last_rate_kg_s) &&
+        st.far_field_measures >= 0))
+    throw Error(fmt::format("checkpoint: clock {} s, held flux {} kg/s, far-field share {} ({} measures), last rate {} "
+                            "kg/s: must be finite, the share in [0, 1], the measures and the rate >= 0",
+                            st.clock_s, st.held_flux_kg_s, st.far_field_share, st.far_field_measures,
+                            st.last_rate_kg_s));
   liquid_ = st.liquid_volume;
   m.u = st.u;
   m.gas = st.gas;
@@ -844,6 +848,7 @@ void Drying::restore(const DryingState& st) {
   time_ = st.clock_s >= 0 ? st.clock_s : st.time_s;
   m.held_flux = st.held_flux_kg_s;
   m.far_field_share = st.far_field_share;
+  m.far_field_measures = st.far_field_measures;
   m.last_rate = st.last_rate_kg_s;
   evaporated_ = {st.evaporated_kg, st.evaporated_compensation_kg};
   liquid_total_ = total;
@@ -965,6 +970,12 @@ double Drying::energy_balance_error() const {
   return s.latent_out_W != 0 ? (s.heat_in_W - s.latent_out_W) / s.latent_out_W : 0.0;
 }
 
+namespace {
+// compensated mode: the share of the tolerance a full solve waits for once the far-field
+// share has been measured so many times: 0.15, doubling with each measure up to the whole
+double early_limit(std::int64_t measures) { return measures >= 3 ? 1.0 : 0.15 * static_cast<double>(1 << measures); }
+}  // namespace
+
 // The vapour field for this step: solved afresh, reused (batched), or re-solved near the
 // pores emptied since the last full solve (local).
 void Drying::update_vapour_field() {
@@ -989,8 +1000,14 @@ void Drying::update_vapour_field() {
     m.changed.clear();
     if (compensated) {
       m.held_flux += held;
-      // the last jump's rate: what the held flux is wrong by, as a share of the whole
-      full = !(std::abs(m.held_flux) <= opt_.held_flux_tolerance * m.last_rate);
+      // the last jump's rate: what the held flux is wrong by, as a share of the whole. Until
+      // the share is first measured nothing is made up, and the rates miss the whole of the
+      // share's part of the held flux, not the error of an estimate; the first measures are
+      // the least sure (100,000 particles: 0.25 from the first, 0.17 from the second). So the
+      // first full solves come sooner: over the first 20,000 jumps at 100,000 particles this
+      // brought the worst E/E0 miss from 0.026 to 0.008 (tolerance 0.2) for two more solves
+      const double limit = opt_.held_flux_tolerance * m.last_rate * early_limit(m.far_field_measures);
+      full = !(std::abs(m.held_flux) <= limit);
     }
     // the wet pores next to the re-solved nodes evaporate at new rates
     for (std::int64_t i : m.solved)
@@ -1013,8 +1030,11 @@ void Drying::update_vapour_field() {
     const double before = measure ? m.interface_rate() : 0.0;
     m.solver->solve(m.gas, m.u_bulk, m.u);
     if (measure) {
-      const double share = (m.interface_rate() - before) / m.held_flux;
-      m.far_field_share = std::clamp(0.5 * m.far_field_share + 0.5 * share, 0.0, 1.0);
+      const double share = std::clamp((m.interface_rate() - before) / m.held_flux, 0.0, 1.0);
+      // the first measure stands alone: averaged with the 0 before it, it halved the make-up
+      // over the next stretch
+      m.far_field_share = m.far_field_measures > 0 ? 0.5 * m.far_field_share + 0.5 * share : share;
+      ++m.far_field_measures;
     }
     m.held_flux = 0;
     m.jumps_since_solve = 0;

@@ -495,6 +495,7 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
       write_attr(file, "held_flux_kg_s", st.held_flux_kg_s);
       write_attr(file, "far_field_share", st.far_field_share);
       write_attr(file, "last_rate_kg_s", st.last_rate_kg_s);
+      write_attr(file, "far_field_measures", st.far_field_measures);
     }
     if (c.wall_time_total_s > 0) {
       write_attr(file, "wall_time_total_s", c.wall_time_total_s);
@@ -565,6 +566,10 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
     c.state.last_rate_kg_s = amount("last_rate_kg_s");
     if (!(c.state.far_field_share >= 0 && c.state.far_field_share <= 1))
       throw Error(fmt::format("{}: attribute 'far_field_share' = {}: must be in [0, 1]", path, c.state.far_field_share));
+    // older checkpoints do not count the measures: a share there was measured often enough
+    c.state.far_field_measures = H5Aexists(file, "far_field_measures") > 0 ? count("far_field_measures")
+                                 : c.state.far_field_share > 0              ? 1 << 20
+                                                                            : 0;
   }
   c.options_json = read_text_attr(file, path, "options", true);
   if (H5Aexists(file, "wall_time_total_s") > 0) {
