@@ -179,6 +179,45 @@ def test_a_checkpoint_total_off_by_round_off_resumes_from_its_pores(stopped_run,
     assert s301 == pytest.approx(after / void, rel=0, abs=1e-15)
 
 
+@pytest.fixture(scope="module")
+def compensated_run(tmp_path_factory):
+    """A compensated drying stopped after 300 jumps (its checkpoint holds the draining clock and
+    the far-field share's estimate)."""
+    d = tmp_path_factory.mktemp("compensated")
+    (d / "c.toml").write_text('[solver]\nmode = "compensated"\n')
+    run(["network", FIXTURE, "--out", d / "net.h5"])
+    run(["dry", "--network", d / "net.h5", "--config", d / "c.toml", "--out", d / "run", "--max-jumps", 300,
+         "--checkpoint-every", 100, "--quiet"])
+    return d
+
+
+@pytest.mark.parametrize("attr, value, fragment", [
+    ("far_field_share", 1.5, "attribute 'far_field_share' = 1.5: must be in [0, 1]"),
+    ("far_field_measures", -1, "attribute 'far_field_measures' = -1: must be a whole number >= 0"),
+    ("far_field_measures", 2.5, "attribute 'far_field_measures' = 2.5: must be a whole number >= 0"),
+    ("held_flux_kg_s", np.nan, "attribute 'held_flux_kg_s'"),
+])
+def test_a_damaged_compensated_checkpoint_is_refused(compensated_run, tmp_path, attr, value, fragment):
+    out = damaged(compensated_run, tmp_path, lambda f: f.attrs.__setitem__(attr, value))
+    before = (out / "drying.csv").read_bytes()
+    p = run(["dry", "--network", compensated_run / "net.h5", "--config", compensated_run / "c.toml", "--out", out,
+             "--resume", "--quiet"], check=False)
+    assert fragment in error_line(p)
+    assert (out / "drying.csv").read_bytes() == before
+
+
+def test_a_compensated_checkpoint_without_a_measure_count_resumes(compensated_run, tmp_path):
+    """Checkpoints written before far_field_measures existed resume; with a measured share they
+    count as measured often enough, so the held-flux limit is the whole tolerance at once."""
+    with h5py.File(compensated_run / "run" / "checkpoint.h5") as f:
+        assert f.attrs["far_field_share"] > 0 and f.attrs["far_field_measures"] >= 1
+    out = damaged(compensated_run, tmp_path, lambda f: f.attrs.__delitem__("far_field_measures"))
+    run(["dry", "--network", compensated_run / "net.h5", "--config", compensated_run / "c.toml", "--out", out,
+         "--resume", "--quiet"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["final_saturation"] < 1e-3 and abs(summary["mass_balance_error"]) < 1e-12
+
+
 def test_resume_refuses_another_network(stopped_run, tmp_path):
     net = tmp_path / "halved.h5"
     shutil.copy(stopped_run / "net.h5", net)
