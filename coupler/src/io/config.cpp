@@ -141,7 +141,7 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.local_hops = static_cast<int>(whole(n, w, 1, 1000)); }},
       {"solver", "full_solve_every", "10", "mode = \"local\": the whole vapour field is solved every this many jumps",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solve_every = whole_int(n, w, 1); }},
-      {"solver", "held_flux_tolerance", "0.1", "mode = \"compensated\": the whole vapour field is solved once the flux the local re-solves held at their rings since the last full solve exceeds this share of the evaporation rate, in [0, 1] (0: at every jump, the exact drying)",
+      {"solver", "held_flux_tolerance", "0.1", "mode = \"compensated\": the whole vapour field is solved once the flux the local re-solves held at their rings since the last full solve exceeds this share of the evaporation rate (the first three full solves at 0.15, 0.3 and 0.6 of it), in [0, 1] (0: at every jump, the exact drying)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.held_flux_tolerance = ranged(n, w, 0.0, 1.0, "(a share of the evaporation rate)"); }},
       {"solver", "full_solver", "\"factor\"", "mode = \"batched\", \"local\" or \"compensated\": the whole field by the row-add factor (\"factor\", kept up at every jump) or by conjugate gradients with algebraic multigrid (\"amg\", no factor: for large networks)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solver = choice(kFullSolvers, n, w); }},
