@@ -274,6 +274,9 @@ TEST(Config, DefaultsParseAndBadValuesAreRefused) {
   expect_config_error("[solver]\njumps_per_solve = 5\n", "needs mode = \"batched\"");
   expect_config_error("[solver]\nfull_solver = \"amg\"\n", "full_solver = \"amg\" is for the approximate modes");
   expect_config_error("[solver]\nheld_flux_tolerance = 1.5\n", "[solver] held_flux_tolerance = 1.5: must be in [0, 1]");
+  expect_config_error("[solver]\nmode = \"compensated\"\nfull_solver = \"amg\"\namg_flux_tolerance = 0.7\n",
+                      "[solver] amg_flux_tolerance = 0.7: must be in [0, 0.5]");
+  expect_config_error("[solver]\namg_flux_tolerance = -0.1\n", "[solver] amg_flux_tolerance = -0.1: must be in [0, 0.5]");
   expect_config_error("[solver]\nmode = \"compensate\"\n", "\"local\" or \"compensated\"");
   expect_config_error("[boundary_layer]\nmodel = \"grdi\"\n", "use \"grid\" or \"column\"");
 }
@@ -543,10 +546,10 @@ TEST(Drying, CompensatedSolvesApproximateTheExactRun) {
 }
 
 TEST(Drying, AmgFullSolvesDryAsTheFactor) {
-  // full_solver = "amg": conjugate gradients to 1e-6 of the drive instead of the row-add
-  // factor. The approximate modes then empty the same pores at the same times but for the
-  // solves' residual (measured: 2.6e-5 at most, compensated, early in the drying; bounded at
-  // 1e-4, a hundredth of these modes' own error)
+  // full_solver = "amg" with amg_flux_tolerance 0: conjugate gradients to 1e-6 of the drive
+  // instead of the row-add factor. The approximate modes then empty the same pores at the
+  // same times but for the solves' residual (measured: 2.6e-5 at most, compensated, early in
+  // the drying; bounded at 1e-4, a hundredth of these modes' own error)
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
   std::vector<DryingOptions> cases(3);
@@ -558,6 +561,7 @@ TEST(Drying, AmgFullSolvesDryAsTheFactor) {
     SCOPED_TRACE(to_string(o.mode));
     Drying factor(net, o);
     o.full_solver = FullSolver::amg;
+    o.amg_flux_tolerance = 0;
     Drying amg(net, o);
     auto rf = dry_all(factor), ra = dry_all(amg);
     ASSERT_EQ(ra.size(), rf.size());
@@ -572,6 +576,46 @@ TEST(Drying, AmgFullSolvesDryAsTheFactor) {
     EXPECT_EQ(amg.solver_stats().solves, factor.solver_stats().solves);
     EXPECT_EQ(amg.stop_reason(), factor.stop_reason());
     EXPECT_LT(std::abs(amg.mass_balance_error()), 1e-12);
+  }
+}
+
+// amg_flux_tolerance (0.1 by default) stops the conjugate gradients once the flux imbalance
+// they leave is a tenth of what the local re-solves held: the drying may then empty other
+// pores at some jumps, but its clock stays that of the factor's full solves within a small
+// part of the modes' own error (measured on poly500: the drying time within 6.5e-4 and the
+// clock at every tenth of the liquid within 8.2e-4, batched; compensated misses exact by
+// 4.7e-3), and every invariant holds.
+TEST(Drying, AmgFluxToleranceKeepsTheFactorsClock) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  std::vector<DryingOptions> cases(3);
+  cases[0].mode = SolverMode::compensated;
+  cases[1].mode = SolverMode::local;
+  cases[2].mode = SolverMode::batched;
+  cases[2].jumps_per_solve = 10;
+  for (DryingOptions& o : cases) {
+    SCOPED_TRACE(to_string(o.mode));
+    Drying factor(net, o);
+    o.full_solver = FullSolver::amg;
+    ASSERT_EQ(o.amg_flux_tolerance, 0.1);
+    Drying amg(net, o);
+    auto rf = dry_all(factor), ra = dry_all(amg);
+    EXPECT_EQ(amg.stop_reason(), factor.stop_reason());
+    EXPECT_LT(std::abs(amg.mass_balance_error()), 1e-12);
+    for (std::size_t k = 1; k < ra.size(); ++k) ASSERT_LE(ra[k].saturation, ra[k - 1].saturation) << "jump " << k;
+    // the time at which each tenth of the liquid is gone
+    auto time_at = [](const std::vector<JumpRecord>& r, double s) {
+      for (const JumpRecord& j : r)
+        if (j.saturation <= s) return j.time_s;
+      return r.back().time_s;
+    };
+    double worst = 0;
+    for (double s = 0.9; s > 0.05; s -= 0.1) worst = std::max(worst, std::abs(time_at(ra, s) / time_at(rf, s) - 1));
+    const double total = std::abs(ra.back().time_s / rf.back().time_s - 1);
+    std::printf("%s, amg_flux_tolerance 0.1: drying time within %.2g of the factor's, clock within %.2g, %zu/%zu jumps\n",
+                to_string(o.mode), total, worst, ra.size(), rf.size());
+    EXPECT_LT(total, 1e-3);
+    EXPECT_LT(worst, 2e-3);
   }
 }
 
@@ -700,6 +744,79 @@ drying::VapourGraph random_lattice(int m, bool throat, std::mt19937& rng) {
   return gr;
 }
 }  // namespace
+
+// The amg solver's stopping rule on a 10x10x10 lattice with random conductances, nodes
+// turning to gas in random order one to five at a time, each solve from the last field:
+// with amg_flux_tolerance 0 the evaporation rate is the factor's to the residual's 1e-6; at
+// 0.1 the imbalance left is at most a tenth of the smaller of the rate and the imbalance the
+// solve started from, and the rate misses the factor's by no more than that imbalance (of a
+// source in the gas, part goes to the wet nodes and the rest to the air).
+TEST(VapourSolver, AmgStopsAtTheFluxImbalanceAsked) {
+  for (bool throat : {false, true}) {
+    SCOPED_TRACE(throat ? "meniscus in the throat" : "meniscus at the pore centre");
+    std::mt19937 rng(11);
+    const int m = 10;
+    auto gr = random_lattice(m, throat, rng);
+    std::vector<std::uint8_t> gas(gr.n, 0);
+    for (std::int64_t a = gr.n - m * m; a < gr.n; ++a) gas[a] = 1;
+    std::vector<std::int64_t> order;
+    for (std::int64_t a = 0; a < gr.n - m * m; ++a) order.push_back(a);
+    std::shuffle(order.begin(), order.end(), rng);
+    auto tight = drying::make_amg_solver(gr, 1e-6, 0.0), loose = drying::make_amg_solver(gr, 1e-6, 0.1);
+    auto factor = drying::make_rowadd_solver(gr, gas, 1);
+    std::vector<double> ut(gr.n, 1.0), ul(gr.n, 1.0), uf(gr.n, 1.0);
+    // per gas node: the flux the neighbours and the air give it (0 when solved), and the
+    // evaporation rate, with u = 1 on the wet nodes and 0 in the air
+    auto imbalance = [&](const std::vector<double>& u) {
+      double sum = 0;
+      for (std::int64_t a = 0; a < gr.n; ++a) {
+        if (!gas[a]) continue;
+        double r = gr.bulk[a] * (0.0 - u[a]);
+        for (std::int64_t e = gr.start[a]; e < gr.start[a + 1]; ++e)
+          r += gr.link(e, true, gas[gr.adj[e]] != 0) * (u[gr.adj[e]] - u[a]);
+        sum += std::abs(r);
+      }
+      return sum;
+    };
+    auto rate = [&](const std::vector<double>& u) {
+      double sum = 0;
+      for (std::int64_t a = 0; a < gr.n; ++a)
+        if (gas[a])
+          for (std::int64_t e = gr.start[a]; e < gr.start[a + 1]; ++e)
+            if (!gas[gr.adj[e]]) sum += gr.to_wet(e) * (u[gr.adj[e]] - u[a]);
+      return sum;
+    };
+    std::uniform_int_distribution<int> group(1, 5);
+    std::size_t next = 0, solves = 0;
+    double worst_tight = 0, worst_loose = 0;
+    while (next < order.size()) {
+      for (int q = group(rng); q > 0 && next < order.size(); --q) {
+        const std::int64_t k = order[next++];
+        factor->set_gas(k);
+        gas[k] = 1;
+      }
+      const double start = imbalance(ul);
+      factor->solve(gas, 0.0, uf);
+      tight->solve(gas, 0.0, ut);
+      loose->solve(gas, 0.0, ul);
+      const double exact = rate(uf);
+      if (exact <= 0) continue;  // every node gas: nothing evaporates
+      ++solves;
+      worst_tight = std::max(worst_tight, std::abs(rate(ut) / exact - 1));
+      // the rule as the solver sees it (the rate at its own answer), or the residual already
+      // at 1e-6 of the drive (an imbalance of 1e-4 of the rate at most on these 1,000 nodes),
+      // and what the rule guarantees
+      const double left = imbalance(ul), allowed = 0.1 * std::min(start, rate(ul));
+      ASSERT_LE(left, std::max(allowed * (1 + 1e-9), 1e-4 * exact)) << "after " << next << " nodes";
+      ASSERT_LE(std::abs(rate(ul) - exact), left * (1 + 1e-9) + 1e-9 * exact) << "after " << next << " nodes";
+      worst_loose = std::max(worst_loose, std::abs(rate(ul) / exact - 1));
+    }
+    std::printf("%zu solves: the rate within %.2g of the factor's at tolerance 0, within %.2g at 0.1\n", solves,
+                worst_tight, worst_loose);
+    EXPECT_GT(solves, 100u);
+    EXPECT_LT(worst_tight, 1e-5);
+  }
+}
 
 TEST(VapourSolver, UpdatesAndThreadsEqualAFreshFactorisation) {
   for (bool throat : {false, true}) {

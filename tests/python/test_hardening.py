@@ -218,6 +218,35 @@ def test_a_compensated_checkpoint_without_a_measure_count_resumes(compensated_ru
     assert summary["final_saturation"] < 1e-3 and abs(summary["mass_balance_error"]) < 1e-12
 
 
+def without_option(key):
+    def edit(f):
+        options = json.loads(f.attrs["options"])
+        del options[key]
+        f.attrs["options"] = json.dumps(options)
+    return edit
+
+
+def test_a_checkpoint_from_before_amg_flux_tolerance(compensated_run, tmp_path):
+    """Checkpoints written before amg_flux_tolerance existed stopped every amg solve at 1e-6 of
+    the drive: a run with the factor resumes from them (its options record 0); an amg run at
+    the new default 0.1 would dry differently from the run it continues, and is refused."""
+    out = damaged(compensated_run, tmp_path, without_option("amg_flux_tolerance"))
+    run(["dry", "--network", compensated_run / "net.h5", "--config", compensated_run / "c.toml", "--out", out,
+         "--resume", "--max-jumps", 310, "--quiet"])
+    assert len((out / "drying.csv").read_text().splitlines()) == 311
+    amg = tmp_path / "amg.toml"
+    amg.write_text('[solver]\nmode = "compensated"\nfull_solver = "amg"\n')
+    run(["dry", "--network", compensated_run / "net.h5", "--config", amg, "--out", tmp_path / "amg", "--max-jumps", 300,
+         "--checkpoint-every", 100, "--quiet"])
+    with h5py.File(tmp_path / "amg" / "checkpoint.h5", "r+") as f:
+        without_option("amg_flux_tolerance")(f)
+    before = (tmp_path / "amg" / "drying.csv").read_bytes()
+    p = run(["dry", "--network", compensated_run / "net.h5", "--config", amg, "--out", tmp_path / "amg", "--resume",
+             "--quiet"], check=False)
+    assert "does not record amg_flux_tolerance" in error_line(p)
+    assert (tmp_path / "amg" / "drying.csv").read_bytes() == before
+
+
 def test_resume_refuses_another_network(stopped_run, tmp_path):
     net = tmp_path / "halved.h5"
     shutil.copy(stopped_run / "net.h5", net)

@@ -86,6 +86,11 @@ struct DryingOptions {
   // batched, local and compensated: how their full solves are made (exact and reference
   // need the factor)
   FullSolver full_solver = FullSolver::factor;
+  // full_solver = amg: its conjugate gradients stop once the flux imbalance they leave (the
+  // vapour the nodes gain or lose that they should not, summed) is at most this share of the
+  // evaporation rate and of the imbalance the solve started from, or at 1e-6 of the drive.
+  // 0: at 1e-6 of the drive alone (as the factor's solves to round-off).
+  double amg_flux_tolerance = 0.1;
   // local and batched without Kelvin: between full solves the cluster rates are carried
   // and only the pores the last jump touched are summed again. Not a config key (the two
   // agree to round-off); false sums every rate afresh at every jump, for the tests.

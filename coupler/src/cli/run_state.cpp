@@ -13,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include <fmt/format.h>
 
@@ -42,6 +43,7 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
           {"full_solve_every", o.mode == SolverMode::local ? o.full_solve_every : 0},
           {"held_flux_tolerance", o.mode == SolverMode::compensated ? o.held_flux_tolerance : 0.0},
           {"full_solver", to_string(o.full_solver)},
+          {"amg_flux_tolerance", o.full_solver == FullSolver::amg ? o.amg_flux_tolerance : 0.0},
           {"entry_radius", cfg.entry_pressures_from == "network file (not recorded)"
                                ? std::string("not recorded")
                                : to_string(cfg.network.entry_radius)},
@@ -77,11 +79,17 @@ void check_same_options(const std::string& checkpoint, const std::string& then_j
                               now.contains(it.key()) ? now[it.key()].dump() : "nothing",
                               network ? "DUMP or --network" : "--config"));
     }
+  // keys added since, with the value every run before them had (amg_flux_tolerance: the amg
+  // solves stopped at 1e-6 of the drive, as the factor's runs record it)
+  static const std::map<std::string, nlohmann::json> implied = {{"amg_flux_tolerance", 0.0}};
   for (auto it = now.begin(); it != now.end(); ++it)
-    if (!then.contains(it.key()))
+    if (!then.contains(it.key())) {
+      const auto old = implied.find(it.key());
+      if (old != implied.end() && old->second == it.value()) continue;
       throw Error(fmt::format("{}: the checkpoint does not record {} (written by another version of poredry): start "
                               "the run again without --resume",
                               checkpoint, it.key()));
+    }
 }
 
 void keep_rows_until(const std::string& csv_path, long long last, std::FILE* out) {

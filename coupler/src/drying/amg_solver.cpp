@@ -3,11 +3,11 @@
 // costs a few passes over the graph. For the approximate modes' full solves on networks
 // whose row-adds alone would cost more than the drying may take (docs/benchmarks.md).
 #include <HYPRE.h>
-#include <HYPRE_krylov.h>
 #include <HYPRE_parcsr_ls.h>
 #include <_hypre_parcsr_mv.h>
 #include <mpi.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -81,11 +81,10 @@ struct Vector {
   HYPRE_ParVector handle() const { return reinterpret_cast<HYPRE_ParVector>(par); }
 };
 
-HYPRE_Int keep_hierarchy(HYPRE_Solver, HYPRE_Matrix, HYPRE_Vector, HYPRE_Vector) { return 0; }
-
 class Amg : public VapourSolver {
  public:
-  Amg(const VapourGraph& g, double tolerance) : g_(g), tolerance_(tolerance) {
+  Amg(const VapourGraph& g, double tolerance, double flux_tolerance)
+      : g_(g), tolerance_(tolerance), flux_tolerance_(flux_tolerance) {
     ensure_hypre();
     if (g.n + g.start[g.n] > std::numeric_limits<HYPRE_Int>::max())
       throw Error(fmt::format("vapour system: {} nodes and {} links are more than this hypre build indexes "
@@ -130,6 +129,8 @@ class Amg : public VapourSolver {
     double* b = bv.value();
     double* x = xv.value();
     HYPRE_Int k = 0;
+    wet_conductance_.assign(n, 0.0);
+    wet_drive_.assign(n, 0.0);
     for (std::int64_t i = 0; i < n; ++i) {
       row[i] = k;
       const HYPRE_Int diagonal = k++;  // hypre's smoothers read a row's diagonal first
@@ -145,6 +146,8 @@ class Amg : public VapourSolver {
         } else {
           diag += g_.to_wet(e);
           rhs += g_.to_wet(e) * (u[j] - ref);
+          wet_conductance_[i] += g_.to_wet(e);
+          wet_drive_[i] += g_.to_wet(e) * (u[j] - ref);
         }
       }
       if (!gas[i]) {
@@ -179,32 +182,14 @@ class Amg : public VapourSolver {
       HYPRE_BoomerAMGSetStrongThreshold(amg_, 0.25);
       hierarchy_matrix_ = std::move(a);
     }
-    HYPRE_ParCSRMatrix current = setup ? hierarchy_matrix_->handle() : a->handle();
-    HYPRE_Solver pcg = nullptr;
-    HYPRE_ParCSRPCGCreate(MPI_COMM_SELF, &pcg);
-    HYPRE_PCGSetTol(pcg, tolerance_);
-    HYPRE_PCGSetMaxIter(pcg, 1000);
-    HYPRE_PCGSetTwoNorm(pcg, 1);
-    HYPRE_PCGSetPrecond(pcg, reinterpret_cast<HYPRE_PtrToSolverFcn>(HYPRE_BoomerAMGSolve),
-                        setup ? reinterpret_cast<HYPRE_PtrToSolverFcn>(HYPRE_BoomerAMGSetup)
-                              : reinterpret_cast<HYPRE_PtrToSolverFcn>(keep_hierarchy),
-                        amg_);
-    const auto t1 = std::chrono::steady_clock::now();
-    HYPRE_ParCSRPCGSetup(pcg, current, bv.handle(), xv.handle());
-    if (setup) setup_s_ += seconds_since(t1), ++setups_;
-    HYPRE_Int rc = HYPRE_ParCSRPCGSolve(pcg, current, bv.handle(), xv.handle());
-    HYPRE_Int its = 0;
-    double residual = 0;
-    HYPRE_PCGGetNumIterations(pcg, &its);
-    HYPRE_PCGGetFinalRelativeResidualNorm(pcg, &residual);
-    HYPRE_ParCSRPCGDestroy(pcg);
-    if (rc != 0 && !(residual <= 100 * tolerance_)) {
-      HYPRE_ClearAllErrors();
-      throw Error(fmt::format("vapour system: conjugate gradients stopped at a relative residual of {:.3g} after {} "
-                              "iterations (asked {:.3g})",
-                              residual, its, tolerance_));
+    hypre_ParCSRMatrix* current = setup ? hierarchy_matrix_->par : a->par;
+    HYPRE_ParCSRMatrix handle = reinterpret_cast<HYPRE_ParCSRMatrix>(current);
+    if (setup) {
+      const auto t1 = std::chrono::steady_clock::now();
+      check(HYPRE_BoomerAMGSetup(amg_, handle, bv.handle(), xv.handle()), "BoomerAMGSetup");
+      setup_s_ += seconds_since(t1), ++setups_;
     }
-    HYPRE_ClearAllErrors();
+    const HYPRE_Int its = conjugate_gradients(current, bv, xv, gas);
     iterations_ = its;
     if (setup) fresh_iterations_ = its;
     for (std::int64_t i = 0; i < n; ++i)
@@ -214,6 +199,75 @@ class Amg : public VapourSolver {
   }
 
  private:
+  // Conjugate gradients preconditioned with one V-cycle of the hierarchy, from the last field.
+  // They stop at a residual of `tolerance` of the drive, or once the flux imbalance left
+  // (the sum of |residual| over the nodes, the vapour a node gains or loses that it should
+  // not, kg/s) is at most flux_tolerance of both the evaporation rate and the imbalance the
+  // solve started from. The full solve only has to remove what the local re-solves held (a
+  // tenth of the rate or so, compensated) and the imbalance bounds the error of the rates it
+  // leaves: at 0.1, 8 iterations instead of 14 at 20,000 particles and 100,000, the drying
+  // time moved by 7e-5 of itself.
+  HYPRE_Int conjugate_gradients(hypre_ParCSRMatrix* a, Vector& bv, Vector& xv, const std::vector<std::uint8_t>& gas) {
+    const std::int64_t n = g_.n;
+    const double* b = bv.value();
+    double* x = xv.value();
+    Vector rv(n), zv(n), pv(n), qv(n);
+    double *r = rv.value(), *z = zv.value(), *p = pv.value(), *q = qv.value();
+    std::copy(b, b + n, r);
+    hypre_ParCSRMatrixMatvec(-1.0, a, xv.par, 1.0, rv.par);
+    double bb = 0;
+    for (std::int64_t i = 0; i < n; ++i) bb += b[i] * b[i];
+    if (bb == 0) {  // no drive (every node gas and the air at the reference): a uniform field
+      std::fill(x, x + n, 0.0);
+      return 0;
+    }
+    const double residual_stop = tolerance_ * std::sqrt(bb);
+    double imbalance = 0, residual = 0;
+    auto measure = [&] {
+      imbalance = residual = 0;
+      for (std::int64_t i = 0; i < n; ++i) imbalance += std::abs(r[i]), residual += r[i] * r[i];
+      residual = std::sqrt(residual);
+    };
+    auto evaporation = [&] {  // from every gas node's wet links, at the current iterate
+      double sum = 0;
+      for (std::int64_t i = 0; i < n; ++i)
+        if (gas[i]) sum += wet_drive_[i] - wet_conductance_[i] * x[i];
+      return std::abs(sum);
+    };
+    measure();
+    const double start_imbalance = imbalance;
+    auto done = [&] {
+      return residual <= residual_stop ||
+             (flux_tolerance_ > 0 && imbalance <= flux_tolerance_ * std::min(start_imbalance, evaporation()));
+    };
+    HYPRE_Int its = 0;
+    double rz = 0;
+    HYPRE_ParCSRMatrix handle = reinterpret_cast<HYPRE_ParCSRMatrix>(a);
+    for (; !done(); ++its) {
+      if (its == kMaxIterations) {
+        if (residual <= 100 * residual_stop) break;  // near enough: stalled by round-off
+        throw Error(fmt::format("vapour system: conjugate gradients stopped at a relative residual of {:.3g} after {} "
+                                "iterations (asked {:.3g})",
+                                residual / std::sqrt(bb), its, tolerance_));
+      }
+      std::fill(z, z + n, 0.0);  // a V-cycle from zero: the preconditioner is then a fixed linear map
+      check(HYPRE_BoomerAMGSolve(amg_, handle, rv.handle(), zv.handle()), "BoomerAMGSolve");
+      double rz_next = 0;
+      for (std::int64_t i = 0; i < n; ++i) rz_next += r[i] * z[i];
+      const double beta = its == 0 ? 0.0 : rz_next / rz;
+      for (std::int64_t i = 0; i < n; ++i) p[i] = z[i] + beta * p[i];
+      rz = rz_next;
+      hypre_ParCSRMatrixMatvec(1.0, a, pv.par, 0.0, qv.par);
+      double pq = 0;
+      for (std::int64_t i = 0; i < n; ++i) pq += p[i] * q[i];
+      const double alpha = rz / pq;
+      for (std::int64_t i = 0; i < n; ++i) x[i] += alpha * p[i], r[i] -= alpha * q[i];
+      measure();
+    }
+    HYPRE_ClearAllErrors();  // a V-cycle reports that it did not converge on its own
+    return its;
+  }
+  static constexpr HYPRE_Int kMaxIterations = 1000;
   static double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
@@ -223,7 +277,8 @@ class Amg : public VapourSolver {
     hierarchy_matrix_.reset();
   }
   const VapourGraph& g_;
-  double tolerance_;
+  double tolerance_, flux_tolerance_;
+  std::vector<double> wet_conductance_, wet_drive_;  // per gas node: its wet links' sum, and their drive
   HYPRE_Solver amg_ = nullptr;
   std::unique_ptr<Matrix> hierarchy_matrix_;  // the matrix the hierarchy was built from
   HYPRE_Int iterations_ = 0, fresh_iterations_ = 0;
@@ -233,8 +288,8 @@ class Amg : public VapourSolver {
 
 }  // namespace
 
-std::unique_ptr<VapourSolver> make_amg_solver(const VapourGraph& graph, double tolerance) {
-  return std::make_unique<Amg>(graph, tolerance);
+std::unique_ptr<VapourSolver> make_amg_solver(const VapourGraph& graph, double tolerance, double flux_tolerance) {
+  return std::make_unique<Amg>(graph, tolerance, flux_tolerance);
 }
 
 }  // namespace poredry::drying

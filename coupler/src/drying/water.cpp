@@ -118,6 +118,10 @@ void DryingOptions::validate() const {
     throw Error(fmt::format("[solver] held_flux_tolerance = {}: must be in [0, 1] (a share of the evaporation rate; "
                             "0.1 by default)",
                             held_flux_tolerance));
+  if (!(amg_flux_tolerance >= 0 && amg_flux_tolerance <= 0.5))
+    throw Error(fmt::format("[solver] amg_flux_tolerance = {}: must be in [0, 0.5] (a share of the evaporation rate; "
+                            "0.1 by default, 0 solves to 1e-6 of the drive)",
+                            amg_flux_tolerance));
   if (full_solver == FullSolver::amg && (mode == SolverMode::exact || mode == SolverMode::reference))
     throw Error(fmt::format("[solver] full_solver = \"amg\" is for the approximate modes (\"batched\", \"local\", "
                             "\"compensated\"); mode = \"{}\" solves with its factor at every jump",

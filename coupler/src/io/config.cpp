@@ -145,6 +145,8 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.held_flux_tolerance = ranged(n, w, 0.0, 1.0, "(a share of the evaporation rate)"); }},
       {"solver", "full_solver", "\"factor\"", "mode = \"batched\", \"local\" or \"compensated\": the whole field by the row-add factor (\"factor\", kept up at every jump) or by conjugate gradients with algebraic multigrid (\"amg\", no factor: for large networks)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solver = choice(kFullSolvers, n, w); }},
+      {"solver", "amg_flux_tolerance", "0.1", "full_solver = \"amg\": a full solve stops once the vapour-flux imbalance it leaves (summed over the nodes) is at most this share of the evaporation rate and of the imbalance it started from, or at 1e-6 of the drive; in [0, 0.5] (0: at 1e-6 of the drive alone)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.amg_flux_tolerance = ranged(n, w, 0.0, 0.5, "(a share of the evaporation rate)"); }},
       {"solver", "jumps_per_solve", "1", "Haines jumps per vapour solve (> 1 only with mode = \"batched\")",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          c.drying.jumps_per_solve = whole_int(n, w, 1);
