@@ -189,7 +189,7 @@ class Amg : public VapourSolver {
       check(HYPRE_BoomerAMGSetup(amg_, handle, bv.handle(), xv.handle()), "BoomerAMGSetup");
       setup_s_ += seconds_since(t1), ++setups_;
     }
-    const HYPRE_Int its = conjugate_gradients(current, bv, xv, gas);
+    const HYPRE_Int its = conjugate_gradients(current, bv, xv);
     iterations_ = its;
     if (setup) fresh_iterations_ = its;
     for (std::int64_t i = 0; i < n; ++i)
@@ -207,7 +207,7 @@ class Amg : public VapourSolver {
   // tenth of the rate or so, compensated) and the imbalance bounds the error of the rates it
   // leaves: at 0.1, 8 iterations instead of 14 at 20,000 particles and 100,000, the drying
   // time moved by 7e-5 of itself.
-  HYPRE_Int conjugate_gradients(hypre_ParCSRMatrix* a, Vector& bv, Vector& xv, const std::vector<std::uint8_t>& gas) {
+  HYPRE_Int conjugate_gradients(hypre_ParCSRMatrix* a, Vector& bv, Vector& xv) {
     const std::int64_t n = g_.n;
     const double* b = bv.value();
     double* x = xv.value();
@@ -222,23 +222,26 @@ class Amg : public VapourSolver {
       return 0;
     }
     const double residual_stop = tolerance_ * std::sqrt(bb);
-    double imbalance = 0, residual = 0;
-    auto measure = [&] {
-      imbalance = residual = 0;
-      for (std::int64_t i = 0; i < n; ++i) imbalance += std::abs(r[i]), residual += r[i] * r[i];
+    // x += alpha p and r -= alpha q, then the imbalance (sum of |r|), the residual's norm and
+    // the evaporation rate at the new iterate from every gas node's wet links (both 0 on a wet
+    // node's row), in one pass
+    double imbalance = 0, residual = 0, evaporation = 0;
+    auto step = [&](double alpha) {
+      imbalance = residual = evaporation = 0;
+      for (std::int64_t i = 0; i < n; ++i) {
+        if (alpha != 0) x[i] += alpha * p[i], r[i] -= alpha * q[i];
+        imbalance += std::abs(r[i]);
+        residual += r[i] * r[i];
+        evaporation += wet_drive_[i] - wet_conductance_[i] * x[i];
+      }
       residual = std::sqrt(residual);
+      evaporation = std::abs(evaporation);
     };
-    auto evaporation = [&] {  // from every gas node's wet links, at the current iterate
-      double sum = 0;
-      for (std::int64_t i = 0; i < n; ++i)
-        if (gas[i]) sum += wet_drive_[i] - wet_conductance_[i] * x[i];
-      return std::abs(sum);
-    };
-    measure();
+    step(0.0);
     const double start_imbalance = imbalance;
     auto done = [&] {
       return residual <= residual_stop ||
-             (flux_tolerance_ > 0 && imbalance <= flux_tolerance_ * std::min(start_imbalance, evaporation()));
+             (flux_tolerance_ > 0 && imbalance <= flux_tolerance_ * std::min(start_imbalance, evaporation));
     };
     HYPRE_Int its = 0;
     double rz = 0;
@@ -260,9 +263,7 @@ class Amg : public VapourSolver {
       hypre_ParCSRMatrixMatvec(1.0, a, pv.par, 0.0, qv.par);
       double pq = 0;
       for (std::int64_t i = 0; i < n; ++i) pq += p[i] * q[i];
-      const double alpha = rz / pq;
-      for (std::int64_t i = 0; i < n; ++i) x[i] += alpha * p[i], r[i] -= alpha * q[i];
-      measure();
+      step(rz / pq);
     }
     HYPRE_ClearAllErrors();  // a V-cycle reports that it did not converge on its own
     return its;
