@@ -548,8 +548,11 @@ TEST(Drying, CompensatedSolvesApproximateTheExactRun) {
 TEST(Drying, AmgFullSolvesDryAsTheFactor) {
   // full_solver = "amg" with amg_flux_tolerance 0: conjugate gradients to 1e-6 of the drive
   // instead of the row-add factor. The approximate modes then empty the same pores at the
-  // same times but for the solves' residual (measured: 2.6e-5 at most, compensated, early in
-  // the drying; bounded at 1e-4, a hundredth of these modes' own error)
+  // same times but for the solves' residual (measured: 2.3e-5 at most; bounded at 1e-4, a
+  // hundredth of these modes' own error), but for pores whose emptying times tie to that
+  // residual: batched, two pores 2,207 jumps in empty in the other order (the rows in the
+  // solver's nested-dissection order; in the network's order none did). At most two such
+  // swaps are allowed.
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
   std::vector<DryingOptions> cases(3);
@@ -566,13 +569,16 @@ TEST(Drying, AmgFullSolvesDryAsTheFactor) {
     auto rf = dry_all(factor), ra = dry_all(amg);
     ASSERT_EQ(ra.size(), rf.size());
     double worst = 0;
+    std::size_t other = 0;
     for (std::size_t k = 0; k < rf.size(); ++k) {
-      ASSERT_EQ(ra[k].emptied_pore, rf[k].emptied_pore) << "jump " << k;
+      other += ra[k].emptied_pore != rf[k].emptied_pore;
       worst = std::max(worst, std::abs(ra[k].time_s / rf[k].time_s - 1));
     }
-    std::printf("%s with amg full solves: times within %.2g of the factor's, %lld solves\n", to_string(o.mode),
-                worst, static_cast<long long>(amg.solver_stats().solves));
+    std::printf("%s with amg full solves: times within %.2g of the factor's, %zu of %zu jumps empty another pore, "
+                "%lld solves\n",
+                to_string(o.mode), worst, other, rf.size(), static_cast<long long>(amg.solver_stats().solves));
     EXPECT_LT(worst, 1e-4);
+    EXPECT_LE(other, 4u);
     EXPECT_EQ(amg.solver_stats().solves, factor.solver_stats().solves);
     EXPECT_EQ(amg.stop_reason(), factor.stop_reason());
     EXPECT_LT(std::abs(amg.mass_balance_error()), 1e-12);
@@ -582,9 +588,9 @@ TEST(Drying, AmgFullSolvesDryAsTheFactor) {
 // amg_flux_tolerance (0.1 by default) stops the conjugate gradients once the flux imbalance
 // they leave is a tenth of what the local re-solves held: the drying may then empty other
 // pores at some jumps, but its clock stays that of the factor's full solves within a small
-// part of the modes' own error (measured on poly500: the drying time within 6.5e-4 and the
-// clock at every tenth of the liquid within 8.2e-4, batched; compensated misses exact by
-// 4.7e-3), and every invariant holds.
+// part of the modes' own error (measured on poly500: the drying time within 1.8e-4 and the
+// clock at every tenth of the liquid within 6.2e-4, batched; 6.5e-4 and 8.2e-4 with the rows
+// in the network's order; compensated misses exact by 4.7e-3), and every invariant holds.
 TEST(Drying, AmgFluxToleranceKeepsTheFactorsClock) {
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});

@@ -5,6 +5,7 @@
 #include <HYPRE.h>
 #include <HYPRE_parcsr_ls.h>
 #include <_hypre_parcsr_mv.h>
+#include <cholmod.h>
 #include <mpi.h>
 
 #include <algorithm>
@@ -89,6 +90,41 @@ class Amg : public VapourSolver {
     if (g.n + g.start[g.n] > std::numeric_limits<HYPRE_Int>::max())
       throw Error(fmt::format("vapour system: {} nodes and {} links are more than this hypre build indexes "
                               "(32-bit): use full_solver = \"factor\"", g.n, g.start[g.n] / 2));
+    order_rows();
+  }
+  // The rows in nested-dissection order (METIS through CHOLMOD, postordered): neighbours in
+  // the network are then near in memory, where the network's own numbering scatters them
+  // (median 878 rows apart at 20,000 particles, a third of the links more than n/20). At
+  // 100,000 particles, whose vectors and matrix do not fit in the cache, a drying's solves
+  // took 268.5 s instead of 318.1 s (setups 63.4 against 85.2 s); at 20,000 the same time.
+  // The ordering costs 5.7 s there, once. Without METIS, the network's order.
+  void order_rows() {
+    const std::int64_t n = g_.n;
+    order_.resize(n);
+    for (std::int64_t i = 0; i < n; ++i) order_[i] = i;
+    cholmod_common c;
+    cholmod_start(&c);
+    c.print = 0;
+    // the pattern of the whole graph, each column's entries on and below the diagonal
+    cholmod_sparse* a = cholmod_allocate_sparse(n, n, g_.start[n] / 2 + n, 1, 1, -1, CHOLMOD_PATTERN, &c);
+    if (a) {
+      auto* ap = static_cast<int*>(a->p);
+      auto* ai = static_cast<int*>(a->i);
+      int k = 0;
+      for (std::int64_t j = 0; j < n; ++j) {
+        ap[j] = k;
+        ai[k++] = static_cast<int>(j);
+        for (std::int64_t e = g_.start[j]; e < g_.start[j + 1]; ++e)
+          if (g_.adj[e] > j) ai[k++] = static_cast<int>(g_.adj[e]);
+      }
+      ap[n] = k;
+      std::vector<int> perm(n);
+      if (cholmod_metis(a, nullptr, 0, 1, perm.data(), &c)) order_.assign(perm.begin(), perm.end());
+      cholmod_free_sparse(&a, &c);
+    }
+    cholmod_finish(&c);
+    place_.resize(n);
+    for (std::int64_t r = 0; r < n; ++r) place_[order_[r]] = r;
   }
   ~Amg() override { drop_hierarchy(); }
 
@@ -131,8 +167,9 @@ class Amg : public VapourSolver {
     HYPRE_Int k = 0;
     wet_conductance_.assign(n, 0.0);
     wet_drive_.assign(n, 0.0);
-    for (std::int64_t i = 0; i < n; ++i) {
-      row[i] = k;
+    for (std::int64_t r = 0; r < n; ++r) {  // row r is node order_[r]
+      const std::int64_t i = order_[r];
+      row[r] = k;
       const HYPRE_Int diagonal = k++;  // hypre's smoothers read a row's diagonal first
       double diag = g_.bulk[i], rhs = g_.bulk[i] * (u_bulk - ref);
       for (std::int64_t e = g_.start[i]; e < g_.start[i + 1]; ++e) {
@@ -141,23 +178,23 @@ class Amg : public VapourSolver {
           diag += g_.link(e, false, gas[j] != 0);
         } else if (gas[j]) {
           diag += g_.g[e];
-          col[k] = static_cast<HYPRE_Int>(j);
+          col[k] = static_cast<HYPRE_Int>(place_[j]);
           val[k++] = -g_.g[e];
         } else {
           diag += g_.to_wet(e);
           rhs += g_.to_wet(e) * (u[j] - ref);
-          wet_conductance_[i] += g_.to_wet(e);
-          wet_drive_[i] += g_.to_wet(e) * (u[j] - ref);
+          wet_conductance_[r] += g_.to_wet(e);
+          wet_drive_[r] += g_.to_wet(e) * (u[j] - ref);
         }
       }
       if (!gas[i]) {
         diag = diag > 0 ? diag : 1.0;  // an isolated wet pore
         rhs = diag * (u[i] - ref);
       }
-      col[diagonal] = static_cast<HYPRE_Int>(i);
+      col[diagonal] = static_cast<HYPRE_Int>(r);
       val[diagonal] = diag;
-      b[i] = rhs;
-      x[i] = u[i] - ref;  // the last field: a start close to the answer
+      b[r] = rhs;
+      x[r] = u[i] - ref;  // the last field: a start close to the answer
     }
     row[n] = k;
     hypre_ParCSRMatrixSetNumNonzeros(a->par);
@@ -193,7 +230,7 @@ class Amg : public VapourSolver {
     iterations_ = its;
     if (setup) fresh_iterations_ = its;
     for (std::int64_t i = 0; i < n; ++i)
-      if (gas[i]) u[i] = ref + x[i];
+      if (gas[i]) u[i] = ref + x[place_[i]];
     ++solves_;
     solve_s_ += seconds_since(t0);
   }
@@ -279,7 +316,8 @@ class Amg : public VapourSolver {
   }
   const VapourGraph& g_;
   double tolerance_, flux_tolerance_;
-  std::vector<double> wet_conductance_, wet_drive_;  // per gas node: its wet links' sum, and their drive
+  std::vector<double> wet_conductance_, wet_drive_;  // per row of a gas node: its wet links' sum, and their drive
+  std::vector<std::int64_t> order_, place_;        // node of each row, row of each node
   HYPRE_Solver amg_ = nullptr;
   std::unique_ptr<Matrix> hierarchy_matrix_;  // the matrix the hierarchy was built from
   HYPRE_Int iterations_ = 0, fresh_iterations_ = 0;

@@ -64,9 +64,10 @@ std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const
 // amg: conjugate gradients preconditioned with algebraic multigrid (hypre's BoomerAMG) to a
 // relative residual of `tolerance`, or until the flux imbalance they leave is at most
 // `flux_tolerance` of the evaporation rate and of the imbalance they started from (0: the
-// residual alone), without a factor (set_gas costs nothing); the hierarchy is kept over
-// solves while it still converges in no more than twice its first iterations. For the full
-// solves of the approximate modes on large networks.
+// residual alone), without a factor (set_gas costs nothing), its rows in METIS's nested-
+// dissection order; the hierarchy is kept over solves while it still converges in no more
+// than twice its first iterations. For the full solves of the approximate modes on large
+// networks.
 std::unique_ptr<VapourSolver> make_amg_solver(const VapourGraph& graph, double tolerance, double flux_tolerance = 0);
 
 // local mode: re-solves the gas nodes within `hops` links of the `changed` pores, holding
