@@ -545,6 +545,36 @@ TEST(Drying, CompensatedSolvesApproximateTheExactRun) {
   }
 }
 
+namespace {
+// poly500 dried in each mode with full solves (at its default knobs, batched every 10
+// jumps), once with the factor's full solves and once with amg's at amg_flux_tolerance
+struct FactorAndAmg {
+  SolverMode mode;
+  std::vector<JumpRecord> factor, amg;
+  std::string factor_stop, amg_stop;
+  double amg_mass_balance;
+  std::int64_t factor_solves, amg_solves;
+};
+std::vector<FactorAndAmg> factor_and_amg(double flux_tolerance) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  std::vector<FactorAndAmg> runs;
+  for (SolverMode mode : {SolverMode::compensated, SolverMode::local, SolverMode::batched}) {
+    DryingOptions o;
+    o.mode = mode;
+    if (mode == SolverMode::batched) o.jumps_per_solve = 10;
+    Drying factor(net, o);
+    o.full_solver = FullSolver::amg;
+    o.amg_flux_tolerance = flux_tolerance;
+    Drying amg(net, o);
+    auto rf = dry_all(factor), ra = dry_all(amg);
+    runs.push_back({mode, rf, ra, factor.stop_reason(), amg.stop_reason(), amg.mass_balance_error(),
+                    factor.solver_stats().solves, amg.solver_stats().solves});
+  }
+  return runs;
+}
+}  // namespace
+
 TEST(Drying, AmgFullSolvesDryAsTheFactor) {
   // full_solver = "amg" with amg_flux_tolerance 0: conjugate gradients to 1e-6 of the drive
   // instead of the row-add factor. The approximate modes then empty the same pores at the
@@ -552,21 +582,10 @@ TEST(Drying, AmgFullSolvesDryAsTheFactor) {
   // hundredth of these modes' own error), but for pores whose emptying times tie to that
   // residual: batched, two pores 2,207 jumps in empty in the other order (the rows in the
   // solver's nested-dissection order; in the network's order none did). At most two such
-  // swaps are allowed.
-  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
-  Network net = build_network(ps, {});
-  std::vector<DryingOptions> cases(3);
-  cases[0].mode = SolverMode::compensated;
-  cases[1].mode = SolverMode::local;
-  cases[2].mode = SolverMode::batched;
-  cases[2].jumps_per_solve = 10;
-  for (DryingOptions& o : cases) {
-    SCOPED_TRACE(to_string(o.mode));
-    Drying factor(net, o);
-    o.full_solver = FullSolver::amg;
-    o.amg_flux_tolerance = 0;
-    Drying amg(net, o);
-    auto rf = dry_all(factor), ra = dry_all(amg);
+  // swaps (four jumps) are allowed.
+  for (const FactorAndAmg& run : factor_and_amg(0.0)) {
+    SCOPED_TRACE(to_string(run.mode));
+    const auto &rf = run.factor, &ra = run.amg;
     ASSERT_EQ(ra.size(), rf.size());
     double worst = 0;
     std::size_t other = 0;
@@ -576,12 +595,12 @@ TEST(Drying, AmgFullSolvesDryAsTheFactor) {
     }
     std::printf("%s with amg full solves: times within %.2g of the factor's, %zu of %zu jumps empty another pore, "
                 "%lld solves\n",
-                to_string(o.mode), worst, other, rf.size(), static_cast<long long>(amg.solver_stats().solves));
+                to_string(run.mode), worst, other, rf.size(), static_cast<long long>(run.amg_solves));
     EXPECT_LT(worst, 1e-4);
     EXPECT_LE(other, 4u);
-    EXPECT_EQ(amg.solver_stats().solves, factor.solver_stats().solves);
-    EXPECT_EQ(amg.stop_reason(), factor.stop_reason());
-    EXPECT_LT(std::abs(amg.mass_balance_error()), 1e-12);
+    EXPECT_EQ(run.amg_solves, run.factor_solves);
+    EXPECT_EQ(run.amg_stop, run.factor_stop);
+    EXPECT_LT(std::abs(run.amg_mass_balance), 1e-12);
   }
 }
 
@@ -592,22 +611,13 @@ TEST(Drying, AmgFullSolvesDryAsTheFactor) {
 // clock at every tenth of the liquid within 6.2e-4, batched; 6.5e-4 and 8.2e-4 with the rows
 // in the network's order; compensated misses exact by 4.7e-3), and every invariant holds.
 TEST(Drying, AmgFluxToleranceKeepsTheFactorsClock) {
-  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
-  Network net = build_network(ps, {});
-  std::vector<DryingOptions> cases(3);
-  cases[0].mode = SolverMode::compensated;
-  cases[1].mode = SolverMode::local;
-  cases[2].mode = SolverMode::batched;
-  cases[2].jumps_per_solve = 10;
-  for (DryingOptions& o : cases) {
-    SCOPED_TRACE(to_string(o.mode));
-    Drying factor(net, o);
-    o.full_solver = FullSolver::amg;
-    ASSERT_EQ(o.amg_flux_tolerance, 0.1);
-    Drying amg(net, o);
-    auto rf = dry_all(factor), ra = dry_all(amg);
-    EXPECT_EQ(amg.stop_reason(), factor.stop_reason());
-    EXPECT_LT(std::abs(amg.mass_balance_error()), 1e-12);
+  const double flux_tolerance = DryingOptions{}.amg_flux_tolerance;
+  ASSERT_EQ(flux_tolerance, 0.1);
+  for (const FactorAndAmg& run : factor_and_amg(flux_tolerance)) {
+    SCOPED_TRACE(to_string(run.mode));
+    const auto &rf = run.factor, &ra = run.amg;
+    EXPECT_EQ(run.amg_stop, run.factor_stop);
+    EXPECT_LT(std::abs(run.amg_mass_balance), 1e-12);
     for (std::size_t k = 1; k < ra.size(); ++k) ASSERT_LE(ra[k].saturation, ra[k - 1].saturation) << "jump " << k;
     // the time at which each tenth of the liquid is gone
     auto time_at = [](const std::vector<JumpRecord>& r, double s) {
@@ -619,7 +629,7 @@ TEST(Drying, AmgFluxToleranceKeepsTheFactorsClock) {
     for (double s = 0.9; s > 0.05; s -= 0.1) worst = std::max(worst, std::abs(time_at(ra, s) / time_at(rf, s) - 1));
     const double total = std::abs(ra.back().time_s / rf.back().time_s - 1);
     std::printf("%s, amg_flux_tolerance 0.1: drying time within %.2g of the factor's, clock within %.2g, %zu/%zu jumps\n",
-                to_string(o.mode), total, worst, ra.size(), rf.size());
+                to_string(run.mode), total, worst, ra.size(), rf.size());
     EXPECT_LT(total, 1e-3);
     EXPECT_LT(worst, 2e-3);
   }
