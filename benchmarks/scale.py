@@ -173,6 +173,7 @@ def plot(rows, cost, path):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     colour = {m: f"C{k}" for k, m in enumerate(cost)}  # a mode has one colour in both panels
@@ -192,11 +193,12 @@ def plot(rows, cost, path):
                 a2.axvline(r["wall_s"], color=colour.get(r["mode"]), ls="--", label=r["mode"])
                 continue
             a2.loglog(r["wall_s"], err, "o", color=colour.get(r["mode"]))
-            a2.annotate(r["mode"], (r["wall_s"], err))
+            a2.annotate(r["mode"], (r["wall_s"], err), xytext=(4, 4), textcoords="offset points", fontsize=8)
         if a2.get_legend_handles_labels()[0]:
             a2.legend(loc="upper right")
         a2.set_title(f"{largest} particles")
     a2.axhline(0.01, color="r", ls=":")
+    a2.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # the minor labels ran together
     a2.set_xlabel("wall time [s]")
     a2.set_ylabel("largest error against exact")
     a2.grid(True, which="both", alpha=0.3)
