@@ -282,13 +282,19 @@ class Amg : public VapourSolver {
     };
     HYPRE_Int its = 0;
     double rz = 0;
+    // no more progress (the iteration limit, or round-off at convergence): near enough, or an
+    // error that says how far the solve got
+    auto stalled = [&] {
+      if (residual <= 100 * residual_stop) return;
+      throw Error(fmt::format("vapour system: conjugate gradients stopped at a relative residual of {:.3g} after {} "
+                              "iterations (asked {:.3g})",
+                              residual / std::sqrt(bb), its, tolerance_));
+    };
     HYPRE_ParCSRMatrix handle = reinterpret_cast<HYPRE_ParCSRMatrix>(a);
     for (; !done(); ++its) {
       if (its == kMaxIterations) {
-        if (residual <= 100 * residual_stop) break;  // near enough: stalled by round-off
-        throw Error(fmt::format("vapour system: conjugate gradients stopped at a relative residual of {:.3g} after {} "
-                                "iterations (asked {:.3g})",
-                                residual / std::sqrt(bb), its, tolerance_));
+        stalled();
+        break;
       }
       std::fill(z, z + n, 0.0);  // a V-cycle from zero: the preconditioner is then a fixed linear map
       check(HYPRE_BoomerAMGSolve(amg_, handle, rv.handle(), zv.handle()), "BoomerAMGSolve");
@@ -300,6 +306,10 @@ class Amg : public VapourSolver {
       hypre_ParCSRMatrixMatvec(1.0, a, pv.par, 0.0, qv.par);
       double pq = 0;
       for (std::int64_t i = 0; i < n; ++i) pq += p[i] * q[i];
+      if (!(pq > 0)) {  // a direction without energy: the matrix is positive definite, so round-off
+        stalled();
+        break;
+      }
       step(rz / pq);
     }
     HYPRE_ClearAllErrors();  // a V-cycle reports that it did not converge on its own

@@ -718,7 +718,8 @@ void Drying::make_solver() {
     // 1e-6 of the drive: the compensated drying time within 3.5e-7 (5,000 particles) and
     // 1.4e-6 (20,000) of the factor's, at the cost of the unshifted solve that missed by 1e-5
     // and 1.2e-4; 1e-10 costs twice as much for 1e-11. 1e-5 saves 30 % of the time at 20,000
-    // particles, but on poly500 15 of 2,612 jumps empty another pore and times move by 3.3e-4
+    // particles, but on poly500 15 of 2,612 jumps empty another pore and times move by 3.3e-4.
+    // amg_flux_tolerance ends most solves before it, at the flux the far field needs
     m.solver = drying::make_amg_solver(m.graph, 1e-6, opt_.amg_flux_tolerance);
   else
     // the local mode's ring reads gas values anywhere; the other modes read only those
