@@ -15,6 +15,9 @@ seconds is not run at that size (the row says so). Prints the cost exponent a of
 benchmarks/results/scale.csv, scale.png (wall time against particles per mode; error against
 wall time at the largest size, where exact ran).
 
+The modes ending in amg2 split each full solve between two processes ([solver] amg_ranks = 2)
+and are run under mpirun -np 2; their cpu_s is rank 0's alone.
+
 A size in --prefix-sizes (one where `exact` cannot finish in reasonable time) is dried in every
 mode only for its first --prefix-jumps Haines jumps, and compared with `exact` over that prefix:
 the time of the last jump, max |dS| at equal t/t_last, max |d(E/E0)| at equal S over the
@@ -23,6 +26,7 @@ saturations both runs reached. Those rows say so in their note and stay out of t
 import argparse
 import json
 import math
+import re
 from pathlib import Path
 
 import h5py
@@ -46,6 +50,9 @@ MODES = {
     "compensated": '[solver]\nmode = "compensated"\n',
     "compensated-amg": '[solver]\nmode = "compensated"\nfull_solver = "amg"\n',
     "compensated20-amg": '[solver]\nmode = "compensated"\nheld_flux_tolerance = 0.2\nfull_solver = "amg"\n',
+    # the same with each full solve split between the machine's two cores (run under mpirun -np 2)
+    "compensated-amg2": '[solver]\nmode = "compensated"\nfull_solver = "amg"\namg_ranks = 2\n',
+    "compensated20-amg2": '[solver]\nmode = "compensated"\nheld_flux_tolerance = 0.2\nfull_solver = "amg"\namg_ranks = 2\n',
     "reference": '[solver]\nmode = "reference"\n',
 }
 
@@ -133,8 +140,9 @@ def main():
                     text = text.replace("[solver]\n", f"[solver]\nthreads = {args.threads}\n", 1)
                 cfg.write_text(text)
                 limit = ["--max-jumps", jumps] if prefix else []
+                ranks = re.search(r"amg_ranks = (\d+)", text)
                 run([args.bin, "dry", "--network", pack / "network.h5", "--config", cfg, "--out", out, "--quiet",
-                     *limit])
+                     *limit], ranks=int(ranks.group(1)) if ranks else 1)
             runs[mode] = poredry.load_run(out)
             if not prefix:
                 sizes.append(n)

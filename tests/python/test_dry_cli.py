@@ -352,3 +352,81 @@ def test_solver_threads_leave_the_run_bit_for_bit_and_the_summary_says_what_the_
         # CPU time of the drying: the main thread and at most t - 1 helpers, so at most t
         # times the wall time (5 % and 50 ms for the clocks' granularity)
         assert 0 < s["cpu_time_s"] <= t * s["wall_time_s"] * 1.05 + 0.05
+
+
+AMG = '[solver]\nmode = "compensated"\nheld_flux_tolerance = 0.2\nfull_solver = "amg"\n'
+
+
+@pytest.fixture(scope="module")
+def amg_one_rank(tmp_path_factory):
+    """poly500 dried in the compensated mode with amg full solves on one process."""
+    d = tmp_path_factory.mktemp("amg1")
+    (d / "c.toml").write_text(AMG)
+    run(["network", ROOT / "tests" / "fixtures" / "poly500.dump", "--out", d / "net.h5"])
+    run(["dry", "--network", d / "net.h5", "--config", d / "c.toml", "--out", d / "run", "--quiet"])
+    return d
+
+
+def test_amg_solves_on_two_ranks_dry_as_on_one(amg_one_rank, tmp_path):
+    """amg_ranks = 2 splits each full solve between two processes: Gauss-Seidel within each
+    one's rows and Jacobi between them, so the solves end at other fields within the flux
+    tolerance, and the drying moves by what that moves. poly500 (measured): the same 2,612
+    jumps (256 of them empty another pore of a near tie), drying times 5.4e-5 of themselves
+    apart, saturation at equal normalised time 6e-5 (5,000 particles: 1.1e-5 and 2.9e-5).
+    Bounded here at 5e-4 and 2e-3, 9 and 30 times that and below the compensated mode's own
+    error against exact (0.6 % and 0.001 at 0.2); the invariants hold as in any drying, and a
+    second run on two ranks repeats the first to the last bit."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(AMG + "amg_ranks = 2\n")
+    net = amg_one_rank / "net.h5"
+    for out in ("a", "b"):
+        run(["dry", "--network", net, "--config", cfg, "--out", tmp_path / out, "--quiet"], ranks=2)
+    one, two = (json.loads((d / "summary.json").read_text()) for d in (amg_one_rank / "run", tmp_path / "a"))
+    assert two["options"]["amg_ranks"] == 2 and one["options"]["amg_ranks"] == 1
+    assert two["vapour_solver"]["threads"] == 2 and two["vapour_solver"]["solves"] > 10
+    assert two["n_jumps"] == one["n_jumps"]
+    assert two["final_saturation"] < 1e-3 and abs(two["mass_balance_error"]) < 1e-12
+    a, b = rows(amg_one_rank / "run" / "drying.csv"), rows(tmp_path / "a" / "drying.csv")
+    s2 = np.array([float(x["saturation"]) for x in b])
+    assert np.all(np.diff(s2) <= 1e-15)
+    t1, t2 = float(a[-1]["time_s"]), float(b[-1]["time_s"])
+    assert t2 == pytest.approx(t1, rel=5e-4)
+    # saturation of each run at the other's times, on the normalised time
+    tt1 = np.array([float(x["time_s"]) for x in a]) / t1
+    s1 = np.array([float(x["saturation"]) for x in a])
+    tt2 = np.array([float(x["time_s"]) for x in b]) / t2
+    assert np.max(np.abs(np.interp(tt2, tt1, s1) - s2)) < 2e-3
+    assert (tmp_path / "a" / "drying.csv").read_bytes() == (tmp_path / "b" / "drying.csv").read_bytes()
+
+
+def test_amg_ranks_without_the_processes_is_refused(amg_one_rank, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(AMG + "amg_ranks = 2\n")
+    p = run(["dry", "--network", amg_one_rank / "net.h5", "--config", cfg, "--out", tmp_path / "o"], check=False)
+    assert p.returncode == 2
+    assert "[solver] amg_ranks = 2" in p.stderr and "mpirun -np 2 poredry dry" in p.stderr
+    assert not (tmp_path / "o" / "drying.csv").exists()
+
+
+def test_amg_ranks_needs_the_amg_solver(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[solver]\nmode = "compensated"\namg_ranks = 2\n')
+    p = run(["config", "--check", cfg], check=False)
+    assert p.returncode == 2 and 'amg_ranks = 2 splits the amg full solves' in p.stderr
+    assert 'full_solver = "amg"' in p.stderr
+
+
+def test_a_failing_drying_stops_the_ranks_that_serve_its_solves(tmp_path):
+    """Rank 0 fails before its drying starts (here: the network file is not there) or during it:
+    the ranks waiting to serve its amg solves are told to stop, and the run ends with rank 0's
+    error instead of hanging (the test's timeout would say so)."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(AMG + "amg_ranks = 2\n")
+    p = run(["dry", "--network", tmp_path / "missing.h5", "--config", cfg, "--out", tmp_path / "o"], ranks=2,
+            check=False, timeout=120)
+    assert p.returncode != 0 and "missing.h5" in p.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text(AMG + "amg_ranks = 2\namg_flux_tolerance = 3\n")
+    p = run(["dry", "--network", tmp_path / "missing.h5", "--config", bad, "--out", tmp_path / "o"], ranks=2,
+            check=False, timeout=120)
+    assert p.returncode != 0 and "amg_flux_tolerance = 3" in p.stderr

@@ -3,6 +3,8 @@
 // correction) through the gas-filled pores and a boundary layer, one Haines jump at a time
 // (DESIGN.md section 4): isothermal and inviscid as in the paper, or with evaporative
 // cooling and viscous flow in the liquid (section 9). Knows the network, nothing after it.
+#include <mpi.h>
+
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -91,6 +93,11 @@ struct DryingOptions {
   // evaporation rate and of the imbalance the solve started from, or at 1e-6 of the drive.
   // 0: at 1e-6 of the drive alone (as the factor's solves to round-off).
   double amg_flux_tolerance = 0.1;
+  // full_solver = amg: the processes its solves run on (the rows split between them in
+  // nested-dissection order). More than 1 needs `mpirun -np amg_ranks poredry dry`; the
+  // drying then depends on it within the flux tolerance (Gauss-Seidel within each process's
+  // rows, Jacobi between them), not on the number of ranks the run was started with.
+  int amg_ranks = 1;
   // local and batched without Kelvin: between full solves the cluster rates are carried
   // and only the pores the last jump touched are summed again. Not a config key (the two
   // agree to round-off); false sums every rate afresh at every jump, for the tests.
@@ -270,7 +277,9 @@ struct DryingState {
 
 class Drying {
  public:
-  Drying(const Network& net, const DryingOptions& opt);
+  // solver_comm: the processes of the amg full solves, amg_ranks of them, this one rank 0
+  // (the others in drying::serve_amg_solves meanwhile)
+  Drying(const Network& net, const DryingOptions& opt, MPI_Comm solver_comm = MPI_COMM_SELF);
   ~Drying();
   Drying(const Drying&) = delete;
   Drying& operator=(const Drying&) = delete;
@@ -322,6 +331,7 @@ class Drying {
   struct Impl;
   const Network& net_;
   DryingOptions opt_;
+  MPI_Comm solver_comm_;
   std::unique_ptr<Impl> impl_;
   std::vector<double> liquid_;  // per pore, m^3; with lazy draining, at each drain's start
   mutable std::vector<double> liquid_now_;  // lazy draining: liquid_volume()'s copy
@@ -351,5 +361,12 @@ class Drying {
   // capillary pressures
   void kelvin_values(std::vector<double>& u, std::vector<double>& pc) const;
 };
+
+namespace drying {
+// [solver] amg_ranks > 1: every process of solver_comm but rank 0 serves rank 0's amg full
+// solves until rank 0 stops them (stop_amg_solves: once its drying is over, or has failed).
+void serve_amg_solves(MPI_Comm solver_comm);
+void stop_amg_solves(MPI_Comm solver_comm);
+}  // namespace drying
 
 }  // namespace poredry

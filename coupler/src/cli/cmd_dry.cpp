@@ -1,6 +1,7 @@
 // `poredry dry` and `poredry config`: dry a network, one Haines jump at a time.
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -143,20 +144,14 @@ nlohmann::json dry_summary(const Drying& dry, std::int64_t jumps, std::int64_t p
   return j;
 }
 
-int run_dry(const DryArgs& a, MPI_Comm comm) {
-  if (!is_root(comm)) return 0;
-  if (a.dump.empty() == a.network.empty()) throw Error("give either a DUMP file or --network net.h5 (one of them)");
-  if (a.forces && a.snapshot_every <= 0) throw Error("--forces saves forces at every snapshot: add --snapshot-every K");
-  if (a.forces && a.dump.empty())
-    throw Error("--forces needs the particles: give the DUMP (the network is built from it) instead of --network");
-  RunConfig cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
+int dry_on_root(const DryArgs& a, RunConfig& cfg, MPI_Comm solver_comm) {
   const OutputFolder folder(a.out, {a.dump, a.network, a.config});
   auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   const double cpu0 = cpu_seconds();
 
   const Scene sc = load_scene(a, cfg);
-  Drying dry(sc.net, cfg.drying);
+  Drying dry(sc.net, cfg.drying, solver_comm);
   const double e0 = dry.free_surface_rate();
   spdlog::info("drying {} pores ({} boundary-layer nodes), initial liquid {:.4g} kg, solver {}, free-surface rate "
                "E0 = {:.4g} kg/s",
@@ -282,6 +277,61 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
   spdlog::info("drying curve: {}; summary: {}/summary.json{}", csv_path, a.out,
                a.snapshot_every > 0 ? fmt::format("; snapshots: {}/snapshots.h5", a.out) : "");
   return interrupted ? 128 + signal : 0;
+}
+
+// The drying runs on rank 0. With [solver] amg_ranks > 1 the next amg_ranks - 1 ranks serve
+// its amg full solves; rank 0 reads the config and tells them how many they are (0: the
+// arguments or the config failed, and rank 0 reports it), and stops them when its drying is
+// over or has failed.
+int run_dry(const DryArgs& a, MPI_Comm comm) {
+  int rank = 0, size = 1;
+  MPI_Comm_rank(comm, &rank);
+  MPI_Comm_size(comm, &size);
+  RunConfig cfg;
+  int solver_ranks = 1;
+  if (rank == 0) try {
+      if (a.dump.empty() == a.network.empty())
+        throw Error("give either a DUMP file or --network net.h5 (one of them)");
+      if (a.forces && a.snapshot_every <= 0)
+        throw Error("--forces saves forces at every snapshot: add --snapshot-every K");
+      if (a.forces && a.dump.empty())
+        throw Error("--forces needs the particles: give the DUMP (the network is built from it) instead of --network");
+      cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
+      solver_ranks = cfg.drying.amg_ranks;
+    } catch (...) {
+      solver_ranks = 0;
+      if (size > 1) MPI_Bcast(&solver_ranks, 1, MPI_INT, 0, comm);
+      throw;
+    }
+  MPI_Comm solver_comm = MPI_COMM_SELF;
+  if (size > 1) {
+    MPI_Bcast(&solver_ranks, 1, MPI_INT, 0, comm);
+    if (solver_ranks == 0) return 0;
+    const bool serves = solver_ranks > 1 && rank < std::min(solver_ranks, size);
+    MPI_Comm split = MPI_COMM_NULL;
+    MPI_Comm_split(comm, serves ? 0 : MPI_UNDEFINED, rank, &split);
+    if (serves) solver_comm = split;
+    if (rank != 0) {
+      if (serves) {
+        // a stop signal (mpirun forwards them to every rank) is rank 0's to act on: it ends
+        // its drying, writes what it has, and stops this rank
+        catch_stop_signals();
+        drying::serve_amg_solves(solver_comm);
+        restore_stop_signals();
+        MPI_Comm_free(&solver_comm);
+      }
+      return 0;
+    }
+  }
+  struct StopServers {
+    MPI_Comm comm;
+    ~StopServers() {
+      if (comm == MPI_COMM_SELF) return;
+      drying::stop_amg_solves(comm);
+      MPI_Comm_free(&comm);
+    }
+  } stop{solver_comm};
+  return dry_on_root(a, cfg, solver_comm);
 }
 
 struct SceneArgs {

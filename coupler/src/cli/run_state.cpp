@@ -44,6 +44,7 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
           {"held_flux_tolerance", o.mode == SolverMode::compensated ? o.held_flux_tolerance : 0.0},
           {"full_solver", to_string(o.full_solver)},
           {"amg_flux_tolerance", o.full_solver == FullSolver::amg ? o.amg_flux_tolerance : 0.0},
+          {"amg_ranks", o.amg_ranks},
           {"entry_radius", cfg.entry_pressures_from == "network file (not recorded)"
                                ? std::string("not recorded")
                                : to_string(cfg.network.entry_radius)},
@@ -80,8 +81,8 @@ void check_same_options(const std::string& checkpoint, const std::string& then_j
                               network ? "DUMP or --network" : "--config"));
     }
   // keys added since, with the value every run before them had (amg_flux_tolerance: the amg
-  // solves stopped at 1e-6 of the drive, as the factor's runs record it)
-  static const std::map<std::string, nlohmann::json> implied = {{"amg_flux_tolerance", 0.0}};
+  // solves stopped at 1e-6 of the drive, as the factor's runs record it; amg_ranks: one process)
+  static const std::map<std::string, nlohmann::json> implied = {{"amg_flux_tolerance", 0.0}, {"amg_ranks", 1}};
   for (auto it = now.begin(); it != now.end(); ++it)
     if (!then.contains(it.key())) {
       const auto old = implied.find(it.key());

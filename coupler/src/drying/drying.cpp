@@ -611,8 +611,16 @@ void Drying::Impl::build_heat_graph(const Network& net, const DryingOptions& opt
   heat_solver = std::make_unique<drying::CoupledHeatSolver>();
 }
 
-Drying::Drying(const Network& net, const DryingOptions& opt) : net_(net), opt_(opt), impl_(std::make_unique<Impl>()) {
+Drying::Drying(const Network& net, const DryingOptions& opt, MPI_Comm solver_comm)
+    : net_(net), opt_(opt), solver_comm_(solver_comm), impl_(std::make_unique<Impl>()) {
   opt_.validate();
+  int solver_ranks = 1, mpi_up = 0;  // a library caller (the unit tests) may not have started MPI
+  MPI_Initialized(&mpi_up);
+  if (mpi_up) MPI_Comm_size(solver_comm_, &solver_ranks);
+  if (solver_ranks != opt_.amg_ranks)
+    throw Error(fmt::format("[solver] amg_ranks = {}: the amg full solves need {} processes and this drying has {}; "
+                            "run it as `mpirun -np {} poredry dry ...` (poredry couple solves on one: amg_ranks = 1)",
+                            opt_.amg_ranks, opt_.amg_ranks, solver_ranks, opt_.amg_ranks));
   Impl& m = *impl_;
   const std::int64_t np = static_cast<std::int64_t>(net.n_pores());
   if (np == 0) throw Error("the network has no pores: nothing to dry");
@@ -720,7 +728,7 @@ void Drying::make_solver() {
     // and 1.2e-4; 1e-10 costs twice as much for 1e-11. 1e-5 saves 30 % of the time at 20,000
     // particles, but on poly500 15 of 2,612 jumps empty another pore and times move by 3.3e-4.
     // amg_flux_tolerance ends most solves before it, at the flux the far field needs
-    m.solver = drying::make_amg_solver(m.graph, 1e-6, opt_.amg_flux_tolerance);
+    m.solver = drying::make_amg_solver(m.graph, 1e-6, opt_.amg_flux_tolerance, solver_comm_);
   else
     // the local mode's ring reads gas values anywhere; the other modes read only those
     // next to wet pores

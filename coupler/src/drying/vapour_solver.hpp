@@ -68,7 +68,9 @@ std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const
 // dissection order; the hierarchy is kept over solves while it still converges in no more
 // than twice its first iterations. For the full solves of the approximate modes on large
 // networks.
-std::unique_ptr<VapourSolver> make_amg_solver(const VapourGraph& graph, double tolerance, double flux_tolerance = 0);
+// comm: the processes of the solve, this one rank 0 (the others in serve_amg_solves).
+std::unique_ptr<VapourSolver> make_amg_solver(const VapourGraph& graph, double tolerance, double flux_tolerance = 0,
+                                              MPI_Comm comm = MPI_COMM_SELF);
 
 // local mode: re-solves the gas nodes within `hops` links of the `changed` pores, holding
 // every other node at its value in u (a Dirichlet ring around the neighbourhood).

@@ -126,6 +126,13 @@ void DryingOptions::validate() const {
     throw Error(fmt::format("[solver] full_solver = \"amg\" is for the approximate modes (\"batched\", \"local\", "
                             "\"compensated\"); mode = \"{}\" solves with its factor at every jump",
                             to_string(mode)));
+  if (amg_ranks < 1 || amg_ranks > 64)
+    throw Error(fmt::format("[solver] amg_ranks = {}: must be in [1, 64] (the processes of the amg full solves)",
+                            amg_ranks));
+  if (amg_ranks > 1 && full_solver != FullSolver::amg)
+    throw Error(fmt::format("[solver] amg_ranks = {} splits the amg full solves between processes: it needs "
+                            "full_solver = \"amg\" (the factor's solves run on one)",
+                            amg_ranks));
   if (jumps_per_solve > 1 && mode != SolverMode::batched)
     throw Error(fmt::format("[solver] jumps_per_solve = {} needs mode = \"batched\" (exact and reference solve at "
                             "every jump)",

@@ -147,6 +147,8 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.full_solver = choice(kFullSolvers, n, w); }},
       {"solver", "amg_flux_tolerance", "0.1", "full_solver = \"amg\": a full solve stops once the vapour-flux imbalance it leaves (summed over the nodes) is at most this share of the evaporation rate and of the imbalance it started from, or at 1e-6 of the drive; in [0, 0.5] (0: at 1e-6 of the drive alone)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.amg_flux_tolerance = ranged(n, w, 0.0, 0.5, "(a share of the evaporation rate)"); }},
+      {"solver", "amg_ranks", "1", "full_solver = \"amg\": the processes its full solves run on, the rows split between them in nested-dissection order; more than 1 needs `mpirun -np amg_ranks poredry dry` and changes the drying within amg_flux_tolerance (the smoother differs across the split), in [1, 64]",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.amg_ranks = static_cast<int>(whole(n, w, 1, 64)); }},
       {"solver", "jumps_per_solve", "1", "Haines jumps per vapour solve (> 1 only with mode = \"batched\")",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          c.drying.jumps_per_solve = whole_int(n, w, 1);
