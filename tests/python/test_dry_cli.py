@@ -371,9 +371,9 @@ def test_amg_solves_on_two_ranks_dry_as_on_one(amg_one_rank, tmp_path):
     """amg_ranks = 2 splits each full solve between two processes: Gauss-Seidel within each
     one's rows and Jacobi between them, so the solves end at other fields within the flux
     tolerance, and the drying moves by what that moves. poly500 (measured): the same 2,612
-    jumps (256 of them empty another pore of a near tie), drying times 5.4e-5 of themselves
-    apart, saturation at equal normalised time 6e-5 (5,000 particles: 1.1e-5 and 2.9e-5).
-    Bounded here at 5e-4 and 2e-3, 9 and 30 times that and below the compensated mode's own
+    jumps (260 of them empty another pore of a near tie), drying times 8.9e-5 of themselves
+    apart, saturation at equal normalised time 5.3e-5 (5,000 particles: 1.2e-5 and 1.2e-5).
+    Bounded here at 5e-4 and 2e-3, 5.6 and 38 times that and below the compensated mode's own
     error against exact (0.6 % and 0.001 at 0.2); the invariants hold as in any drying, and a
     second run on two ranks repeats the first to the last bit."""
     cfg = tmp_path / "c.toml"

@@ -139,7 +139,11 @@ class AmgPart {
       HYPRE_BoomerAMGSetCoarsenType(amg_, 10);  // HMIS, with extended+i interpolation
       HYPRE_BoomerAMGSetInterpType(amg_, 6);
       HYPRE_BoomerAMGSetPMaxElmts(amg_, 4);
-      HYPRE_BoomerAMGSetAggNumLevels(amg_, 1);
+      // aggressive coarsening on the first two levels (one before 2026-12-23): the setups
+      // cost 40 % less and come less often (100,000 particles at 0.2 on two processes: 64
+      // instead of 80, 24.9 s instead of 40.7 s, the drying 163.6 s instead of 176.7 s; the
+      // same errors against exact at 20,000 particles to 3e-5 in drying time)
+      HYPRE_BoomerAMGSetAggNumLevels(amg_, 2);
       // symmetric Gauss-Seidel keeps CG's preconditioner SPD (across processes: Jacobi
       // between their blocks, still symmetric); in one process its l1 variant (8) takes the
       // same iterations, each 9 % slower (20,000 particles)
