@@ -430,3 +430,26 @@ def test_a_failing_drying_stops_the_ranks_that_serve_its_solves(tmp_path):
     p = run(["dry", "--network", tmp_path / "missing.h5", "--config", bad, "--out", tmp_path / "o"], ranks=2,
             check=False, timeout=120)
     assert p.returncode != 0 and "amg_flux_tolerance = 3" in p.stderr
+
+
+def test_amg_on_two_ranks_at_the_exact_end_dries_as_exact(amg_one_rank, tmp_path):
+    """The exact limit of the split solves: held_flux_tolerance = 0 (a full solve after every
+    jump that held any flux) and amg_flux_tolerance = 0 (each to 1e-6 of the drive) on two
+    processes dry as `exact`: the same pores but for ties to the solves' residual, the times
+    within 1e-4 (measured on poly500: the same 2,612 pores in the same order, times within
+    1.2e-5 of exact's; the one-process amg at the same knobs is tested against the factor in
+    tests/cpp/test_drying.cpp, where two ties of 2,612 jumps swap)."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[solver]\nmode = "compensated"\nheld_flux_tolerance = 0.0\nfull_solver = "amg"\n'
+                   'amg_flux_tolerance = 0.0\namg_ranks = 2\n')
+    net = amg_one_rank / "net.h5"
+    run(["dry", "--network", net, "--config", cfg, "--out", tmp_path / "split", "--quiet"], ranks=2)
+    run(["dry", "--network", net, "--out", tmp_path / "exact", "--quiet"])
+    a, b = rows(tmp_path / "split" / "drying.csv"), rows(tmp_path / "exact" / "drying.csv")
+    assert len(a) == len(b)
+    swapped = sum(x["emptied_pore"] != y["emptied_pore"] for x, y in zip(a, b))
+    assert swapped <= 4
+    worst = max(abs(float(x["time_s"]) / float(y["time_s"]) - 1) for x, y in zip(a, b))
+    assert worst < 1e-4
+    s = json.loads((tmp_path / "split" / "summary.json").read_text())
+    assert abs(s["mass_balance_error"]) < 1e-12 and s["final_saturation"] < 1e-12
