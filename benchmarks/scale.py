@@ -195,13 +195,15 @@ def plot(rows, cost, path):
     measured = [r for r in rows if "err_drying_time" in r and not r.get("note")]
     if measured:
         largest = max(r["particles"] for r in measured)
-        for r in (r for r in measured if r["particles"] == largest):
+        # labels above and below the points by turns in order of wall time: neighbours ran together
+        for k, r in enumerate(sorted((r for r in measured if r["particles"] == largest), key=lambda r: r["wall_s"])):
             err = max(float(r["err_drying_time"]), float(r["err_saturation"]), float(r["err_rate"]))
             if err < 1e-9:  # exact to round-off (exact itself, or exact without its lookahead): a cost, no error
                 a2.axvline(r["wall_s"], color=colour.get(r["mode"]), ls="--", label=r["mode"])
                 continue
             a2.loglog(r["wall_s"], err, "o", color=colour.get(r["mode"]))
-            a2.annotate(r["mode"], (r["wall_s"], err), xytext=(4, 4), textcoords="offset points", fontsize=8)
+            a2.annotate(r["mode"], (r["wall_s"], err), xytext=(4, 4 if k % 2 else -11), textcoords="offset points",
+                        fontsize=8)
         if a2.get_legend_handles_labels()[0]:
             a2.legend(loc="upper right")
         a2.set_title(f"{largest} particles")
