@@ -47,13 +47,6 @@ void check(HYPRE_Int rc, const char* what) {
   }
 }
 
-// The matrix over every node, as the row-add factor's: a gas node's Laplacian row, an
-// identity row (scaled by the node's own conductance sum, so that every row has the same
-// scale) for a wet one. Its dimension never changes, so a multigrid hierarchy built for an
-// earlier gas region still preconditions a later one (it only grows: a wet node of now was
-// wet then). Built straight into hypre's compressed rows, one process's whole matrix in its
-// diagonal block: through the IJ interface (hashed and sorted) the assembly took 8 % of a
-// 20,000-particle drying.
 // One process's rows of the vapour graph in the solve's numbering (nested dissection):
 // rows [first, end) of n, each with its links to other rows (global numbers) and their
 // conductances as the states of the two ends make them, and for the links that leave the
