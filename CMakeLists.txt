@@ -48,6 +48,7 @@ add_library(poredry_core
   coupler/src/particles/particle_set.cpp
   coupler/src/particles/packing_stats.cpp
   coupler/src/network/geometry.cpp
+  coupler/src/network/constriction.cpp
   coupler/src/network/network.cpp
   coupler/src/network/network_builder.cpp
   coupler/src/drying/boundary_layer.cpp

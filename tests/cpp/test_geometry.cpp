@@ -104,6 +104,77 @@ TEST(Geometry, ClosedThroatHasNoRadius) {
   EXPECT_TRUE(std::isinf(entry_pressure(EntryRadius::inscribed, 0.0, 0.07)));
 }
 
+TEST(Geometry, ObtuseFacetKeepsItsOpening) {
+  // A facet obtuse at C (126.9 degrees): A = (-1, 0), B = (1, 0), C = (0, 0.5), radii 0.6,
+  // 0.6, 0.3 (units of s). A and B leave a gap of 0.8 along AB. The circle tangent to the
+  // three discs has its centre on the axis at y = -0.225, below AB, outside the triangle
+  // (sqrt(1 + y^2) = 0.6 + rho and 0.5 - y = 0.3 + rho give y = -0.36 / 1.6, rho = 0.425).
+  // The largest circle inside the triangle touches AB (y = rho), disc A and disc C:
+  //   (x + 1)^2 = 0.36 + 1.2 rho,  x^2 = 1.6 rho - 0.16,
+  // so 1.52 - 0.4 rho = 2 sqrt(0.36 + 1.2 rho), i.e. 0.04 rho^2 - 1.504 rho + 0.2176 = 0:
+  //   rho = 18.8 - 12.5 sqrt(2.2272) = 0.14525 s  (and its mirror image about the axis).
+  const double s = 1.3e-4;
+  std::array<Vec3, 3> x{Vec3{-s, 0, 0}, Vec3{s, 0, 0}, Vec3{0, 0.5 * s, 0}};
+  std::array<double, 3> r{0.6 * s, 0.6 * s, 0.3 * s};
+  const g::Section sec = g::facet_section(x, r);
+  EXPECT_EQ(g::tangent_circle(sec).r, 0.0);  // its centre is outside the facet
+  const double expected = (18.8 - 12.5 * std::sqrt(2.2272)) * s;
+  EXPECT_NEAR(g::inscribed_radius(x, r) / expected, 1.0, kExact);
+  const g::Circle2 c = g::largest_open_circle(sec);
+  EXPECT_NEAR(g::clearance(sec, c.c) / expected, 1.0, kExact);  // the circle fits where it says
+  EXPECT_GT(g::facet_geometry(x, r).void_area, 0.0);
+  // MS-P on the same open region: a finite radius, at most the constriction
+  const double msp = g::msp_radius(x, r);
+  EXPECT_GT(msp, 0.0);
+  EXPECT_LE(msp, expected * (1 + kExact));
+}
+
+TEST(Geometry, CubicWindowSplitAlongItsDiagonal) {
+  // A square window of four touching spheres, split by the triangulation into two right
+  // triangles: the circle tangent to the three discs of one half is the window's own,
+  // (sqrt 2 - 1) R, centred on the diagonal (the facet's edge), so both halves keep it.
+  const double a = 2 * R;
+  std::array<Vec3, 3> x{Vec3{0, 0, 0}, Vec3{a, 0, 0}, Vec3{0, a, 0}};
+  EXPECT_NEAR(g::inscribed_radius(x, {R, R, R}) / R, std::sqrt(2.0) - 1.0, kExact);
+}
+
+TEST(Geometry, CornerSectionWithTwoWalls) {
+  // One sphere of radius R touching two walls, the face in the plane of both normals: the
+  // circle tangent to the disc and both walls has its centre at (R - rho, R - rho) with
+  // sqrt(2) (R - rho) = R + rho, rho = (sqrt 2 - 1) R / (sqrt 2 + 1) = (sqrt 2 - 1)^2 R.
+  g::Section sec;
+  sec.polygon = {{0, 0}, {R, 0}, {R, R}, {0, R}};
+  sec.discs = {{{0, 0}, R}};
+  sec.walls = {{{-1, 0}, -R}, {{0, -1}, -R}};
+  const double expected = std::pow(std::sqrt(2.0) - 1.0, 2) * R;
+  EXPECT_NEAR(g::constriction(sec).r / expected, 1.0, kExact);
+  EXPECT_NEAR(g::largest_open_circle(sec).r / expected, 1.0, kExact);
+}
+
+TEST(Geometry, ClosedOnlyWithoutOpenArea) {
+  // Two overlapping discs and a small third one: the overlap closes the gap along AB but
+  // leaves open area between the three discs, so the throat stays open. Growing C until its disc
+  // covers that area closes the facet: radius 0 exactly when no point of the triangle
+  // is outside all three discs (sampled on a fine grid).
+  const double a = 2 * R;
+  std::array<Vec3, 3> x{Vec3{0, 0, 0}, Vec3{a, 0, 0}, Vec3{a / 2, a * std::sqrt(3.0) / 2, 0}};
+  for (double rc : {0.2 * R, 1.0 * R, 1.3 * R, 1.6 * R, 2.0 * R}) {  // closes between 1.4 R and 1.45 R
+    std::array<double, 3> r{1.05 * R, 1.05 * R, rc};
+    const g::Section sec = g::facet_section(x, r);
+    bool open = false;
+    for (int i = 0; i <= 400 && !open; ++i)
+      for (int j = 0; j <= 400 - i && !open; ++j) {
+        const double u = i / 400.0, v = j / 400.0;
+        const g::Point2 p{u * sec.polygon[1][0] + v * sec.polygon[2][0], v * sec.polygon[2][1]};
+        bool outside_all = true;  // the point is in the triangle by construction
+        for (int k = 0; k < 3; ++k)
+          outside_all = outside_all && std::hypot(p[0] - sec.polygon[k][0], p[1] - sec.polygon[k][1]) > r[k];
+        open = outside_all;
+      }
+    EXPECT_EQ(g::inscribed_radius(x, r) > 0, open) << "C's radius " << rc / R << " R";
+  }
+}
+
 TEST(Geometry, LensAndCapVolumes) {
   // two unit balls at distance 1: lens = 5 pi / 12
   EXPECT_NEAR(g::lens_volume(1, 1, 1), 5 * M_PI / 12, kExact);

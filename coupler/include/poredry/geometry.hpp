@@ -60,8 +60,9 @@ struct FacetGeometry {
 };
 FacetGeometry facet_geometry(const std::array<Vec3, 3>& x, const std::array<double, 3>& r);
 
-// Radius of the circle tangent to the three discs in the facet plane, lying in the gap
-// between them (the throat's inscribed circle). 0 if the discs leave no gap.
+// Radius of the throat's constriction in the facet plane (`constriction` of the facet's
+// section): the circle tangent to the three discs when its centre lies in the triangle,
+// else the largest circle in the triangle's open region. 0 only if the discs leave no gap.
 double inscribed_radius(const std::array<Vec3, 3>& x, const std::array<double, 3>& r);
 
 // Mayer-Stowe-Princen radius of the throat cross-section for a zero contact angle:
@@ -139,5 +140,59 @@ std::vector<Vec3> clipped_corners(const std::vector<Vec3>& centres, const std::v
 // in counter-clockwise order, collinear and repeated points dropped; and its area.
 std::vector<std::size_t> convex_hull_2d(const std::vector<std::array<double, 2>>& pts);
 double polygon_area(const std::vector<std::array<double, 2>>& pts, const std::vector<std::size_t>& hull);
+
+}  // namespace poredry::geometry
+
+namespace poredry::geometry {
+
+// ---- Throat constrictions (docs/network.md, "Throat constriction") ---------------------
+// A throat's cross-section in its own plane: the face polygon (convex; the facet triangle,
+// a wall strip, a box-edge rectangle or the clipped open face of a surface pore) less the
+// particles' discs. Its solids are the discs and the wall lines (lines the box walls cut
+// into the face, which are also polygon edges); the other polygon edges are where the face
+// meets the faces of neighbouring cells, open space.
+using Point2 = std::array<double, 2>;
+struct Disc2 {
+  Point2 c;
+  double r;  // 0: a particle that does not reach the plane (a point of the face)
+};
+struct Line2 {  // the points p with n . p = offset; n is the unit normal into the face
+  Point2 n;
+  double offset;
+};
+struct Section {
+  std::vector<Point2> polygon;  // convex, either orientation
+  std::vector<Disc2> discs;
+  std::vector<Line2> walls;
+};
+struct Circle2 {
+  Point2 c{0, 0};
+  double r = 0;  // 0: no circle (closed)
+};
+
+// The circle tangent to the section's three solids (discs and wall lines) that lies in the
+// gap between them with its centre in the polygon: the classic inscribed throat circle.
+// r = 0 when the section does not have exactly three solids or no such circle exists.
+Circle2 tangent_circle(const Section& s);
+
+// The largest circle inside the polygon that no disc overlaps (bounded by every polygon
+// edge and every disc). Exact: the maximum of the clearance is where three boundaries are
+// equidistant or two are with opposite normals, and every such point is tried.
+Circle2 largest_open_circle(const Section& s);
+
+// The throat's constriction: the tangent circle when its centre lies in the face (even if
+// the circle reaches past an open edge into the gap between two particles, as in the
+// windows of cubic lattices, which the triangulation splits along a diagonal); otherwise,
+// as in the obtuse facets of polydisperse packings, the largest circle in the open region.
+// 0 only when the discs leave no open area.
+Circle2 constriction(const Section& s);
+
+// Clearance of a point: its distance to the nearest boundary of the open region (negative
+// outside it).
+double clearance(const Section& s, const Point2& p);
+
+// The section of an interior facet: the triangle of the three centres in its plane (the
+// first at the origin, the second on the first axis) and the three great-circle discs.
+Section facet_section(const std::array<Vec3, 3>& x, const std::array<double, 3>& r);
 
 }  // namespace poredry::geometry

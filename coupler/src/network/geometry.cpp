@@ -110,77 +110,8 @@ FacetGeometry facet_geometry(const std::array<Vec3, 3>& x, const std::array<doub
   return f;
 }
 
-namespace {
-
-// The facet in its own plane: x1 at the origin, x2 on the u axis.
-struct Plane2 {
-  double p[3][2];
-};
-Plane2 to_plane(const std::array<Vec3, 3>& x) {
-  Vec3 u = sub(x[1], x[0]);
-  double lu = norm(u);
-  u = scale(u, 1.0 / lu);
-  Vec3 w = sub(x[2], x[0]);
-  Vec3 v = sub(w, scale(u, dot(w, u)));
-  double lv = norm(v);
-  v = lv > 0 ? scale(v, 1.0 / lv) : Vec3{0, 0, 0};
-  Plane2 pl{};
-  pl.p[0][0] = pl.p[0][1] = 0;
-  pl.p[1][0] = lu;
-  pl.p[1][1] = 0;
-  pl.p[2][0] = dot(w, u);
-  pl.p[2][1] = dot(w, v);
-  return pl;
-}
-
-}  // namespace
-
 double inscribed_radius(const std::array<Vec3, 3>& x, const std::array<double, 3>& r) {
-  Plane2 pl = to_plane(x);
-  // |c - P_k| = R_k + rho. Subtracting k = 1 (at the origin) gives, for k = 2, 3,
-  //   2 c . P_k = |P_k|^2 - R_k^2 + R_1^2 - 2 rho (R_k - R_1),  so c = a + b rho.
-  double m[2][2] = {{2 * pl.p[1][0], 2 * pl.p[1][1]}, {2 * pl.p[2][0], 2 * pl.p[2][1]}};
-  double det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
-  if (std::abs(det) < 1e-300) return 0.0;
-  double s0[2], s1[2];  // right-hand sides: constant and rho coefficient
-  for (int k = 1; k < 3; ++k) {
-    double pk2 = pl.p[k][0] * pl.p[k][0] + pl.p[k][1] * pl.p[k][1];
-    s0[k - 1] = pk2 - r[k] * r[k] + r[0] * r[0];
-    s1[k - 1] = -2.0 * (r[k] - r[0]);
-  }
-  double a[2] = {(s0[0] * m[1][1] - m[0][1] * s0[1]) / det, (m[0][0] * s0[1] - s0[0] * m[1][0]) / det};
-  double b[2] = {(s1[0] * m[1][1] - m[0][1] * s1[1]) / det, (m[0][0] * s1[1] - s1[0] * m[1][0]) / det};
-  // |a + b rho|^2 = (R_1 + rho)^2
-  double qa = b[0] * b[0] + b[1] * b[1] - 1.0;
-  double qb = 2.0 * (a[0] * b[0] + a[1] * b[1] - r[0]);
-  double qc = a[0] * a[0] + a[1] * a[1] - r[0] * r[0];
-  double roots[2];
-  int nroots = 0;
-  if (std::abs(qa) < 1e-12) {
-    if (qb != 0) roots[nroots++] = -qc / qb;
-  } else {
-    double disc = qb * qb - 4 * qa * qc;
-    if (disc < 0) return 0.0;
-    double sq = std::sqrt(disc);
-    double q = -0.5 * (qb + std::copysign(sq, qb));  // stable quadratic roots
-    roots[nroots++] = q / qa;
-    if (q != 0) roots[nroots++] = qc / q;
-  }
-  std::sort(roots, roots + nroots);
-  for (int i = 0; i < nroots; ++i) {
-    double rho = roots[i];
-    if (!(rho > 0)) continue;
-    double c[2] = {a[0] + b[0] * rho, a[1] + b[1] * rho};
-    // the gap circle's centre lies inside the triangle (barycentric test, with slack)
-    double x1 = pl.p[1][0], x2 = pl.p[2][0], y2 = pl.p[2][1];
-    double area2 = x1 * y2;
-    double l1 = (x1 * c[1]) / area2;                                             // weight of P3
-    double l2 = (c[0] * y2 - x2 * c[1]) / area2;                                 // weight of P2
-    double l0 = 1.0 - l1 - l2;
-    const double slack = -1e-9;
-    if (l0 >= slack && l1 >= slack && l2 >= slack) return rho;
-  }
-  return 0.0;
+  return constriction(facet_section(x, r)).r;
 }
 
 double msp_radius(const std::array<Vec3, 3>& x, const std::array<double, 3>& r) {
