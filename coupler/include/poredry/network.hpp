@@ -26,8 +26,16 @@ inline std::string to_string(EntryRadius m) { return choice_name(kEntryRadii, m)
 // Water at 20 C, N/m: the default of [liquid] surface_tension_N_m (entry pressures, Kelvin).
 inline constexpr double kWaterSurfaceTension_N_m = 0.0727;
 
+// Where the sample ends at the top. A LIGGGHTS dump usually has headspace above the bed, so
+// by default the top is the aggregate's surface; a packing compacted under a lid that stays
+// on may take the box top.
+enum class SampleTop { surface, lid };
+inline constexpr std::array<Choice<SampleTop>, 2> kSampleTops{{{SampleTop::surface, "surface"}, {SampleTop::lid, "lid"}}};
+inline std::string to_string(SampleTop t) { return choice_name(kSampleTops, t); }
+
 struct NetworkOptions {
   EntryRadius entry_radius = EntryRadius::inscribed;
+  SampleTop top = SampleTop::surface;  // how network_sample cuts the packing; recorded in the file
   double surface_tension_N_m = kWaterSurfaceTension_N_m;  // for the entry pressures
   // A cell's void is clamped to at least this fraction of its tetrahedron (sectors that
   // cross the opposite face, heavy overlaps, flat cells would otherwise give <= 0).
@@ -45,7 +53,10 @@ struct NetworkReport {
   std::int64_t cells_sector_crossing = 0;  // a sector reaches past the opposite face
   std::int64_t cells_clamped = 0;      // void clamped to min_cell_porosity * V_tet
   std::int64_t flat_cells = 0;         // no power centre: centroid used instead
-  std::int64_t closed_throats = 0;     // discs overlap across the whole facet: radius 0
+  std::int64_t closed_throats = 0;     // the discs leave no open area: radius 0
+  // the circle tangent to the three solids would leave the face (obtuse facets): the
+  // largest circle in the face's open region is the constriction
+  std::int64_t edge_bounded_throats = 0;
   std::int64_t msp_fallbacks = 0;      // MS-P had no balance below the inscribed radius
   std::int64_t floored_lengths = 0;
   std::int64_t surface_facets = 0;     // hull facets on the open top
@@ -93,7 +104,24 @@ struct Network {
   std::string fingerprint() const;
 };
 
-// Builds the network. The sample is the packing's box: each of its six faces enters the
+// The sample a network is built on (docs/network.md, "The sample"): the packing's box at the
+// sides and the bottom; at the top, with SampleTop::surface, the aggregate's surface, the 99th
+// percentile of the particle tops z + r (one stray particle does not set it), and the
+// particles whose centres are at or above it sit on the surface, in the air, and are left
+// out (no pore, no force). With SampleTop::lid the box top, every particle.
+struct SampleCut {
+  double surface_m = 0;   // the aggregate's surface (99th percentile of the tops)
+  double box_top_m = 0;   // the packing's box top
+  double mean_radius_m = 0;
+  std::int64_t left_out = 0;  // particles above the sample's top
+  // headspace above the aggregate that a lid at the box top fills with liquid
+  double headspace_m() const { return box_top_m - surface_m; }
+};
+ParticleSet network_sample(const ParticleSet& packing, SampleTop top, SampleCut* cut = nullptr);
+// 99th percentile of the particle tops z + r, linear between order statistics (0 if empty).
+double aggregate_surface(const ParticleSet& ps);
+
+// Builds the network of a sample (network_sample). Its box: each of its six faces enters the
 // triangulation as a fictitious wall sphere whose surface is the face plane, so the cells
 // between the outer particles and the faces close the sample. Cells with the top (z+) wall
 // are the surface pores, open to the air through their shadow on the top plane; the other
@@ -108,6 +136,24 @@ std::array<std::int64_t, 4> pore_key(const Network& net, std::size_t p);
 // (pore_walls), or, in a network without wall flags, the lowest pores (within 1e-9 of the
 // box height of the lowest centre).
 std::vector<std::uint8_t> bottom_pores(const Network& net);
+
+// The sample's conductance between its bottom pores (bottom_pores, held at 1) and its
+// surface pores with an open face (held at 0; a pore on both is open) for per-throat
+// conductances g (0: no link): the Laplace problem over the pores that either end reaches
+// (the others carry nothing). Flow per unit of the held difference, in g's units.
+double sample_conductance(const Network& net, const std::vector<double>& g);
+
+// The dry network's effective diffusivity through the sample, as a fraction of the free gas
+// diffusivity delta: throat conductances A / L over the open throats (the links the vapour
+// uses), sample_conductance G between the bottom and the surface pores, and
+// D_eff / delta = G * length / area with area the box's footprint and length the distance
+// between the mean heights of the two sets of pores. 0 when no path joins them.
+struct SampleDiffusivity {
+  double ratio = 0;     // D_eff / delta
+  double length_m = 0;  // between the mean heights of the bottom and the surface pores
+  double area_m2 = 0;   // the box's footprint
+};
+SampleDiffusivity dry_effective_diffusivity(const Network& net);
 
 // Which pore of `net` (built by build_network from `particles` with net's box) contains a
 // point: the triangulation is made again and its cells matched to the pores by key.

@@ -323,6 +323,16 @@ namespace {
 // the file records them; recorded, they must be what the pressures say (an edited radius or
 // pressure would otherwise dry as a network that does not exist).
 void read_entry_physics(const Reader& rd, Network& net) {
+  // where the sample's top was taken (files of older builds: the box top)
+  const std::string top = read_text_attr(rd.file, rd.path, "option.top", false);
+  if (!top.empty()) {
+    try {
+      parse_choice(kSampleTops, top, "sample top");
+    } catch (const Error& e) {
+      throw Error(fmt::format("{}: attribute option.top: {}", rd.path, e.what()));
+    }
+    net.attributes["top"] = top;
+  }
   const std::string method = read_text_attr(rd.file, rd.path, "option.entry_radius", false);
   const std::string tension = read_text_attr(rd.file, rd.path, "option.surface_tension_N_m", false);
   if (method.empty() && tension.empty()) return;

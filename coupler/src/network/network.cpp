@@ -1,10 +1,13 @@
 // What a network must satisfy before anything dries on it: every array its length, every
 // index in range, every number finite and in its physical range. A network file is checked
-// like a dump; a network the builder made is checked before it is written.
+// like a dump; a network the builder made is checked before it is written. And what the
+// network says of the sample as a whole: its conductance and dry effective diffusivity.
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
 #include <fmt/format.h>
 
 #include "poredry/error.hpp"
@@ -148,6 +151,97 @@ std::vector<std::uint8_t> bottom_pores(const Network& net) {
   for (std::size_t p = 0; p < np; ++p)
     bottom[p] = net.pore_walls.empty() ? net.pore_centre[p][2] <= zmin + tol : (net.pore_walls[p] >> kBottomFace) & 1u;
   return bottom;
+}
+
+double sample_conductance(const Network& net, const std::vector<double>& g) {
+  const std::size_t np = net.n_pores();
+  if (g.size() != net.n_throats()) throw Error("internal: sample_conductance needs one conductance per throat");
+  std::vector<std::int8_t> fixed(np, -1);  // -1 free, 0 top (0), 1 bottom (1)
+  const std::vector<std::uint8_t> bottom = bottom_pores(net);
+  for (std::size_t p = 0; p < np; ++p) {
+    if (bottom[p]) fixed[p] = 1;
+    if (net.pore_surface[p] && net.pore_surface_area[p] > 0) fixed[p] = 0;
+  }
+  std::vector<std::vector<std::pair<std::size_t, double>>> nb(np);
+  for (std::size_t t = 0; t < net.n_throats(); ++t) {
+    if (!(g[t] > 0)) continue;
+    auto [a, b] = net.throat_conns[t];
+    nb[a].push_back({static_cast<std::size_t>(b), g[t]});
+    nb[b].push_back({static_cast<std::size_t>(a), g[t]});
+  }
+  // the free pores a fixed one reaches (others would make the system singular)
+  std::vector<std::int64_t> index(np, -1);
+  std::vector<std::size_t> free_pores, stack;
+  std::vector<std::uint8_t> seen(np, 0);
+  for (std::size_t p = 0; p < np; ++p)
+    if (fixed[p] >= 0) seen[p] = 1, stack.push_back(p);
+  while (!stack.empty()) {
+    const std::size_t p = stack.back();
+    stack.pop_back();
+    for (auto [q, gq] : nb[p])
+      if (!seen[q]) {
+        seen[q] = 1;
+        index[q] = static_cast<std::int64_t>(free_pores.size());
+        free_pores.push_back(q);
+        stack.push_back(q);
+      }
+  }
+  const std::int64_t n = static_cast<std::int64_t>(free_pores.size());
+  std::vector<double> value(np, 0.0);
+  for (std::size_t p = 0; p < np; ++p)
+    if (fixed[p] == 1) value[p] = 1.0;
+  if (n > 0) {
+    std::vector<Eigen::Triplet<double>> t;
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
+    for (std::int64_t r = 0; r < n; ++r) {
+      double diag = 0;
+      for (auto [q, gq] : nb[free_pores[r]]) {
+        diag += gq;
+        if (index[q] >= 0)
+          t.emplace_back(r, index[q], -gq);
+        else
+          b[r] += gq * value[q];
+      }
+      t.emplace_back(r, r, diag);
+    }
+    Eigen::SparseMatrix<double> a(n, n);
+    a.setFromTriplets(t.begin(), t.end());
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(a);
+    if (ldlt.info() != Eigen::Success) throw Error("the sample's Laplace problem could not be factorised");
+    const Eigen::VectorXd x = ldlt.solve(b);
+    for (std::int64_t r = 0; r < n; ++r) value[free_pores[r]] = x[r];
+  }
+  double into_top = 0;
+  for (std::size_t p = 0; p < np; ++p)
+    if (fixed[p] == 0)
+      for (auto [q, gq] : nb[p]) into_top += gq * (value[q] - value[p]);
+  return into_top;
+}
+
+SampleDiffusivity dry_effective_diffusivity(const Network& net) {
+  SampleDiffusivity d;
+  std::vector<double> g(net.n_throats(), 0.0);
+  for (std::size_t t = 0; t < net.n_throats(); ++t)
+    if (net.throat_area[t] > 0 && std::isfinite(net.throat_entry_pressure[t]) && net.throat_length[t] > 0)
+      g[t] = net.throat_area[t] / net.throat_length[t];
+  const std::vector<std::uint8_t> bottom = bottom_pores(net);
+  double z_top = 0, z_bottom = 0;
+  std::size_t n_top = 0, n_bottom = 0;
+  for (std::size_t p = 0; p < net.n_pores(); ++p) {
+    if (net.pore_surface[p] && net.pore_surface_area[p] > 0) {
+      z_top += net.pore_centre[p][2];
+      ++n_top;
+    } else if (bottom[p]) {
+      z_bottom += net.pore_centre[p][2];
+      ++n_bottom;
+    }
+  }
+  if (n_top == 0 || n_bottom == 0) return d;
+  d.length_m = z_top / n_top - z_bottom / n_bottom;
+  d.area_m2 = (net.box_hi[0] - net.box_lo[0]) * (net.box_hi[1] - net.box_lo[1]);
+  if (!(d.length_m > 0) || !(d.area_m2 > 0)) return d;
+  d.ratio = sample_conductance(net, g) * d.length_m / d.area_m2;
+  return d;
 }
 
 }  // namespace poredry

@@ -99,6 +99,81 @@ double throat_radius_with_walls(std::vector<Vec3> centre, std::vector<double> ra
 }
 
 
+// A box wall as a line of a section in a plane with 2D axes u, v (unit, orthogonal) through
+// origin o: the wall's trace, with its normal into the sample.
+g::Line2 wall_line(int f, const Box& box, const Vec3& o, const Vec3& u, const Vec3& v) {
+  const Vec3 inward = g::scale(Box::normal(f), -1.0);
+  const Vec3 on_wall = box.project(f, o);
+  g::Point2 n{g::dot(inward, u), g::dot(inward, v)};
+  const double ln = std::hypot(n[0], n[1]);
+  n = {n[0] / ln, n[1] / ln};
+  const g::Point2 w{g::dot(g::sub(on_wall, o), u), g::dot(g::sub(on_wall, o), v)};
+  return {n, n[0] * w[0] + n[1] * w[1]};
+}
+
+g::Point2 in_plane(const Vec3& x, const Vec3& o, const Vec3& u, const Vec3& v) {
+  const Vec3 d = g::sub(x, o);
+  return {g::dot(d, u), g::dot(d, v)};
+}
+
+// The face of a wall strip (two particles and wall f): the quadrilateral of the two centres
+// and their feet on the wall, the particles' great-circle discs, the wall's trace.
+g::Section strip_section(const Vertex& p, const Vertex& q, int f, const Box& box) {
+  g::Section s;
+  Vec3 u = g::sub(q.x, p.x);
+  const double lu = g::norm(u);
+  if (!(lu > 0)) return s;
+  u = g::scale(u, 1.0 / lu);
+  const Vec3 n = Box::normal(f);
+  Vec3 v = g::sub(n, g::scale(u, g::dot(n, u)));
+  const double lv = g::norm(v);
+  if (!(lv > 0)) return s;  // the centres on one normal line: a face without area
+  v = g::scale(v, 1.0 / lv);
+  s.polygon = {in_plane(p.x, p.x, u, v), in_plane(q.x, p.x, u, v), in_plane(box.project(f, q.x), p.x, u, v),
+               in_plane(box.project(f, p.x), p.x, u, v)};
+  s.discs = {{s.polygon[0], p.r}, {s.polygon[1], q.r}};
+  s.walls = {wall_line(f, box, p.x, u, v)};
+  return s;
+}
+
+// The face of a box-edge cell (one particle in the corner of walls f0, f1): the rectangle
+// between the centre, its feet and the edge, the particle's disc, the two walls' traces.
+g::Section corner_section(const Vertex& p, int f0, int f1, const Box& box) {
+  g::Section s;
+  if (Box::axis(f0) == Box::axis(f1)) return s;  // opposite faces never meet: no face
+  const Vec3 u = Box::normal(f0), v = Box::normal(f1);
+  const double d0 = box.distance(f0, p.x), d1 = box.distance(f1, p.x);
+  s.polygon = {{0.0, 0.0}, {d0, 0.0}, {d0, d1}, {0.0, d1}};
+  s.discs = {{{0.0, 0.0}, p.r}};
+  s.walls = {wall_line(f0, box, p.x, u, v), wall_line(f1, box, p.x, u, v)};
+  return s;
+}
+
+// The open face of a surface pore on the top plane: the cell's clipped corners there, the
+// particles' cross-sections by the plane (a point for one that does not reach it), and the
+// traces of the side walls of the cell.
+g::Section top_section(const std::vector<Vertex>& real, const std::vector<int>& faces, int top, const Box& box) {
+  g::Section s;
+  const int ax = Box::axis(top);
+  Vec3 u{0, 0, 0}, v{0, 0, 0};
+  u[(ax + 1) % 3] = 1;
+  v[(ax + 2) % 3] = 1;
+  const Vec3 o = box.project(top, real[0].x);
+  std::vector<Vec3> centres;
+  for (const auto& p : real) centres.push_back(p.x);
+  std::vector<g::Point2> pts;
+  for (const auto& c : g::clipped_corners(centres, faces, box))
+    if (c[ax] == box.plane(top)) pts.push_back(in_plane(c, o, u, v));
+  for (std::size_t i : g::convex_hull_2d(pts)) s.polygon.push_back(pts[i]);
+  for (const auto& p : real) {
+    const double h = box.distance(top, p.x);
+    s.discs.push_back({in_plane(box.project(top, p.x), o, u, v), h < p.r ? std::sqrt(p.r * p.r - h * h) : 0.0});
+  }
+  for (int f : faces)
+    if (Box::axis(f) != ax) s.walls.push_back(wall_line(f, box, o, u, v));
+  return s;
+}
+
 // The regular triangulation of the particles (weight r^2, info = particle index) and the six
 // wall spheres (info -1 - face). Wall spheres: radius 1e3 box diagonals, surface on the face
 // plane; the sagitta over the face is 1/2000 of the diagonal, far below a particle radius.
@@ -162,6 +237,7 @@ class NetworkBuilder {
   ThroatShape wall_throat(const std::vector<Vertex>& real, const std::vector<int>& faces) const;
   double floored_length(double len, const std::vector<Vertex>& real);
   double entry_radius(double inscribed, double msp);
+  double constriction(const g::Section& s, bool* edge_bounded = nullptr) const;
 
   const ParticleSet& ps_;
   const NetworkOptions& opt_;
@@ -193,6 +269,17 @@ double NetworkBuilder::floored_length(double len, const std::vector<Vertex>& rea
     return lo;
   }
   return len;
+}
+
+// The constriction of a throat's section; counts those whose tangent circle would leave the
+// face (obtuse facets), where the face's edges bound it.
+double NetworkBuilder::constriction(const g::Section& s, bool* edge_bounded) const {
+  const g::Circle2 t = g::tangent_circle(s);
+  if (edge_bounded) *edge_bounded = !(t.r > 0);
+  if (t.r > 0) return t.r;
+  const g::Circle2 c = g::largest_open_circle(s);
+  if (c.r > 0) ++rep_.edge_bounded_throats;
+  return c.r;
 }
 
 double NetworkBuilder::entry_radius(double inscribed, double msp) {
@@ -289,14 +376,12 @@ NetworkBuilder::OpenFace NetworkBuilder::open_top(const std::vector<Vertex>& rea
       wall_foot.push_back(box_.project(f, ref));
       wall_n.push_back(box_.normal(f));
     }
-  double rad = 0;
-  if (disc_c.size() + wall_foot.size() >= 3) {
-    double rins = throat_radius_with_walls(disc_c, disc_r, wall_foot, wall_n, EntryRadius::inscribed);
-    double rmsp = opt_.entry_radius == EntryRadius::msp
-                      ? throat_radius_with_walls(disc_c, disc_r, wall_foot, wall_n, EntryRadius::msp)
-                      : rins;
-    rad = entry_radius(rins, rmsp);
-  }
+  bool edge_bounded = false;
+  const double rins = constriction(top_section(real, faces, kTopFace, box_), &edge_bounded);
+  double rmsp = rins;  // as for wall faces: the inscribed radius where the tangent circle leaves the face
+  if (opt_.entry_radius == EntryRadius::msp && rins > 0 && !edge_bounded && disc_c.size() + wall_foot.size() >= 3)
+    rmsp = std::min(rins, throat_radius_with_walls(disc_c, disc_r, wall_foot, wall_n, EntryRadius::msp));
+  const double rad = entry_radius(rins, rmsp);
   out.distance = floored_length(box_.distance(kTopFace, centre), real);
   out.entry_pressure = entry_pressure(opt_.entry_radius, rad, opt_.surface_tension_N_m);
   ++rep_.surface_facets;
@@ -358,7 +443,7 @@ NetworkBuilder::ThroatShape NetworkBuilder::interior_throat(const std::vector<Ve
   g::FacetGeometry fg = g::facet_geometry(x, r);
   out.void_area = fg.void_area;
   out.raw_area = fg.raw_void_area;
-  out.inscribed = g::inscribed_radius(x, r);
+  out.inscribed = constriction(g::facet_section(x, r));
   if (opt_.entry_radius == EntryRadius::msp && out.inscribed > 0) out.msp = g::msp_radius(x, r);
   out.plane_point = x[0];
   out.plane_normal = g::cross(g::sub(x[1], x[0]), g::sub(x[2], x[0]));
@@ -398,9 +483,16 @@ NetworkBuilder::ThroatShape NetworkBuilder::wall_throat(const std::vector<Vertex
     foot.push_back(box_.project(f, real[0].x));
     nrm.push_back(box_.normal(f));
   }
-  out.inscribed = throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::inscribed);
+  bool edge_bounded = false;
+  out.inscribed = constriction(real.size() == 2 ? strip_section(real[0], real[1], faces[0], box_)
+                                                : corner_section(real[0], faces[0], faces[1], box_),
+                               &edge_bounded);
+  // MS-P of a wall face is the balance of the triangle its solids span (a wall a disc of
+  // negligible curvature); where the tangent circle leaves the face, that triangle is not
+  // the face, and the inscribed radius stands in (an MS-P fallback)
   if (opt_.entry_radius == EntryRadius::msp && out.inscribed > 0)
-    out.msp = throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::msp);
+    out.msp = edge_bounded ? out.inscribed
+                           : std::min(out.inscribed, throat_radius_with_walls(cen, rad, foot, nrm, EntryRadius::msp));
   if (real.size() == 2) {  // the strip face: through both centres, along the wall's normal
     out.plane_point = real[0].x;
     out.plane_normal = g::cross(g::sub(real[1].x, real[0].x), box_.normal(faces[0]));
@@ -467,12 +559,53 @@ void record_options(const NetworkOptions& opt, Network& net) {
   net.attributes["surface_tension_N_m"] = fmt::format("{}", opt.surface_tension_N_m);
   net.attributes["min_cell_porosity"] = fmt::format("{}", opt.min_cell_porosity);
   net.attributes["length_floor_fraction"] = fmt::format("{}", opt.length_floor_fraction);
+  net.attributes["top"] = to_string(opt.top);
   net.attributes["boundary"] =
       "six fictitious wall spheres on the box faces; cells with the top wall are surface pores open to the air, "
       "the other faces are zero-flux";
 }
 
 }  // namespace
+
+double aggregate_surface(const ParticleSet& ps) {
+  const std::size_t n = ps.size();
+  if (n == 0) return 0.0;
+  std::vector<double> tops(n);
+  for (std::size_t i = 0; i < n; ++i) tops[i] = ps.centre[i][2] + ps.radius[i];
+  std::sort(tops.begin(), tops.end());
+  const double x = 0.99 * static_cast<double>(n - 1);
+  const std::size_t k = static_cast<std::size_t>(x);
+  return k + 1 < n ? tops[k] + (x - static_cast<double>(k)) * (tops[k + 1] - tops[k]) : tops[k];
+}
+
+ParticleSet network_sample(const ParticleSet& packing, SampleTop top, SampleCut* cut) {
+  SampleCut c;
+  c.box_top_m = packing.box_hi[2];
+  c.surface_m = aggregate_surface(packing);
+  for (double r : packing.radius) c.mean_radius_m += r / static_cast<double>(packing.size());
+  ParticleSet s;
+  if (top == SampleTop::lid || packing.size() == 0) {
+    s = packing;
+  } else {
+    s.box_lo = packing.box_lo;
+    s.box_hi = packing.box_hi;
+    // never above the box: a packing pressed against its lid has its tops at the lid
+    s.box_hi[2] = std::min(c.surface_m, packing.box_hi[2]);
+    s.timestep = packing.timestep;
+    for (std::size_t i = 0; i < packing.size(); ++i) {
+      if (packing.centre[i][2] >= s.box_hi[2]) {  // on the surface, in the air: no pore of the sample
+        ++c.left_out;
+        continue;
+      }
+      s.id.push_back(packing.id[i]);
+      s.type.push_back(packing.type[i]);
+      s.centre.push_back(packing.centre[i]);
+      s.radius.push_back(packing.radius[i]);
+    }
+  }
+  if (cut) *cut = c;
+  return s;
+}
 
 Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkReport* report_out) {
   const Box box{ps.box_lo, ps.box_hi};
