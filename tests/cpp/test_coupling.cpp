@@ -16,7 +16,7 @@ using namespace poredry;
 
 namespace {
 
-ParticleSet fixture() { return coupled_sample(read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump")); }
+ParticleSet fixture() { return network_sample(read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump"), SampleTop::surface); }
 
 double sum(const std::vector<double>& v) {
   long double s = 0;
@@ -102,7 +102,7 @@ TEST(LiquidTransfer, MovedParticlesKeepEveryBodysLiquid) {
       for (int d = 0; d < 3; ++d) c[d] += 0.05 * rmin * u(rng) / std::sqrt(3.0);
       c[2] = ps.box_lo[2] + 0.99 * (c[2] - ps.box_lo[2]);
     }
-    moved = coupled_sample(moved);
+    moved = network_sample(moved, SampleTop::surface);
     const Network b = build_network(moved, NetworkOptions{});
     const auto liquid = dried(a, jumps);
     LiquidTransfer tr = transfer_liquid(a, ps, liquid, b, moved);

@@ -100,12 +100,8 @@ struct PackingMechanics {
 // youngs_Pa, poisson: the DEM's contact parameters (E* = E / (2 (1 - nu^2)) for equal materials).
 PackingMechanics packing_mechanics(const ParticleSet& ps, double youngs_Pa, double poisson);
 
-// The sample a coupled network is built on: the DEM box's sides and bottom, and as its top the
-// aggregate's current surface (the 99th percentile of the particle tops, so that one particle
-// pushed out does not lift it), not the DEM box top. A particle whose centre lies above that
-// surface sits in the air on top of the sample: it is left out of the network (no pore, no
-// capillary force).
-ParticleSet coupled_sample(const ParticleSet& gathered);
+// The sample a coupled network is built on is network_sample()'s with SampleTop::surface:
+// the coupled run has no lid, and its top follows the aggregate as it shrinks.
 
 // Liquid carried from one network to a rebuilt one (two-way coupling). A pore whose key (its
 // vertices) persists keeps its state; a new pore takes the state of the old pore that contains

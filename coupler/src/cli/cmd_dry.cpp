@@ -44,12 +44,20 @@ struct Scene {
 
 Scene load_scene(const DryArgs& a, RunConfig& cfg) {
   Scene sc;
-  if (!a.dump.empty()) sc.particles = read_dump(a.dump);
   if (a.network.empty()) {
+    sc.particles = read_sample(a.dump, cfg.network);
     sc.net = build_network(sc.particles, cfg.network);
     return sc;
   }
   sc.net = io::read_network_h5(a.network);
+  if (!a.dump.empty()) {
+    // the particles of the forces: the same sample as the file's network (older files, without
+    // the attribute, were built up to the box top)
+    NetworkOptions as_built = cfg.network;
+    const auto top = sc.net.attributes.find("top");
+    as_built.top = top == sc.net.attributes.end() ? SampleTop::lid : parse_choice(kSampleTops, top->second, "sample top");
+    sc.particles = read_sample(a.dump, as_built);
+  }
   adopt_network_physics(cfg, sc.net, a.network);
   if (cfg.entry_pressures_from == "network file")
     spdlog::info("entry pressures of {}: entry_radius \"{}\", surface tension {} N/m (recorded in the file)",
@@ -342,7 +350,7 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
   if (!is_root(comm)) return 0;
   if (a.dump.empty() == a.network.empty()) throw Error("give either a DUMP file or --network net.h5 (one of them)");
   RunConfig cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
-  Network net = a.network.empty() ? build_network(read_dump(a.dump), cfg.network) : io::read_network_h5(a.network);
+  Network net = a.network.empty() ? build_network(read_sample(a.dump, cfg.network), cfg.network) : io::read_network_h5(a.network);
   const DryingOptions& o = cfg.drying;
   SceneAnalysis s = analyse_scene(net, o);
   auto onoff = [](bool b) { return b ? "on" : "off"; };
@@ -371,10 +379,14 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
   fmt::print("{:<58} {:>11.3g} {:>10.3g} {:>8} {:>14}\n", "capillary: dp_visc(E0) / (P_e,90 - P_e,10)", s.capillary_number,
              SceneAnalysis::capillary_threshold, yesno(s.viscosity_matters()),
              fmt::format("viscosity {}", onoff(viscosity_on)));
-  fmt::print("{:<58} {:>11.3g} {:>10} {:>8} {:>14}\n", "boundary layer / sample: s_BL eps^1.5 / H",
+  fmt::print("{:<58} {:>11.3g} {:>10} {:>8} {:>14}\n", "boundary layer / sample: s_BL (D_eff/delta) / H",
              s.boundary_layer_to_sample_resistance, "-", "-",
              to_string(o.boundary_layer));
-  fmt::print("\nKelvin radius l_K = 2 gamma M / (rho R T) = {:.3g} m; smallest open throat {:.3g} m, 5 % of the "
+  fmt::print("\ndry effective diffusivity D_eff / delta: {:.8g} on the network (bottom to top), {:.4g} by Bruggeman "
+             "(eps^1.5){}\n",
+             s.network_diffusivity_ratio, s.bruggeman_diffusivity_ratio,
+             s.network_diffusivity_ratio > 0 ? "" : "; no path from the bottom pores to the top: Bruggeman's is used");
+  fmt::print("Kelvin radius l_K = 2 gamma M / (rho R T) = {:.3g} m; smallest open throat {:.3g} m, 5 % of the "
              "throats below {:.3g} m\n",
              s.kelvin_length_m, s.throat_radius_min_m, s.throat_radius_p05_m);
   fmt::print("what it implies:\n");

@@ -71,7 +71,7 @@ int run_network(const NetworkArgs& a, MPI_Comm comm) {
     throw Error(fmt::format("--out {}: is the dump itself; the network would replace it: choose another --out", a.out));
   const NetworkOptions opt = network_options(a);  // a bad config is refused before the dump is read
   auto t0 = std::chrono::steady_clock::now();
-  ParticleSet ps = read_dump(a.dump, a.frame);
+  ParticleSet ps = read_sample(a.dump, opt, a.frame);
   double t_read = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   double mem_read = peak_rss_mib();
   NetworkReport rep;
@@ -93,10 +93,14 @@ int run_network(const NetworkArgs& a, MPI_Comm comm) {
                opt.surface_tension_N_m, a.config.empty() ? "" : fmt::format(" (config {})", a.config));
   spdlog::info("  porosity of the network {:.4f} (void {:.4g} m^3, hull {:.4g} m^3, solid {:.4g} m^3)",
                net.void_volume / net.hull_volume, net.void_volume, net.hull_volume, net.solid_volume);
+  const SampleDiffusivity dry = dry_effective_diffusivity(net);
+  spdlog::info("  dry effective diffusivity D_eff / delta = {:.8g} from the bottom pores to the surface pores ({:.4g} m "
+               "apart, footprint {:.4g} m^2; Bruggeman eps^1.5 = {:.4g})",
+               dry.ratio, dry.length_m, dry.area_m2, std::pow(net.void_volume / net.hull_volume, 1.5));
   spdlog::info("  corrected cells: {} lens add-back, {} sector past a face, {} clamped, {} flat; {} closed throats, "
-               "{} floored lengths{}",
+               "{} constrictions bounded by their face's edges, {} floored lengths{}",
                rep.cells_with_overlap, rep.cells_sector_crossing, rep.cells_clamped, rep.flat_cells,
-               rep.closed_throats, rep.floored_lengths,
+               rep.closed_throats, rep.edge_bounded_throats, rep.floored_lengths,
                opt.entry_radius == EntryRadius::msp ? fmt::format(", {} MS-P fallbacks", rep.msp_fallbacks) : "");
   spdlog::info("  time: read {:.3f} s, triangulation {:.3f} s, geometry {:.3f} s, write {:.3f} s, total {:.3f} s",
                t_read, rep.seconds_triangulation, rep.seconds_geometry, t_write, total);
@@ -107,6 +111,28 @@ int run_network(const NetworkArgs& a, MPI_Comm comm) {
 }
 
 }  // namespace
+
+ParticleSet read_sample(const std::string& dump, const NetworkOptions& opt, int frame) {
+  const ParticleSet packing = read_dump(dump, frame);
+  SampleCut cut;
+  ParticleSet sample = network_sample(packing, opt.top, &cut);
+  const double diameter = 2 * cut.mean_radius_m;
+  if (opt.top == SampleTop::surface && cut.surface_m >= cut.box_top_m) {
+    spdlog::info("sample of {}: the aggregate reaches the box top (its surface, the 99th percentile of the particle "
+                 "tops, is {:.3g} mean diameters above it): the box top z = {:.6g} m is its open top",
+                 dump, -cut.headspace_m() / diameter, cut.box_top_m);
+  } else if (opt.top == SampleTop::surface) {
+    spdlog::info("sample of {}: the aggregate's surface at z = {:.6g} m (99th percentile of the particle tops) is its "
+                 "open top, {:.3g} mean diameters below the box top; {} particle(s) above it left out",
+                 dump, sample.box_hi[2], cut.headspace_m() / diameter, cut.left_out);
+  } else if (cut.headspace_m() > diameter) {
+    spdlog::warn("sample of {}: [network] top = \"lid\" takes the box top z = {:.6g} m as the open top, {:.3g} mean "
+                 "particle diameters above the aggregate's surface (z = {:.6g} m): the network fills that headspace "
+                 "with liquid. Without a real lid there, leave the key out (top = \"surface\")",
+                 dump, cut.box_top_m, cut.headspace_m() / diameter, cut.surface_m);
+  }
+  return sample;
+}
 
 Command add_network(CLI::App& app) {
   auto args = std::make_shared<NetworkArgs>();

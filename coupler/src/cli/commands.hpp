@@ -12,6 +12,8 @@
 #include <nlohmann/json.hpp>
 
 #include "poredry/config.hpp"
+#include "poredry/network.hpp"
+#include "poredry/particles.hpp"
 
 namespace poredry::cli {
 
@@ -26,6 +28,11 @@ Command add_scene(CLI::App& app);
 
 // Prints on rank 0 only.
 bool is_root(MPI_Comm comm);
+
+// The sample of a dump that `network`, `dry` and `scene` build on (network_sample with the
+// config's [network] top), saying where its top is; warns when a lid at the box top leaves
+// more than a particle diameter of headspace that the network would fill with liquid.
+ParticleSet read_sample(const std::string& dump, const NetworkOptions& opt, int frame = -1);
 
 // run_state.cpp: what dry and couple share about a run.
 // The drying options as run (`o` with model = "auto" resolved): summary.json records them,

@@ -38,6 +38,9 @@ CoupledDrying::CoupledDrying(DemBackend& dem, const CouplingOptions& opt, const 
     throw Error("[coupling] relax_kinetic_energy_J: no kinetic-energy threshold for the quasi-static relaxation (set "
                 "it, or let the script define the variable ke_threshold as poredry pack's dem_settings.in does)");
   if (opt_.relax_chunk_steps < 1) throw Error("[coupling] relax_chunk_steps must be at least 1");
+  if (net_opt_.top == SampleTop::lid)
+    throw Error("[network] top = \"lid\": the coupled run has no lid (the DEM takes it off), so its sample ends at "
+                "the aggregate's surface: remove the key, or set top = \"surface\"");
 }
 
 CoupledDrying::~CoupledDrying() = default;
@@ -125,7 +128,7 @@ void CoupledDrying::apply_forces(long ramp_steps) {
 }
 
 void CoupledDrying::build(const ParticleSet& gathered) {
-  ParticleSet sample = coupled_sample(gathered);
+  ParticleSet sample = network_sample(gathered, SampleTop::surface);
   force_model_.reset();
   dry_.reset();
   net_ = std::make_unique<Network>(build_network(sample, net_opt_));
@@ -137,7 +140,7 @@ void CoupledDrying::build(const ParticleSet& gathered) {
 
 void CoupledDrying::rebuild(const ParticleSet& gathered) {
   const double t = now_s();
-  ParticleSet sample = coupled_sample(gathered);
+  ParticleSet sample = network_sample(gathered, SampleTop::surface);
   auto net = std::make_unique<Network>(build_network(sample, net_opt_));
   LiquidTransfer tr = transfer_liquid(*net_, built_, dry_->liquid_volume(), *net, sample);
   if (tr.max_body_error > 1e-12)

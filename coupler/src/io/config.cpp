@@ -133,6 +133,8 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          c.network.entry_radius = choice(kEntryRadii, n, w);
        }},
+      {"network", "top", "\"surface\"", "where the sample ends at the top: \"surface\" (the aggregate's surface, the 99th percentile of the particle tops z + r; particles above it are left out) or \"lid\" (the dump's box top, for a packing under a lid that stays on: a box top above the bed fills the headspace with liquid). The coupled run has no lid and always takes \"surface\"",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.network.top = choice(kSampleTops, n, w); }},
       {"solver", "mode", "\"exact\"", "\"exact\" (CHOLMOD row-add per jump), \"reference\" (refactorise every jump), \"batched\", \"local\", \"compensated\"",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          c.drying.mode = choice(kSolverModes, n, w);
