@@ -177,6 +177,13 @@ ParticleSet LiggghtsSession::gather() {
 }
 
 ParticleSet LiggghtsSession::gather_forces(std::vector<Vec3>& force) const {
+  // every rank knows the box: all refuse together, none waits in the gather
+  for (int d = 0; d < 3; ++d)
+    if (impl_->lmp->domain->periodicity[d])
+      throw Error(fmt::format("the LIGGGHTS box is periodic along {}: poredry closes the sample with a wall on every "
+                              "side and cannot couple a periodic packing; use fixed boundaries (boundary f f fm, as "
+                              "liggghts_inputs/couple.in sets them)",
+                              "xyz"[d]));
   auto* atom = impl_->lmp->atom;
   const int n = atom->nlocal;
   std::vector<long long> tag(n);

@@ -140,6 +140,17 @@ ParticleSet read_dump(const std::string& path, int frame) {
   if (item.rfind("ITEM: BOX BOUNDS", 0) != 0) rd.fail(rd.line(), fmt::format("expected 'ITEM: BOX BOUNDS', found '{}'", item));
   if (item.find("xy") != std::string_view::npos)
     rd.fail(rd.line(), "triclinic box: poredry needs an orthogonal box (dump from a box without tilt)");
+  {
+    // boundary flags, one per axis (pp, ff, fm, ss ...): the network closes every side of the
+    // sample with a wall, which a periodic side is not
+    const auto flags = split(item.substr(std::string_view("ITEM: BOX BOUNDS").size()));
+    for (std::size_t d = 0; d < flags.size() && d < 3; ++d)
+      if (flags[d].find('p') != std::string_view::npos)
+        rd.fail(rd.line(), fmt::format("periodic boundary '{}' along {}: poredry closes the sample with a wall on "
+                                       "every side and cannot dry a periodic packing; dump a packing made between "
+                                       "fixed walls (LIGGGHTS boundary f f f, as poredry pack makes it)",
+                                       flags[d], "xyz"[d]));
+  }
   for (int d = 0; d < 3; ++d) {
     auto tok = split(rd.next("a box bounds line"));
     if (tok.size() < 2) rd.fail(rd.line(), "box bounds line needs 'lo hi'");
