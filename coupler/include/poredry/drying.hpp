@@ -195,7 +195,11 @@ struct SceneAnalysis {
   double kelvin_length_m = 0, throat_radius_min_m = 0, throat_radius_p05_m = 0, kelvin_effect = 0;
   // Stefan: ln((P - p_inf)/(P - p_v*)) / ((p_v* - p_inf)/P), the flux gain of the Stefan flow
   double stefan_factor = 1;
-  // s_BL against the dry sample's own resistance H / eps^1.5 (Bruggeman)
+  // the dry sample's effective diffusivity D_eff / delta: the network's own (dry_effective_
+  // diffusivity; 0 without a path from bottom to top) and Bruggeman's eps^1.5
+  double network_diffusivity_ratio = 0, bruggeman_diffusivity_ratio = 0;
+  // s_BL against the dry sample's own resistance H / (D_eff / delta) (the network's D_eff,
+  // Bruggeman's where the network has none)
   double boundary_layer_to_sample_resistance = 0;
   // heat: the wet-bulb temperature with heat from the air only, and the free-surface rate
   // there over the isothermal one (wet_bulb_temperature; 1 when p_v*(T) is unknown)
