@@ -48,6 +48,12 @@ REQUIRED = {
     "pore.top_entry_pressure": "entry pressure of a top pore's open face [Pa] (inf elsewhere)",
 }
 
+# pore.walls bit -> OpenPNM's label of that face (x: left/right, y: front/back, z: bottom);
+# the z-max face's label, pore.top, is poredry's pores open to the air
+FACE_LABELS = {0: "left", 1: "right", 2: "front", 3: "back", 4: "bottom"}
+
+LENGTHS = ("centre_to_centre", "conduit")
+
 OPTIONAL_FILE_ATTRS = ("hull_volume", "solid_volume", "void_volume", "hidden_spheres")
 
 
@@ -64,6 +70,20 @@ def to_openpnm(network):
         key = FILE_TO_OPENPNM.get(name, name)
         pn[key] = value.astype(bool) if key == "pore.top" else value
     pn["throat.diameter"] = 2.0 * network["throat.radius"]
+    # a closed throat (no open area between its discs: infinite entry pressure) carries no
+    # vapour in poredry; a zero cross-section keeps OpenPNM's transport the same without a mask
+    closed = ~np.isfinite(network["throat.entry_pressure"])
+    pn["throat.closed"] = closed
+    pn["throat.cross_sectional_area"] = np.where(closed, 0.0, network["throat.area"])
+    # OpenPNM's pore size: the diameter of the sphere of the pore's volume
+    pn["pore.diameter"] = np.cbrt(6.0 * network["pore.volume"] / np.pi)
+    # OpenPNM's face labels from the cells' wall vertices (bit f = 2 axis + side); its
+    # pore.surface is every pore on a face. pore.top stays poredry's open pores.
+    if "pore.walls" in network:
+        walls = np.asarray(network["pore.walls"]).astype(np.int64)
+        for bit, label in FACE_LABELS.items():
+            pn["pore." + label] = (walls >> bit) & 1 == 1
+        pn["pore.surface"] = (walls != 0) | pn["pore.top"]
     for name, value in network.get("attrs", {}).items():
         pn.params["poredry." + name] = value
     return pn
@@ -91,15 +111,27 @@ def _param(pn, name, given):
     return pn.params.get("poredry." + name) if hasattr(pn, "params") else None
 
 
-def from_openpnm(pn, path, *, box_lo=None, box_hi=None):
+def from_openpnm(pn, path, *, box_lo=None, box_hi=None, length=None, throat_volume=None):
     """Writes an OpenPNM network as a poredry network file that `poredry dry --network`
     reads. It needs the properties of REQUIRED (a missing one is refused, naming it and what
     it is) and the sample box, from `box_lo`/`box_hi` [m] or `params["poredry.box_lo"]`/
-    `["poredry.box_hi"]` (as `to_openpnm` leaves them). The throat radius is
-    `throat.radius`, else half `throat.diameter`. Without a recorded
+    `["poredry.box_hi"]` (as `to_openpnm` leaves them), which must hold every pore. The
+    throat radius is `throat.radius`, else half `throat.diameter`. Without a recorded
     `params["poredry.option.entry_radius"]` the entry pressures are taken as given (the dry
-    summary says "network file (not recorded)"). The file is written completely or not at
-    all; an existing file at `path` is replaced only by a complete one.
+    summary says "network file (not recorded)").
+
+    length: what `throat.length` is. poredry's vapour links run from pore centre to pore
+      centre; OpenPNM's geometry models make `throat.length` the conduit's throat part only,
+      between the pore bodies (a cubic network dries 36 % faster if that is taken for the
+      distance). "centre_to_centre": the property is the distance between the pores;
+      "conduit": it is OpenPNM's, and the distance between the two `pore.coords` is used.
+      Default: "centre_to_centre" for a network from `to_openpnm`, refused otherwise.
+    throat_volume: poredry's pores hold all the liquid; a `throat.volume` (40 % of the void
+      of OpenPNM's cubic geometry) is either added to the pores, half to each end
+      ("to_pores"), or refused (the default, when any is positive).
+
+    The file is written completely or not at all; an existing file at `path` is replaced
+    only by a complete one.
     """
     missing = [k for k in REQUIRED if k not in pn.keys()]
     if "throat.radius" not in pn.keys() and "throat.diameter" not in pn.keys():
@@ -116,9 +148,26 @@ def from_openpnm(pn, path, *, box_lo=None, box_hi=None):
     if lo.shape != (3,) or hi.shape != (3,) or not (hi > lo).all():
         raise ValueError(f"OpenPNM network: box_lo {lo} and box_hi {hi} must be 3 numbers each with hi > lo")
 
+    from_poredry = hasattr(pn, "params") and "poredry.box_lo" in pn.params
+    if length is None and from_poredry:
+        length = "centre_to_centre"
+    if length not in LENGTHS:
+        raise ValueError(f"OpenPNM network: length={length!r}: say what throat.length is, length=\"conduit\" "
+                         "(OpenPNM's geometry models: the throat between the pore bodies; poredry then takes the "
+                         "distance between the pore centres) or length=\"centre_to_centre\" (it is that distance)")
+    if throat_volume not in (None, "to_pores"):
+        raise ValueError(f"OpenPNM network: throat_volume={throat_volume!r}: None (refuse a positive "
+                         "throat.volume) or \"to_pores\" (add half of it to each of its pores)")
+
     n_pores, n_throats = len(pn["pore.coords"]), len(pn["throat.conns"])
     out = {}
     out["pore.centre"] = _array(pn, "pore.coords", n_pores, 3)
+    tol = 1e-9 * (hi - lo)
+    outside = np.flatnonzero(((out["pore.centre"] < lo - tol) | (out["pore.centre"] > hi + tol)).any(axis=1))
+    if outside.size:
+        i = int(outside[0])
+        raise ValueError(f"OpenPNM network: {outside.size} pore(s) outside the box {lo} .. {hi} [m], the first pore "
+                         f"{i} at {out['pore.centre'][i]}: give the box that holds the sample (box_lo, box_hi)")
     out["pore.volume"] = _array(pn, "pore.volume", n_pores)
     out["pore.surface"] = np.asarray(pn["pore.top"]).astype(np.uint8)
     if out["pore.surface"].shape != (n_pores,):
@@ -129,8 +178,37 @@ def from_openpnm(pn, path, *, box_lo=None, box_hi=None):
     if conns.shape != (n_throats, 2) or not np.issubdtype(conns.dtype, np.integer):
         raise ValueError(f"OpenPNM network: throat.conns must be M x 2 integers, not {conns.shape} {conns.dtype}")
     out["throat.conns"] = conns.astype(np.int64)
+    if ((conns < 0) | (conns >= n_pores)).any():
+        raise ValueError(f"OpenPNM network: throat.conns names pores outside 0..{n_pores - 1}")
+    top = out["pore.surface"].astype(bool)
+    open_top = top & (out["pore.surface_area"] > 0)
+    if not open_top.any():
+        raise ValueError("OpenPNM network: no pore is open to the air: label the pores of the top face in pore.top "
+                         "and give them a pore.top_open_area > 0 (nothing could evaporate)")
+    bad = np.flatnonzero(open_top & ~(out["pore.surface_distance"] > 0))
+    if bad.size:
+        raise ValueError(f"OpenPNM network: pore.top_distance must be positive for the open top pores (the "
+                         f"distance of the pore centre to the top face, m); pore {int(bad[0])} has "
+                         f"{out['pore.surface_distance'][bad[0]]!r}")
     out["throat.area"] = _array(pn, "throat.cross_sectional_area", n_throats)
     out["throat.length"] = _array(pn, "throat.length", n_throats)
+    if length == "conduit":
+        out["throat.length"] = np.linalg.norm(out["pore.centre"][conns[:, 1]] - out["pore.centre"][conns[:, 0]], axis=1)
+    bad = np.flatnonzero(~(out["throat.length"] > 0))
+    if bad.size:
+        raise ValueError(f"OpenPNM network: throat {int(bad[0])} has length {out['throat.length'][bad[0]]!r} "
+                         f"({'between its pore centres' if length == 'conduit' else 'throat.length'}): two pores "
+                         "at one place")
+    if "throat.volume" in pn.keys():
+        tv = _array(pn, "throat.volume", n_throats)
+        if (tv > 0).any():
+            if throat_volume != "to_pores":
+                raise ValueError(f"OpenPNM network: throat.volume holds {tv.sum():.4g} m^3 "
+                                 f"({tv.sum() / (tv.sum() + out['pore.volume'].sum()):.0%} of the void), which "
+                                 "poredry's pores would not hold: pass throat_volume=\"to_pores\" to add half of "
+                                 "each throat's volume to each of its pores")
+            out["pore.volume"] = out["pore.volume"] + np.bincount(conns.ravel(), weights=np.repeat(0.5 * tv, 2),
+                                                                  minlength=n_pores)
     out["throat.entry_pressure"] = _array(pn, "throat.entry_pressure", n_throats)
     out["throat.radius"] = (_array(pn, "throat.radius", n_throats) if "throat.radius" in pn.keys()
                             else 0.5 * _array(pn, "throat.diameter", n_throats))
