@@ -357,11 +357,16 @@ def test_a_two_rank_run_stops_with_its_results_saved(packed, tmp_path, how):
 
     from conftest import BIN, MPI_ENV
     cfg = tmp_path / "c.toml"
-    cfg.write_text('[coupling]\nmode = "one-way"\njumps_per_event = 20\noutput_every = 5\n')
+    # Ctrl-C: mpirun's SIGTERM comes odls_base_sigkill_timeout after the SIGINT, so the run
+    # must outlast it: one jump per event makes it 1,569 short events (53 s unloaded; the
+    # 20-jump run of the other two cases ends in 18 s, before the SIGTERM), and 30 s
+    # is many events plus the saving even on a loaded CI machine (two test workers beside
+    # these two ranks)
+    ctrl_c = how == "Ctrl-C of mpirun"
+    cfg.write_text('[coupling]\nmode = "one-way"\n'
+                   + ('jumps_per_event = 1\noutput_every = 50\n' if ctrl_c else 'jumps_per_event = 20\noutput_every = 5\n'))
     out = tmp_path / "o"
-    # 60 s from mpirun's SIGTERM to its SIGKILL: an event under a loaded CI machine (two test
-    # workers beside these two ranks) must fit with the saving (20 s once did not)
-    mca = ["--mca", "odls_base_sigkill_timeout", "60"] if how == "Ctrl-C of mpirun" else []
+    mca = ["--mca", "odls_base_sigkill_timeout", "30"] if ctrl_c else []
     proc = subprocess.Popen(["mpirun", *mca, "-np", "2", str(BIN), "couple", "--in", str(SCRIPT), "--config", str(cfg),
                              "--out", str(out), "--var", "pack", str(packed), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, errors="backslashreplace",
