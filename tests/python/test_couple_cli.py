@@ -414,3 +414,35 @@ def test_a_failed_event_output_on_rank_0_stops_both_ranks(packed, tmp_path):
     assert p.returncode == 2, p.stderr
     assert "particles_000000.vtp" in p.stderr and p.stderr.count("poredry: error:") == 1, p.stderr
     assert not (out / "summary.json").exists()  # a run that failed writes no summary that looks complete
+
+
+def test_a_two_way_checkpoint_resumes_with_a_particle_above_the_top(tmp_path):
+    """The 200-particle packing of seed 3 has one particle above its aggregate's surface (left
+    out of the sample). A two-way checkpoint after network rebuilds resumes: the network is
+    cut again from every particle it was cut from (once it was cut from the cut set, at a lower
+    surface: 1,066 pores against 1,067), the boundary-layer grid keeps the run's cell size
+    (each rebuilt network once chose its own, and the resume refused the config), and a
+    negative expelled_kg (liquid drawn back in through the top, docs/couple.md) is accepted."""
+    import h5py
+
+    pack = tmp_path / "pack"
+    run(["pack", "--preset", "poly", "--particles", 200, "--seed", 3, "--out", pack, "--quiet"])
+    cfg = tmp_path / "c.toml"
+    base = "[coupling]\njumps_per_event = 100\noutput_every = 2\ncheckpoint_every = 2\n"
+    cfg.write_text(base + "max_events = 3\n")
+    args = ["couple", "--in", SCRIPT, "--var", "pack", pack, "--out", tmp_path / "o", "--quiet"]
+    first = run([*args, "--config", cfg])
+    assert "version 3 8" not in first.stdout  # LIGGGHTS' restart format line, kept out of poredry's
+    with h5py.File(tmp_path / "o" / "checkpoint.h5", "r+") as f:
+        assert f.attrs["event"] == 1 and f.attrs["rebuilds"] > 0
+        f.attrs["expelled_kg"] = -1.04e-10
+        m0 = f.attrs["initial_mass_kg"]
+    cfg.write_text(base + "max_events = 5\n")
+    run([*args, "--config", cfg, "--resume"])
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["events"] == 5
+    rows = list(csv.DictReader(open(tmp_path / "o" / "coupling.csv")))
+    assert [int(r["event"]) for r in rows] == [0, 1, 2, 3, 4]
+    # the planted 1.04e-10 kg (this run expels none) is all the mass balance misses
+    assert float(rows[2]["expelled_kg"]) == pytest.approx(-1.04e-10, rel=1e-9)
+    assert float(rows[-1]["mass_balance_error"]) == pytest.approx(1.04e-10 / m0, rel=1e-3)

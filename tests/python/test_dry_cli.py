@@ -399,6 +399,28 @@ def test_amg_solves_on_two_ranks_dry_as_on_one(amg_one_rank, tmp_path):
     assert (tmp_path / "a" / "drying.csv").read_bytes() == (tmp_path / "b" / "drying.csv").read_bytes()
 
 
+def test_a_two_rank_amg_drying_resumes(amg_one_rank, tmp_path):
+    """A checkpoint of a two-process amg drying resumes (the restored drying makes its solver
+    again; the serving rank once waited for a graph that came only at the start, and both
+    ranks hung) and ends where the uninterrupted run does: the same jumps, the drying time
+    within the amg solves' own spread (a fresh hierarchy and start at the checkpoint; measured
+    2.0e-4 on poly500, bounded 1e-3, the two-rank test's 5e-4 doubled for the restart)."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(AMG + "amg_ranks = 2\n")
+    net = amg_one_rank / "net.h5"
+    common = ["--network", net, "--config", cfg, "--quiet"]
+    run(["dry", *common, "--out", tmp_path / "full"], ranks=2, timeout=180)
+    run(["dry", *common, "--out", tmp_path / "part", "--checkpoint-every", 500, "--max-jumps", 1000], ranks=2,
+        timeout=180)
+    assert (tmp_path / "part" / "checkpoint.h5").exists()
+    run(["dry", *common, "--out", tmp_path / "part", "--resume"], ranks=2, timeout=180)
+    a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("part", "full"))
+    assert a["resumed"] is True and a["n_jumps"] == b["n_jumps"] == 2612
+    assert a["final_saturation"] < 1e-3 and abs(a["mass_balance_error"]) < 1e-12
+    assert a["total_drying_time_s"] == pytest.approx(b["total_drying_time_s"], rel=1e-3)
+    assert rows(tmp_path / "part" / "drying.csv")[:1000] == rows(tmp_path / "full" / "drying.csv")[:1000]
+
+
 def test_amg_ranks_without_the_processes_is_refused(amg_one_rank, tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text(AMG + "amg_ranks = 2\n")

@@ -146,9 +146,12 @@ struct EventRecord {
 struct CouplingState {
   std::int64_t event = -1, jumps = 0, rebuilds = 0;
   double initial_mass_kg = 0, expelled_kg = 0, initial_bulk_volume_m3 = 0;
-  ParticleSet network_particles;  // positions the current network was built from
+  ParticleSet network_particles;  // every particle the current network's sample was cut from
   ParticleSet initial;            // the packing at the start (displacements, strain)
   DryingState drying;
+  // the boundary-layer grid's cell size of the whole run (from its first network when the
+  // config leaves it to poredry; 0: not known, take it from the network built)
+  double boundary_layer_cell_size_m = 0;
 };
 
 // What the loop needs to know of the DEM's material and relaxation.

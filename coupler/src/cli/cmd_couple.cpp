@@ -1,5 +1,6 @@
 // `poredry couple`: the drying's capillary forces fed into a running LIGGGHTS simulation.
 #include <chrono>
+#include <cctype>
 #include <cmath>
 #include <csignal>
 #include <cstdlib>
@@ -75,6 +76,11 @@ CouplingState coupling_state(const io::DryingCheckpoint& ck) {
   st.initial_bulk_volume_m3 = ck.initial_bulk_volume_m3;
   st.initial = ck.initial;
   st.network_particles = ck.network_particles;
+  // recorded with the options (the value every network of the run used)
+  const auto options = nlohmann::json::parse(ck.options_json, nullptr, false);
+  if (options.is_object() && options.contains("boundary_layer_cell_size_m") &&
+      options["boundary_layer_cell_size_m"].is_number())
+    st.boundary_layer_cell_size_m = options["boundary_layer_cell_size_m"].get<double>();
   return st;
 }
 
@@ -100,13 +106,21 @@ io::DryingCheckpoint prepare_output(const CoupleArgs& a, std::unique_ptr<OutputF
   for (std::size_t i = 0; i + 1 < a.vars.size(); i += 2)
     if (a.vars[i] == "pack" && !a.resume) {
       const std::string summary = a.vars[i + 1] + "/summary.json", restart = a.vars[i + 1] + "/packing.restart";
+      // without the fingerprint the pack recorded, a truncated restart cannot be told from a
+      // whole one before LIGGGHTS reads it, and then every rank spins
+      std::string recorded;
       if (std::filesystem::is_regular_file(summary)) {
         std::ifstream in(summary);
         const auto j = nlohmann::json::parse(in, nullptr, false);
         if (!j.is_discarded() && j.is_object() && j.contains("restart_fingerprint") &&
             j["restart_fingerprint"].is_string())
-          check_restart(restart, j["restart_fingerprint"].get<std::string>(), summary);
+          recorded = j["restart_fingerprint"].get<std::string>();
       }
+      if (recorded.empty() && std::filesystem::exists(restart))
+        throw Error(fmt::format("{}: no restart_fingerprint in {} (missing or not poredry's): the restart cannot be "
+                                "checked before LIGGGHTS reads it; make the packing with `poredry pack --out {}`",
+                                restart, summary, a.vars[i + 1]));
+      check_restart(restart, recorded, summary);
     }
   io::DryingCheckpoint ck;
   if (a.resume) {
@@ -259,11 +273,29 @@ nlohmann::json couple_summary(const CoupledDrying& run, const EventRecord& rec, 
   return j;
 }
 
+// A text handed to LIGGGHTS' command parser: it ends a command at '#' (a comment), substitutes
+// '$', splits at white space and quotes, and joins lines at a trailing '&'. A path with any of
+// them would name another file (`--out 'res#2'` wrote `res`), so it is refused.
+void check_liggghts_text(const std::string& what, const std::string& text) {
+  for (unsigned char c : text)
+    if (c == '#' || c == '$' || c == '"' || c == '\'' || c == '&' || c == '\\' || std::isspace(c) || c < 0x20 ||
+        c == 0x7f)
+      throw Error(fmt::format("{} '{}': LIGGGHTS would read the character '{}' in it as part of its command syntax "
+                              "(comment, variable, quote, continuation or separator): choose a name without # $ \" ' & \\ "
+                              "or white space",
+                              what, text, c < 0x20 || c == 0x7f ? fmt::format("\\x{:02x}", c) : std::string(1, static_cast<char>(c))));
+}
+
 int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   const bool root = is_root(comm);
   auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   if (a.vars.size() % 2) throw Error("--var takes NAME VALUE pairs");
+  check_liggghts_text("--out", a.out);
+  for (std::size_t i = 0; i + 1 < a.vars.size(); i += 2) {
+    check_liggghts_text("--var name", a.vars[i]);
+    check_liggghts_text(fmt::format("--var {}", a.vars[i]), a.vars[i + 1]);
+  }
   const std::string ckpt_h5 = a.out + "/checkpoint.h5", ckpt_restart = a.out + "/checkpoint.restart";
 
   // LIGGGHTS: the user's script, our variables first (index variables defined first win).
@@ -274,6 +306,8 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
     before.push_back(fmt::format("variable {} index \"{}\"", a.vars[i], a.vars[i + 1]));
   // every rank reads the config (a bad one fails everywhere alike, before LIGGGHTS starts)
   const RunConfig cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
+  if (root)
+    for (const auto& w : cfg.unused_keys) spdlog::warn("{}", w);
   const CouplingOptions& co = cfg.coupling;
   // rank 0's checks of the folder, inside the collective error handling: an error there
   // must stop every rank, not leave the others waiting in LIGGGHTS for a partner

@@ -133,6 +133,9 @@ void CoupledDrying::build(const ParticleSet& gathered) {
   dry_.reset();
   net_ = std::make_unique<Network>(build_network(sample, net_opt_));
   dry_ = std::make_unique<Drying>(*net_, dry_opt_);
+  // one boundary layer for the whole run: its cell size (by default from the mean throat
+  // length) is the first network's, not each rebuilt network's own
+  dry_opt_.boundary_layer_cell_size_m = dry_->options().boundary_layer_cell_size_m;
   force_model_ = std::make_unique<CapillaryForceModel>(*net_, sample);
   built_ = std::move(sample);
   built_all_ = gathered;
@@ -215,6 +218,7 @@ void CoupledDrying::resume(const CouplingState& st) {
   const ParticleSet now = dem_.gather();
   dem_.on_root([&] {
     initial_ = st.initial;
+    if (st.boundary_layer_cell_size_m > 0) dry_opt_.boundary_layer_cell_size_m = st.boundary_layer_cell_size_m;
     build(st.network_particles);
     dry_->restore(st.drying);
     event_ = st.event + 1;
@@ -242,7 +246,10 @@ CouplingState CoupledDrying::state() const {
   s.initial_mass_kg = initial_mass_;
   s.expelled_kg = expelled_kg_;
   s.initial_bulk_volume_m3 = initial_bulk_;
-  s.network_particles = built_;
+  // every particle the network was cut from: build() cuts the same sample again (the cut set
+  // would be cut once more, at its own lower surface)
+  s.network_particles = built_all_;
+  s.boundary_layer_cell_size_m = dry_opt_.boundary_layer_cell_size_m;
   s.initial = initial_;
   s.drying = dry_->state();
   return s;

@@ -561,28 +561,33 @@ std::unique_ptr<VapourSolver> make_amg_solver(const VapourGraph& graph, double t
 void serve_amg_solves(MPI_Comm comm) {
   ensure_hypre();
   // the graph comes when rank 0 makes its solver; a drying that fails before that sends the
-  // stop alone
-  double message[4];
-  wait_for_command(message, comm);
-  if (static_cast<int>(message[0]) == kStop) return;
-  AmgPart part(comm, receive_graph(comm));
+  // stop alone. A new graph may come at any time: rank 0 makes its solver again when it
+  // restores a checkpoint (the gas region of the saved state), and this rank follows it;
+  // the new part is made before the old one goes, in rank 0's order
+  std::unique_ptr<AmgPart> part;
   SolveState state;
-  for (;;) {
+  for (double message[4];;) {
     wait_for_command(message, comm);
     const int command = static_cast<int>(message[0]);
     if (command == kStop) return;
+    if (command == kGraph) {
+      auto next = std::make_unique<AmgPart>(comm, receive_graph(comm));
+      part = std::move(next);
+      continue;
+    }
+    if (!part) throw Error("amg: a solve was asked for before the graph came");
     state.air = message[3];
-    state.gas.resize(part.graph().n);
-    state.value.resize(part.graph().n);
+    state.gas.resize(part->graph().n);
+    state.value.resize(part->graph().n);
     MPI_Recv(state.gas.data(), static_cast<int>(state.gas.size()), MPI_UINT8_T, 0, kTagData, comm, MPI_STATUS_IGNORE);
     MPI_Recv(state.value.data(), static_cast<int>(state.value.size()), MPI_DOUBLE, 0, kTagData, comm,
              MPI_STATUS_IGNORE);
     try {
-      part.solve(state, command == kSolveSetup, message[1], message[2], nullptr);
+      part->solve(state, command == kSolveSetup, message[1], message[2], nullptr);
     } catch (const Error&) {
       continue;  // rank 0 met the same (the stop is decided on sums every process shares) and reports it
     }
-    MPI_Send(part.solution(), static_cast<int>(part.graph().rows()), MPI_DOUBLE, 0, kTagData, comm);
+    MPI_Send(part->solution(), static_cast<int>(part->graph().rows()), MPI_DOUBLE, 0, kTagData, comm);
   }
 }
 

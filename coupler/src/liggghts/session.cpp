@@ -76,7 +76,10 @@ LiggghtsSession::LiggghtsSession(MPI_Comm comm, const std::string& script, const
   std::string s = script;
   liggghts_detail::watch_log(log_path);  // stays on: every later run may stop in LIGGGHTS too
   for (auto c : before) lammps_command(impl_->handle, c.data());
-  lammps_file(impl_->handle, s.data());
+  {
+    const liggghts_detail::QuietStdout quiet(!screen);
+    lammps_file(impl_->handle, s.data());
+  }
   int ifix = impl_->lmp->modify->find_fix(fix_id.c_str());
   auto fail = [&](const std::string& msg) {  // the destructor does not run for a throwing constructor
     liggghts_detail::close(impl_->handle, comm, log_path);

@@ -1,5 +1,8 @@
 #include "session_support.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -42,6 +45,22 @@ void* open(MPI_Comm comm, const std::string& log_path, bool screen) {
 }
 
 void report_abort() { report(); }
+
+QuietStdout::QuietStdout(bool quiet) {
+  if (!quiet) return;
+  std::fflush(stdout);
+  saved_ = ::dup(STDOUT_FILENO);
+  const int sink = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+  if (saved_ >= 0 && sink >= 0) ::dup2(sink, STDOUT_FILENO);
+  if (sink >= 0) ::close(sink);
+}
+
+QuietStdout::~QuietStdout() {
+  if (saved_ < 0) return;
+  std::fflush(stdout);
+  ::dup2(saved_, STDOUT_FILENO);
+  ::close(saved_);
+}
 
 void watch_log(const std::string& log_path) {
   static const bool installed = (std::atexit(report) == 0);

@@ -16,6 +16,19 @@ void* open(MPI_Comm comm, const std::string& log_path, bool screen);
 // lammps_close, and the screen file of a run that ended normally removed (it repeats the log)
 void close(void* handle, MPI_Comm comm, const std::string& log_path);
 
+// While it lives (and `quiet`), stdout goes to /dev/null: LIGGGHTS' read_restart prints its
+// format version ("version 3 8") with printf, past -screen, among poredry's own lines.
+class QuietStdout {
+ public:
+  explicit QuietStdout(bool quiet);
+  ~QuietStdout();
+  QuietStdout(const QuietStdout&) = delete;
+  QuietStdout& operator=(const QuietStdout&) = delete;
+
+ private:
+  int saved_ = -1;
+};
+
 void watch_log(const std::string& log_path);  // LIGGGHTS is about to run with this log
 void unwatch_log();                           // it returned normally
 void report_abort();                          // MPI_Abort while watched: print the ERROR line
