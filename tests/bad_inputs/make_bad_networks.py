@@ -112,6 +112,9 @@ def cases():
          set_value("pore.surface_distance", 2, -1.0)),
         ("negative_volume", "read", "pore.volume[9] = -1e-12", set_value("pore.volume", 9, -1e-12)),
         ("nan_centre", "read", "pore.centre[6] = nan", set_value("pore.centre", (6, 2), np.nan)),
+        # a pore of another box: E0, the top distance and the height would be silently wrong
+        ("centre_outside_box", "read", "dataset 'pore.centre' row 6: z = 1 m lies outside the box",
+         set_value("pore.centre", (6, 2), 1.0)),
         ("all_volumes_zero", "read", "every pore.volume is 0",
          lambda f: (replace("pore.volume", np.zeros(f["pore.volume"].shape))(f), attr("void_volume", 0.0)(f))),
         ("void_volume_disagrees", "read", "attribute void_volume = ",

@@ -37,3 +37,21 @@ def test_a_full_disk_is_an_error_not_a_short_file(small_disk, extra, what):
     assert len(errors) == 1 and "disk full?" in errors[0], p.stderr
     assert "HDF5-DIAG" not in p.stderr
     assert not (out / what).exists() and not (out / "summary.json").exists()
+
+
+@pytest.mark.parametrize("small_disk", ["2M", "4M"], indirect=True)
+def test_a_full_disk_at_a_later_save_keeps_the_earlier_states_readable(small_disk):
+    """The disk fills while snapshots.h5 grows (saved with every checkpoint): at 2 MB while it
+    is copied to append (once an "internal error"), at 4 MB while the new states are written.
+    One error line, exit 2, and the states saved before are still a readable file."""
+    import h5py
+
+    out = small_disk / "o"
+    p = run(["dry", FIXTURE, "--out", out, "--quiet", "--snapshot-every", 20, "--checkpoint-every", 100],
+            check=False)
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    errors = [l for l in p.stderr.splitlines() if l.startswith("poredry: error: ")]
+    assert len(errors) == 1 and "disk full?" in errors[0] and "snapshots.h5" in errors[0], p.stderr
+    with h5py.File(out / "snapshots.h5") as f:
+        assert len(f) >= 5 and all("pore.liquid_volume" in f[g] for g in f)
+    assert not (out / "snapshots.h5.tmp").exists()

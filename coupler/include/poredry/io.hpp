@@ -20,6 +20,8 @@ void write_json_atomic(const std::string& path, const nlohmann::json& j);
 void silence_hdf5_error_stacks();
 
 // Calls write(tmp_path), then renames tmp_path to path; removes tmp_path if write throws.
+// Whatever is at tmp_path before is removed first: a symlink planted there is not written
+// through.
 template <class F>
 void write_atomic(const std::string& path, F&& write);
 
@@ -40,10 +42,14 @@ void write_particles_vtk(const std::string& path, const ParticleSet& particles, 
 #include <cstdio>
 #include <filesystem>
 
+#include "poredry/error.hpp"
+
 namespace poredry::io {
 template <class F>
 void write_atomic(const std::string& path, F&& write) {
   const std::string tmp = path + ".tmp";
+  std::error_code gone;
+  std::filesystem::remove(tmp, gone);  // a link itself, never its target
   try {
     write(tmp);
   } catch (...) {
@@ -51,7 +57,12 @@ void write_atomic(const std::string& path, F&& write) {
     std::filesystem::remove(tmp, ec);
     throw;
   }
-  std::filesystem::rename(tmp, path);
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, gone);
+    throw Error(path + ": cannot give the written file its name (" + tmp + "): " + ec.message());
+  }
 }
 }  // namespace poredry::io
 

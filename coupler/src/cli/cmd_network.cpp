@@ -69,6 +69,13 @@ int run_network(const NetworkArgs& a, MPI_Comm comm) {
   std::error_code ec;
   if (std::filesystem::equivalent(a.dump, a.out, ec))
     throw Error(fmt::format("--out {}: is the dump itself; the network would replace it: choose another --out", a.out));
+  if (!a.vtk.empty())
+    for (const char* name : {"pores.vtp", "throats.vtp", "particles.vtp"}) {
+      const auto written = std::filesystem::path(a.vtk) / name;
+      for (const std::string& in : {a.dump, a.config, a.out})
+        if (!in.empty() && std::filesystem::equivalent(written, in, ec))
+          throw Error(fmt::format("--vtk {}: its {} would replace {}: choose another --vtk folder", a.vtk, name, in));
+    }
   const NetworkOptions opt = network_options(a);  // a bad config is refused before the dump is read
   auto t0 = std::chrono::steady_clock::now();
   ParticleSet ps = read_sample(a.dump, opt, a.frame);
@@ -106,7 +113,7 @@ int run_network(const NetworkArgs& a, MPI_Comm comm) {
                t_read, rep.seconds_triangulation, rep.seconds_geometry, t_write, total);
   spdlog::info("  peak memory: {:.0f} MiB after reading, {:.0f} MiB after the network, {:.0f} MiB after writing",
                mem_read, mem_network, peak_rss_mib());
-  spdlog::info("wrote {}{}", a.out, a.vtk.empty() ? "" : fmt::format(" and {}/{{pores,throats,particles}}.vtp", a.vtk));
+  spdlog::info("wrote {}{}", a.out, a.vtk.empty() ? "" : fmt::format(" and {}", (std::filesystem::path(a.vtk) / "{pores,throats,particles}.vtp").lexically_normal().string()));
   return 0;
 }
 

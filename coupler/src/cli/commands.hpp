@@ -56,6 +56,7 @@ class OutputFolder {
 
  private:
   int lock_fd_ = -1;
+  std::string created_;  // the folder, if this run made it: removed if it holds only the lock
 };
 
 // A text file written line by line whose every write is checked: a full disk ends the run

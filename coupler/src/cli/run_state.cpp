@@ -123,16 +123,31 @@ namespace fs = std::filesystem;
 
 OutputFolder::OutputFolder(const std::string& out, const std::vector<std::string>& inputs) {
   std::error_code ec;
-  fs::create_directories(out, ec);
-  if (ec) throw Error(fmt::format("{}: cannot create the output folder: {}", out, ec.message()));
   for (const auto& in : inputs) {
     if (in.empty() || !fs::exists(in, ec)) continue;
-    const fs::path folder = fs::is_directory(in, ec) ? fs::path(in) : fs::absolute(in).parent_path();
-    if (fs::equivalent(folder, out, ec))
-      throw Error(fmt::format("--out {}: holds the input {}; the run's outputs (summary.json, drying.csv, ...) would "
-                              "sit among its inputs and could replace them: choose another --out",
-                              out, in));
+    // the input as named and, through any links, the file itself: either in --out could be
+    // replaced by an output
+    const fs::path target = fs::canonical(in, ec);
+    for (const fs::path& named : {fs::path(in), target}) {
+      if (named.empty()) continue;
+      const fs::path folder = fs::is_directory(named, ec) ? named : fs::absolute(named).parent_path();
+      if (fs::equivalent(folder, out, ec))
+        throw Error(fmt::format("--out {}: holds the input {}{}; the run's outputs (summary.json, drying.csv, ...) "
+                                "would sit among its inputs and could replace them: choose another --out",
+                                out, in, named == target && target != fs::absolute(in) ? fmt::format(" (a link to {})", target.string()) : ""));
+    }
   }
+  // an output's name taken by a folder would fail its rename at the very end, after the run
+  for (const char* name : {"summary.json", "drying.csv", "snapshots.h5", "checkpoint.h5", "coupling.csv", "events.h5",
+                           "checkpoint.restart", "network.h5"})
+    if (fs::is_directory(fs::path(out) / name, ec))
+      throw Error(fmt::format("--out {}: {} there is a folder, and the run writes a file of that name: move it away or "
+                              "choose another --out",
+                              out, name));
+  // refused above, a new --out is not made at all
+  if (!fs::exists(out, ec)) created_ = out;
+  fs::create_directories(out, ec);
+  if (ec) throw Error(fmt::format("{}: cannot create the output folder: {}", out, ec.message()));
   const std::string lock = out + "/.poredry.lock";
   lock_fd_ = ::open(lock.c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0644);
   if (lock_fd_ < 0) throw Error(fmt::format("{}: cannot create the lock file: {}", lock, std::strerror(errno)));
@@ -146,12 +161,33 @@ OutputFolder::OutputFolder(const std::string& out, const std::vector<std::string
 }
 
 OutputFolder::~OutputFolder() {
+  // a folder this run made and wrote nothing into (refused after the lock) is removed again,
+  // while the lock is held: no other run can be writing into it
+  std::error_code ec;
+  if (!created_.empty() && lock_fd_ >= 0) {
+    std::size_t entries = 0;
+    for (auto it = fs::directory_iterator(created_, ec); !ec && it != fs::directory_iterator(); it.increment(ec))
+      ++entries;
+    if (!ec && entries == 1) {
+      fs::remove(created_ + "/.poredry.lock", ec);
+      if (!ec) fs::remove(created_, ec);
+    }
+  }
   if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the lock; the empty file stays (removing it would race)
 }
 
 CheckedFile::CheckedFile(std::string path) : path_(std::move(path)) {
-  f_ = std::fopen(path_.c_str(), "w");
-  if (!f_) throw Error(fmt::format("{}: cannot create the file: {}", path_, std::strerror(errno)));
+  // a new file, never through whatever is there (a link planted under this temporary name
+  // would have the run write into its target)
+  std::error_code ec;
+  fs::remove(path_, ec);
+  const int fd = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+  if (fd < 0) throw Error(fmt::format("{}: cannot create the file: {}", path_, std::strerror(errno)));
+  f_ = ::fdopen(fd, "w");
+  if (!f_) {
+    ::close(fd);
+    throw Error(fmt::format("{}: cannot create the file: {}", path_, std::strerror(errno)));
+  }
 }
 
 CheckedFile::~CheckedFile() {

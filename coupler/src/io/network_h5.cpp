@@ -27,7 +27,23 @@ struct H5Handle {
   H5Handle(const H5Handle&) = delete;
   H5Handle& operator=(const H5Handle&) = delete;
   operator hid_t() const { return id; }
+  // For a file being written: its last data go to disk at the close, so a full disk shows
+  // there (HDF5's "addr overflow"), and a file renamed after an unchecked close is unreadable.
+  void close_checked(const std::string& what) {
+    const hid_t i = id;
+    id = -1;
+    if (close(i) < 0) throw Error(what);
+  }
 };
+
+// The end of writing `path` through its temporary `tmp`: flushed and closed, each checked,
+// before write_atomic renames it.
+void finish_file(H5Handle& file, const std::string& path, const std::string& tmp) {
+  if (H5Fflush(file, H5F_SCOPE_GLOBAL) < 0)
+    throw Error(fmt::format("{}: write failed (disk full?); nothing was written under its name ({} removed)", path, tmp));
+  file.close_checked(
+      fmt::format("{}: closing failed (disk full?); nothing was written under its name ({} removed)", path, tmp));
+}
 
 void check(herr_t status, const std::string& what) {
   if (status < 0) throw Error(what);
@@ -314,7 +330,7 @@ void write_network_h5(const std::string& path, const Network& net) {
     write_attr(file, "box_hi", net.box_hi);
     write_attr(file, "units", std::string("SI (m, m^2, m^3, Pa)"));
     for (const auto& [k, v] : net.attributes) write_attr(file, "option." + k, v);
-    if (H5Fflush(file, H5F_SCOPE_GLOBAL) < 0) throw Error(fmt::format("{}: flush failed (disk full?)", tmp));
+    finish_file(file, path, tmp);
   });
 }
 
@@ -384,12 +400,13 @@ Network read_network_h5(const std::string& path) {
   auto centre = rd.read<double>("pore.centre", 3, &rows);
   rd.expect_rows("pore.centre", rows, np);
   net.pore_centre.resize(np);
-  std::memcpy(net.pore_centre.data(), centre.data(), centre.size() * sizeof(double));
+  // memcpy from an empty vector's null data is undefined (an empty network)
+  if (!centre.empty()) std::memcpy(net.pore_centre.data(), centre.data(), centre.size() * sizeof(double));
   net.pore_spheres.assign(np, {-1, -1, -1, -1});
   if (rd.has("pore.spheres")) {
     auto sp = rd.read<std::int64_t>("pore.spheres", 4, &rows);
     rd.expect_rows("pore.spheres", rows, np);
-    std::memcpy(net.pore_spheres.data(), sp.data(), sp.size() * sizeof(std::int64_t));
+    if (!sp.empty()) std::memcpy(net.pore_spheres.data(), sp.data(), sp.size() * sizeof(std::int64_t));
   }
   net.pore_surface = rd.small("pore.surface", np, 2, "0 or 1 (false or true)");
   if (rd.has("pore.walls")) net.pore_walls = rd.small("pore.walls", np, 64, "a 6-bit mask of box faces (0 to 63)");
@@ -399,7 +416,7 @@ Network read_network_h5(const std::string& path) {
 
   auto conns = rd.read<std::int64_t>("throat.conns", 2, &nt);
   net.throat_conns.resize(nt);
-  std::memcpy(net.throat_conns.data(), conns.data(), conns.size() * sizeof(std::int64_t));
+  if (!conns.empty()) std::memcpy(net.throat_conns.data(), conns.data(), conns.size() * sizeof(std::int64_t));
   net.throat_area = rd.doubles("throat.area", nt);
   if (rd.has("throat.facet_void_area")) net.throat_facet_void_area = rd.doubles("throat.facet_void_area", nt);
   net.throat_radius = rd.doubles("throat.radius", nt);
@@ -408,7 +425,7 @@ Network read_network_h5(const std::string& path) {
     auto d = rd.read<double>("throat.centre_to_facet", 2, &rows);
     rd.expect_rows("throat.centre_to_facet", rows, nt);
     net.throat_centre_to_facet.resize(nt);
-    std::memcpy(net.throat_centre_to_facet.data(), d.data(), d.size() * sizeof(double));
+    if (!d.empty()) std::memcpy(net.throat_centre_to_facet.data(), d.data(), d.size() * sizeof(double));
   }
   net.throat_entry_pressure = rd.doubles("throat.entry_pressure", nt);
 
@@ -425,6 +442,18 @@ Network read_network_h5(const std::string& path) {
   net.box_lo = rd.attr_vec3("box_lo");
   net.box_hi = rd.attr_vec3("box_hi");
   net.validate(path);  // finite, in range: then the pressures can be checked against the radii
+  // A pore far outside the box has no place in the sample's geometry (the top distance, the
+  // evaporation area and the height come from the box): a file from another tool with another
+  // box. The slack, 1 % of the box, lets through what poredry builds from particles that a
+  // coupled run has pushed past the LIGGGHTS box (3e-5 of it measured).
+  for (std::size_t p = 0; p < net.n_pores(); ++p)
+    for (int a = 0; a < 3; ++a) {
+      const double slack = 0.01 * (net.box_hi[a] - net.box_lo[a]);
+      if (!(net.pore_centre[p][a] >= net.box_lo[a] - slack && net.pore_centre[p][a] <= net.box_hi[a] + slack))
+        throw Error(fmt::format("{}: dataset 'pore.centre' row {}: {} = {} m lies outside the box [{}, {}] "
+                                "(attributes box_lo, box_hi) by more than 1 % of it",
+                                path, p, "xyz"[a], net.pore_centre[p][a], net.box_lo[a], net.box_hi[a]));
+    }
   read_entry_physics(rd, net);
   return net;
 }
@@ -471,13 +500,19 @@ void write_snapshot_group(hid_t file, const std::string& path, const DryingSnaps
 void append_snapshots_h5(const std::string& path, const std::vector<DryingSnapshot>& snaps) {
   write_atomic(path, [&](const std::string& tmp) {
     const bool keep = std::filesystem::exists(path);
-    if (keep) std::filesystem::copy_file(path, tmp, std::filesystem::copy_options::overwrite_existing);
+    std::error_code ec;
+    if (keep) std::filesystem::copy_file(path, tmp, std::filesystem::copy_options::overwrite_existing, ec);
+    if (ec)
+      throw Error(fmt::format("{}: write failed: cannot copy it to {} to append: {} (disk full?); the file as it was "
+                              "is kept",
+                              path, tmp, ec.message()));
     H5Handle file(keep ? H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT)
                        : H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
                   H5Fclose);
     if (file < 0) throw Error(fmt::format("{}: cannot create the HDF5 file", tmp));
     H5Handle booltype(make_bool_type(), H5Tclose);
     for (const auto& s : snaps) write_snapshot_group(file, path, s, booltype);
+    finish_file(file, path, tmp);
   });
 }
 
@@ -531,7 +566,7 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
       particles("network.", c.network_particles);
       if (!c.dem_restart_fingerprint.empty()) write_attr(file, "dem_restart_fingerprint", c.dem_restart_fingerprint);
     }
-    if (H5Fflush(file, H5F_SCOPE_GLOBAL) < 0) throw Error(fmt::format("{}: flush failed (disk full?)", tmp));
+    finish_file(file, path, tmp);
   });
 }
 
@@ -607,8 +642,13 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
     c.event = count("event");
     c.dem_step = count("dem_step");
     c.rebuilds = count("rebuilds");
-    c.expelled_kg = amount("expelled_kg");
+    // the net liquid that crossed the open top: negative where bodies without gas access
+    // took liquid back in (docs/couple.md), never more than the sample held
+    c.expelled_kg = need("expelled_kg");
     c.initial_mass_kg = amount("initial_mass_kg");
+    if (!(std::abs(c.expelled_kg) <= c.initial_mass_kg))
+      throw Error(fmt::format("{}: attribute 'expelled_kg' = {}: must be within +-initial_mass_kg = {}", path,
+                              c.expelled_kg, c.initial_mass_kg));
     c.initial_bulk_volume_m3 = amount("initial_bulk_volume_m3");
     auto particles = [&](const std::string& prefix, ParticleSet& ps) {
       if (H5Aexists(file, (prefix + "box_lo").c_str()) <= 0)
