@@ -3,6 +3,7 @@
 // (config.cpp); unknown keys and impossible values are errors naming the key, with a
 // suggestion.
 #include <map>
+#include <vector>
 #include <string>
 
 #include "poredry/coupling.hpp"
@@ -21,9 +22,14 @@ struct RunConfig {
   // cfg.network), "network file" (read, its recorded physics adopted) or "network file
   // (not recorded)" (a file from another tool: its pressures, the method unknown)
   std::string entry_pressures_from = "config";
+  // keys the file sets that the chosen mode or physics never reads, each as "file:line: [table]
+  // key = ...: why" (the commands print them as warnings)
+  std::vector<std::string> unused_keys;
 };
 
 RunConfig load_config(const std::string& path);
+// Levenshtein distance: the "did you mean" of config keys and command-line options.
+std::size_t edit_distance(const std::string& a, const std::string& b);
 RunConfig parse_config(const std::string& text, const std::string& source);
 // A network file holds its entry pressures and records the entry-radius method and the
 // surface tension they were computed with (attributes option.entry_radius and

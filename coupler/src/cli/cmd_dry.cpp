@@ -160,6 +160,13 @@ int dry_on_root(const DryArgs& a, RunConfig& cfg, MPI_Comm solver_comm) {
 
   const Scene sc = load_scene(a, cfg);
   Drying dry(sc.net, cfg.drying, solver_comm);
+  if (cfg.drying.auto_physics) {
+    const DryingOptions& on = dry.options();
+    auto word = [](bool b) { return b ? "on" : "off"; };
+    spdlog::info("model = \"auto\" turned kelvin {}, gravity {}, viscosity {}, heat {} for this scene (`poredry "
+                 "scene` gives the numbers)",
+                 word(on.kelvin), word(on.gravity), word(on.viscosity), word(on.heat));
+  }
   const double e0 = dry.free_surface_rate();
   spdlog::info("drying {} pores ({} boundary-layer nodes), initial liquid {:.4g} kg, solver {}, free-surface rate "
                "E0 = {:.4g} kg/s",
@@ -305,6 +312,7 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
       if (a.forces && a.dump.empty())
         throw Error("--forces needs the particles: give the DUMP (the network is built from it) instead of --network");
       cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
+      for (const auto& w : cfg.unused_keys) spdlog::warn("{}", w);
       solver_ranks = cfg.drying.amg_ranks;
     } catch (...) {
       solver_ranks = 0;
@@ -353,6 +361,12 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
   Network net = a.network.empty() ? build_network(read_sample(a.dump, cfg.network), cfg.network) : io::read_network_h5(a.network);
   const DryingOptions& o = cfg.drying;
   SceneAnalysis s = analyse_scene(net, o);
+  // the numbers weigh gravity, viscosity and Kelvin against the spread of the throats' entry
+  // pressures: without an open throat there is none (they came out inf, and advised both)
+  if (s.open_throats == 0)
+    throw Error(fmt::format("{}: the network has no open throat: no entry pressures to weigh the physics against "
+                            "(every pore is closed off from the others); check the network",
+                            a.network.empty() ? a.dump : a.network));
   auto onoff = [](bool b) { return b ? "on" : "off"; };
   auto yesno = [](bool b) { return b ? "yes" : "no"; };
   const bool kelvin_on = o.auto_physics ? s.kelvin_matters() : o.kelvin;
@@ -474,7 +488,8 @@ Command add_config(CLI::App& app) {
   return [defaults, markdown, check](MPI_Comm comm) {
     if (!is_root(comm)) return 0;
     if (!check->empty()) {
-      load_config(*check);
+      const RunConfig cfg = load_config(*check);
+      for (const auto& w : cfg.unused_keys) std::printf("warning: %s\n", w.c_str());
       std::printf("%s: ok\n", check->c_str());
       return 0;
     }

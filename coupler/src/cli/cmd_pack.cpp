@@ -46,6 +46,10 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
     return 0;
   }
   auto t0 = std::chrono::steady_clock::now();
+  // the seed sets LIGGGHTS' insertion primes; a negative one gave the packing of its absolute value
+  if (a.seed < 0 || a.seed > 1000000)
+    throw Error(fmt::format("--seed {}: choose a seed from 0 to 1,000,000", a.seed));
+  if (!a.script.empty()) require_regular_file(a.script, "LIGGGHTS packing script");
   if (!(a.radius > 0) || !std::isfinite(a.radius))
     throw Error(fmt::format("--radius {} m: the radius must be a positive length in metres", a.radius));
   if (!(a.solid_fraction > 0.3 && a.solid_fraction < 0.74))

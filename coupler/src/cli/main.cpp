@@ -1,6 +1,7 @@
 // poredry: pore-scale drying of particle aggregates, coupled with LIGGGHTS.
 #include <mpi.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <map>
 
@@ -8,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include "commands.hpp"
+#include "poredry/config.hpp"
 #include "poredry/error.hpp"
 #include "poredry/io.hpp"
 
@@ -18,6 +20,30 @@ bool is_root(MPI_Comm comm) {
   return rank == 0;
 }
 }  // namespace poredry::cli
+
+// "did you mean" for an unknown option, as the config keys have: the closest option of the
+// subcommand given (edit distance at most 3, ties to the first)
+void suggest_options(CLI::App& app, int argc, char** argv) {
+  CLI::App* sub = nullptr;
+  for (int i = 1; i < argc && !sub; ++i)
+    for (auto* s : app.get_subcommands({}))
+      if (s->get_name() == argv[i]) sub = s;
+  if (!sub) return;
+  std::vector<std::string> names;
+  for (const auto* o : sub->get_options())
+    for (const auto& n : o->get_lnames()) names.push_back("--" + n);
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = std::string(argv[i]).substr(0, std::string(argv[i]).find('='));
+    if (arg.rfind("--", 0) != 0 || std::find(names.begin(), names.end(), arg) != names.end()) continue;
+    std::string best;
+    std::size_t best_d = 4;
+    for (const auto& n : names) {
+      const std::size_t d = poredry::edit_distance(arg, n);
+      if (d < best_d) best_d = d, best = n;
+    }
+    if (!best.empty()) std::fprintf(stderr, "poredry %s: unknown option %s; did you mean %s?\n", sub->get_name().c_str(), arg.c_str(), best.c_str());
+  }
+}
 
 int main(int argc, char** argv) {
   MPI_Init(&argc, &argv);
@@ -50,6 +76,7 @@ int main(int argc, char** argv) {
       app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
       rc = root ? app.exit(e) : (e.get_exit_code() == 0 ? 0 : 2);
+      if (root && dynamic_cast<const CLI::ExtrasError*>(&e)) suggest_options(app, argc, argv);
       if (rc != 0) rc = 2;
       MPI_Finalize();
       return rc;

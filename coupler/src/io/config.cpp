@@ -222,6 +222,19 @@ const std::vector<Key>& schema() {
   return keys;
 }
 
+std::string suggestion(const std::string& word, const std::vector<std::string>& choices) {
+  std::string best;
+  std::size_t bd = 1000;
+  for (const auto& c : choices) {
+    std::size_t d = edit_distance(word, c);
+    if (d < bd) bd = d, best = c;
+  }
+  if (bd <= std::max<std::size_t>(2, word.size() / 3)) return fmt::format(" (did you mean '{}'?)", best);
+  return fmt::format(" (known: {})", fmt::join(choices, ", "));
+}
+
+}  // namespace
+
 std::size_t edit_distance(const std::string& a, const std::string& b) {
   std::vector<std::size_t> d(b.size() + 1);
   for (std::size_t j = 0; j <= b.size(); ++j) d[j] = j;
@@ -237,18 +250,45 @@ std::size_t edit_distance(const std::string& a, const std::string& b) {
   return d[b.size()];
 }
 
-std::string suggestion(const std::string& word, const std::vector<std::string>& choices) {
-  std::string best;
-  std::size_t bd = 1000;
-  for (const auto& c : choices) {
-    std::size_t d = edit_distance(word, c);
-    if (d < bd) bd = d, best = c;
-  }
-  if (bd <= std::max<std::size_t>(2, word.size() / 3)) return fmt::format(" (did you mean '{}'?)", best);
-  return fmt::format(" (known: {})", fmt::join(choices, ", "));
-}
 
-}  // namespace
+// A key set in the file that nothing reads in the chosen mode was ignored without a word: a
+// user who tunes held_flux_tolerance in the exact mode believes it took effect.
+static void note_unused_keys(RunConfig& cfg) {
+  const DryingOptions& d = cfg.drying;
+  const bool heat_possible = d.heat || d.auto_physics;
+  const struct {
+    const char* key;
+    bool unused;
+    const char* why;
+  } rules[] = {
+      {"solver.held_flux_tolerance", d.mode != SolverMode::compensated, "only mode = \"compensated\" reads it"},
+      {"solver.full_solve_every", d.mode != SolverMode::local, "only mode = \"local\" reads it"},
+      {"solver.local_hops", d.mode != SolverMode::local && d.mode != SolverMode::compensated,
+       "only mode = \"local\" and \"compensated\" read it"},
+      {"solver.jumps_per_solve", d.mode != SolverMode::batched, "only mode = \"batched\" reads it"},
+      {"solver.lookahead", d.mode != SolverMode::exact, "only mode = \"exact\" reads it"},
+      {"solver.full_solver", d.mode == SolverMode::exact || d.mode == SolverMode::reference,
+       "mode = \"exact\" solves with its own factor"},
+      {"solver.amg_flux_tolerance", d.full_solver != FullSolver::amg, "only full_solver = \"amg\" reads it"},
+      {"heat.bottom_temperature_K", !heat_possible || d.heat_bottom != HeatBottom::temperature,
+       "only [heat] bottom = \"temperature\" with heat on reads it"},
+      {"heat.bottom_heat_flux_W_m2", !heat_possible || d.heat_bottom != HeatBottom::flux,
+       "only [heat] bottom = \"flux\" with heat on reads it"},
+      {"heat.solid_conductivity_W_m_K", !heat_possible, "only [physics] heat = true (or model = \"auto\") reads it"},
+      {"heat.liquid_conductivity_W_m_K", !heat_possible, "only [physics] heat = true (or model = \"auto\") reads it"},
+      {"heat.bottom", !heat_possible, "only [physics] heat = true (or model = \"auto\") reads it"},
+      {"boundary_layer.cell_size_m", d.boundary_layer != BoundaryLayerModel::grid,
+       "only [boundary_layer] model = \"grid\" reads it"},
+  };
+  for (const auto& r : rules) {
+    const auto it = cfg.given.find(r.key);
+    if (it == cfg.given.end() || !r.unused) continue;
+    const std::string key = r.key;
+    const auto dot = key.find('.');
+    cfg.unused_keys.push_back(fmt::format("{}: [{}] {} has no effect here: {}", it->second, key.substr(0, dot),
+                                          key.substr(dot + 1), r.why));
+  }
+}
 
 RunConfig parse_config(const std::string& text, const std::string& source) {
   toml::table root;
@@ -306,6 +346,7 @@ RunConfig parse_config(const std::string& text, const std::string& source) {
   } catch (const Error& e) {
     throw Error(fmt::format("{}: {}", source, e.what()));
   }
+  note_unused_keys(cfg);
   return cfg;
 }
 
