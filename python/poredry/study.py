@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import load_network, load_run, plateau_rate, semi_constant_rate_end, surface_drop
+from . import PoredryFileError, load_network, load_run, plateau_rate, regular_file, semi_constant_rate_end, surface_drop
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY_KEYS = {"out", "particles", "seed", "radius_m", "solid_fraction", "config", "name", "replicates"}
@@ -100,13 +100,19 @@ def read_study(path=None, bin=DEFAULT_BIN):
     else:
         path = Path(path)
         try:
-            doc = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise StudyError(f"{path}: no such study file") from None
+            doc = tomllib.loads(regular_file(path, "study file").read_text(encoding="utf-8"))
+        except PoredryFileError as e:
+            raise StudyError(str(e)) from None
+        except UnicodeDecodeError as e:
+            raise StudyError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
         except tomllib.TOMLDecodeError as e:
             raise StudyError(f"{path}: not valid TOML: {e}") from None
         base, where = path.parent, str(path)
     _check_keys(doc, {"study", "scene"}, where)
+    if not isinstance(doc.get("study", {}), dict):
+        raise StudyError(f"{where}: 'study' must be a table ([study]), got {type(doc['study']).__name__}")
+    if not isinstance(doc.get("scene", []), list) or not all(isinstance(t, dict) for t in doc.get("scene", [])):
+        raise StudyError(f"{where}: 'scene' must be an array of tables ([[scene]])")
     study = dict(doc.get("study", {}))
     _check_keys(study, STUDY_KEYS, f"{where} [study]")
     scenes = doc.get("scene", [])
@@ -122,6 +128,12 @@ def read_study(path=None, bin=DEFAULT_BIN):
         s.update(sc)
         if "name" not in s:
             raise StudyError(f"{w}: missing key 'name'")
+        # a name is a folder of the study's out: one plain component, never a path that leads
+        # outside it or into another scene's folder (replicates get NAME/rK)
+        if not isinstance(s["name"], str) or not s["name"] or s["name"] in (".", "..") or \
+                any(c in s["name"] for c in "/\\\0") or s["name"] != s["name"].strip():
+            raise StudyError(f"{w}: name {s['name']!r}: must be a non-empty string without '/', '\\' or "
+                             "surrounding spaces, and not '.' or '..' (it names the scene's folder in the study's out)")
         if s["name"] in names:
             raise StudyError(f"{w}: scene name '{s['name']}' used twice")
         names.add(s["name"])
@@ -134,6 +146,13 @@ def read_study(path=None, bin=DEFAULT_BIN):
         for key in ("particles", "seed", "replicates"):
             if key in s and (not isinstance(s[key], int) or isinstance(s[key], bool) or s[key] < (0 if key == "seed" else 1)):
                 raise StudyError(f"{w}: '{key}' must be a {'non-negative' if key == 'seed' else 'positive'} integer, got {s[key]!r}")
+        if "radius_m" in s and (isinstance(s["radius_m"], bool) or not isinstance(s["radius_m"], (int, float))
+                                or not 0 < s["radius_m"] < float("inf")):
+            raise StudyError(f"{w}: 'radius_m' must be a positive length in metres, got {s['radius_m']!r}")
+        if "solid_fraction" in s and (isinstance(s["solid_fraction"], bool)
+                                      or not isinstance(s["solid_fraction"], (int, float))
+                                      or not 0 < s["solid_fraction"] < 1):
+            raise StudyError(f"{w}: 'solid_fraction' must be a number in (0, 1), got {s['solid_fraction']!r}")
         replicates = s.pop("replicates", 1)
         if "dump" in s and replicates > 1 and "replicates" in sc:
             raise StudyError(f"{w} ('{s['name']}'): replicates = {replicates} needs a preset: a dump is one packing")
@@ -141,9 +160,15 @@ def read_study(path=None, bin=DEFAULT_BIN):
             replicates = 1  # a [study] default does not apply to a given packing
         for key in ("config", "dump"):
             if key in s:
+                if not isinstance(s[key], str):
+                    raise StudyError(f"{w}: '{key}' must be a file name, got {s[key]!r}")
                 p = (base / s[key]).resolve()
                 if not p.exists():
                     raise StudyError(f"{w}: {key} file '{s[key]}' not found (looked for {p})")
+                try:
+                    regular_file(p, f"{key} file")
+                except PoredryFileError as e:
+                    raise StudyError(f"{w}: {e}") from None
                 s[key] = str(p)
         if replicates == 1:
             out.append(s | {"group": s["name"], "replicate": 1})
@@ -387,6 +412,8 @@ def main(argv=None):
             study, scenes = read_study(args.study, args.bin)
         except StudyError as e:
             error = str(e)
+        except Exception as e:  # whatever it is, rank 1 must hear of it, not wait in bcast
+            error = f"{args.study or 'default study'}: {type(e).__name__}: {e}"
     error = comm.bcast(error, root=0)
     if error:
         if rank == 0:

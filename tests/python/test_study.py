@@ -83,6 +83,16 @@ def test_default_study_is_the_four_paper_aggregates():
     ('[[scene]]\nname = "a"\npreset = "mono"\nreplicates = 0\n', "'replicates' must be a positive integer"),
     (f'[[scene]]\nname = "a"\ndump = "{FIXTURES / "mono500.dump"}"\nreplicates = 2\n',
      "replicates = 2 needs a preset: a dump is one packing"),
+    # a name is one folder of the study's out: not outside it, not another scene's replicate
+    ('[[scene]]\nname = "../x"\npreset = "mono"\n', "name '../x': must be a non-empty string without '/'"),
+    ('[[scene]]\nname = "/tmp/x"\npreset = "mono"\n', "name '/tmp/x': must be a non-empty string"),
+    ('[[scene]]\nname = "a/r1"\npreset = "mono"\n', "name 'a/r1': must be a non-empty string"),
+    ('[[scene]]\nname = 3\npreset = "mono"\n', "name 3: must be a non-empty string"),
+    ('scene = 3\n', "'scene' must be an array of tables"),
+    ('study = 3\n[[scene]]\nname = "a"\npreset = "mono"\n', "'study' must be a table"),
+    ('[[scene]]\nname = "a"\npreset = "mono"\nradius_m = -1e-4\n', "'radius_m' must be a positive length"),
+    ('[[scene]]\nname = "a"\npreset = "mono"\nsolid_fraction = 1.5\n', "'solid_fraction' must be a number in (0, 1)"),
+    ('[[scene]]\nname = "a"\ndump = "."\n', "is a folder; the dump file must be a regular file"),
 ])
 def test_bad_study_files_name_the_key(tmp_path, text, message):
     f = tmp_path / "bad.toml"
@@ -90,6 +100,20 @@ def test_bad_study_files_name_the_key(tmp_path, text, message):
     with pytest.raises(study.StudyError) as e:
         study.read_study(f)
     assert str(f) in str(e.value) and message in str(e.value)
+
+
+def test_a_study_file_that_is_not_a_file_or_not_text(tmp_path):
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    for path, message in ((fifo, "is a FIFO; the study file must be a regular file"),
+                          (tmp_path, "is a folder; the study file must be a regular file")):
+        with pytest.raises(study.StudyError) as e:
+            study.read_study(path)  # a FIFO once blocked here forever
+        assert str(path) in str(e.value) and message in str(e.value)
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes(b'[[scene]]\nname = "\xe9"\npreset = "mono"\n')
+    with pytest.raises(study.StudyError, match="not UTF-8 text"):
+        study.read_study(bad)
 
 
 def test_curve_measures():
