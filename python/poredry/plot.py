@@ -8,6 +8,7 @@ and for coupled runs shrinkage.png/.pdf (drying curve, volumetric strain against
 time).
 """
 import argparse
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -18,9 +19,26 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.collections import PatchCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from . import load_run  # noqa: E402
+from . import PoredryFileError, load_run  # noqa: E402
 
 _AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _runs(runs, needs=("curve",)):
+    """The runs as load_run gives them; a folder (str or Path) is loaded here. A run without
+    what the plot needs is a PoredryFileError naming its folder (was a bare TypeError)."""
+    if isinstance(runs, (str, Path, dict)):
+        runs = [runs]
+    out = []
+    for r in runs:
+        run = load_run(r) if isinstance(r, (str, Path)) else r
+        if not isinstance(run, dict) or "path" not in run or "summary" not in run:
+            raise TypeError(f"expected a run folder or what poredry.load_run returns, got {type(r).__name__}")
+        for key in needs:
+            if not run.get(key):
+                raise PoredryFileError(f"{run['path']}: no {key} (drying.csv or coupling.csv) to plot")
+        out.append(run)
+    return out
 
 
 def _label(run):
@@ -38,7 +56,7 @@ def drying_curves(runs, ax_rate=None, ax_sat=None):
         fig, (ax_rate, ax_sat) = plt.subplots(1, 2, figsize=(10, 4))
     else:
         fig = ax_rate.figure
-    for run in runs:
+    for run in _runs(runs):
         c = run["curve"]
         ax_rate.plot(c["saturation"], c["normalised_rate"], label=_label(run))
         ax_sat.plot(c["time_s"] / run["summary"]["total_drying_time_s"], c["saturation"], label=_label(run))
@@ -60,7 +78,7 @@ def clusters(runs, ax=None):
         fig, ax = plt.subplots(figsize=(5, 4))
     else:
         fig = ax.figure
-    for run in runs:
+    for run in _runs(runs):
         ax.plot(run["curve"]["saturation"], run["curve"]["n_clusters"], label=_label(run))
     ax.set_xlabel("saturation S [-]")
     ax.set_ylabel("liquid clusters [-]")
@@ -148,7 +166,7 @@ def shrinkage(runs, axes=None):
     else:
         fig = axes[0].figure
     ax_sat, ax_es, ax_et = axes
-    for run in runs:
+    for run in _runs(runs):
         c = run["curve"]
         t = c["time_s"] / 3600.0
         label = _label(run)
@@ -193,7 +211,11 @@ def main(argv=None):
     ap.add_argument("--slab", type=float, default=None, metavar="M",
                     help="slab thickness [m] of the force field (default 4 mean radii; 'inf' for all)")
     args = ap.parse_args(argv)
-    runs = [load_run(d) for d in args.runs]
+    try:
+        runs = [load_run(d) for d in args.runs]
+    except PoredryFileError as e:  # a message, not a traceback
+        print(f"poredry.plot: error: {e}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     dried = [r for r in runs if r.get("kind") == "dry"]  # coupled runs have no per-jump rate curve
@@ -209,4 +231,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

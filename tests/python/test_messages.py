@@ -79,3 +79,13 @@ def test_scene_refuses_a_network_without_open_throats(network, tmp_path):
             f[name][...] = value
     p = run(["scene", "--network", closed], check=False)
     assert p.returncode == 2 and "the network has no open throat" in p.stderr  # printed inf and advised gravity
+
+
+def test_the_config_takes_the_limits_the_docs_call_tested(tmp_path, network):
+    """docs/dry.md: mu = 1e-20 Pa s gives the inviscid run; conductivities 1e12 times the real
+    ones (air 0.0257 -> 2.57e10 W/(m K)) the isothermal one. The ranges refused both."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[physics]\nviscosity = true\nheat = true\n[liquid]\nviscosity_Pa_s = 1e-20\n'
+                   '[heat]\nair_conductivity_W_m_K = 2.57e10\nsolid_conductivity_W_m_K = 1e12\n'
+                   'liquid_conductivity_W_m_K = 5.98e11\n')
+    assert run(["config", "--check", cfg]).stdout.strip() == f"{cfg}: ok"

@@ -179,3 +179,33 @@ def test_load_run_names_the_damaged_row(tmp_path, text, message):
     (d / "summary.json").write_text("[1, 2]\n")
     with pytest.raises(poredry.PoredryFileError, match="holds a JSON list, expected an object"):
         poredry.load_run(d)
+
+
+def test_plots_take_run_folders_and_say_what_is_missing(tmp_path, network):
+    import poredry.plot
+
+    run(["dry", "--network", network, "--out", tmp_path / "r", "--quiet"])
+    fig = poredry.plot.drying_curves([tmp_path / "r"])  # a folder, not load_run's dict: a bare TypeError before
+    assert len(fig.axes[0].lines) == 1
+    empty = tmp_path / "e"
+    empty.mkdir()
+    (empty / "summary.json").write_text('{"total_drying_time_s": 1.0}\n')
+    with pytest.raises(poredry.PoredryFileError, match=f"{empty}: no curve"):
+        poredry.plot.drying_curves([empty])
+    import subprocess
+    import sys
+    p = subprocess.run([sys.executable, "-m", "poredry.plot", str(tmp_path / "missing"), "--out", str(tmp_path / "f")],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "poredry.plot: error:" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_dry_of_a_dump_keeps_its_network(tmp_path):
+    """The snapshots number the pores of the network dry built from the DUMP: it is kept in
+    --out, the same file `poredry network` writes."""
+    run(["dry", FIXTURE, "--out", tmp_path / "o", "--snapshot-every", 500, "--max-jumps", 600, "--quiet"])
+    run(["network", FIXTURE, "--out", tmp_path / "n.h5"])
+    kept, built = poredry.load_network(tmp_path / "o" / "network.h5"), poredry.load_network(tmp_path / "n.h5")
+    for name in ("pore.volume", "throat.conns", "throat.entry_pressure"):
+        np.testing.assert_array_equal(kept[name], built[name])
+    with h5py.File(tmp_path / "o" / "snapshots.h5") as f:
+        assert all(len(f[g]["pore.liquid_volume"]) == len(kept["pore.volume"]) for g in f)

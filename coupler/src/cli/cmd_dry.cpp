@@ -159,6 +159,12 @@ int dry_on_root(const DryArgs& a, RunConfig& cfg, MPI_Comm solver_comm) {
   const double cpu0 = cpu_seconds();
 
   const Scene sc = load_scene(a, cfg);
+  // the snapshots' pore indices refer to this network: a DUMP's is kept beside them
+  if (a.network.empty()) {
+    io::write_network_h5(a.out + "/network.h5", sc.net);
+    spdlog::info("network of {}: {} pores, kept as {}/network.h5 (the pores the outputs number)", a.dump,
+                 sc.net.n_pores(), a.out);
+  }
   Drying dry(sc.net, cfg.drying, solver_comm);
   if (cfg.drying.auto_physics) {
     const DryingOptions& on = dry.options();

@@ -93,9 +93,9 @@ const std::vector<Key>& schema() {
       {"liquid", "vapour_pressure_Pa", "", "saturation vapour pressure p_v* [Pa]; default: water at temperature_K (Buck 1996)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.vapour_pressure_Pa = positive_ranged(n, w, 1e-12, 1e9, "Pa", " (leave the key out for water at temperature_K)"); }},
       {"liquid", "viscosity_Pa_s", "1.002e-3", "liquid viscosity mu [Pa s] (water at 20 C); `poredry scene` weighs liquid flow with it, and [physics] viscosity uses it",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.liquid_viscosity_Pa_s = positive_ranged(n, w, 1e-9, 1e9, "Pa s"); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.liquid_viscosity_Pa_s = positive_ranged(n, w, 1e-30, 1e9, "Pa s"); }},
       {"heat", "air_conductivity_W_m_K", "0.0257", "thermal conductivity lambda of the air in the boundary layer [W/(m K)]; `poredry scene` weighs evaporative cooling with it ([physics] heat: also the gas in emptied pores)",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.air_conductivity_W_m_K = positive_ranged(n, w, 1e-9, 1e9, "W/(m K)"); }},
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.air_conductivity_W_m_K = positive_ranged(n, w, 1e-9, 1e15, "W/(m K)"); }},
       {"heat", "latent_heat_J_kg", "2.454e6", "latent heat of evaporation Delta h_v [J/kg] (water at 20 C)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.latent_heat_J_kg = positive_ranged(n, w, 1.0, 1e9, "J/kg"); }},
       {"heat", "bottom", "\"adiabatic\"", "the sample's bottom (z-lo) face: \"adiabatic\", \"temperature\" (a support at "
