@@ -578,6 +578,37 @@ TEST(Heat, EnergyBalanceAtEveryJumpAndMenisciBetweenWetBulbAndAir) {
   EXPECT_GT(warmest, Twb + 0.1);  // receding menisci get heat through the solid: warmer than the surface
 }
 
+// [vapour] meniscus = "throat": the menisci sit in the throats and open faces, and the heat
+// of a link between gas and a wet pore reaches them across the gas side alone, as their
+// vapour leaves. Before, heat crossed the whole link while vapour left across the shorter
+// one, and the surface menisci sat 1.2 K below the wet bulb (276.70 against 277.93 K on a
+// 200-particle network). Now the wet packing is at the wet bulb to 1e-9 again, and no
+// meniscus of a whole drying is colder, the energy balance closing at every jump.
+TEST(Heat, MenisciInTheThroatsAreNotColderThanTheWetBulb) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  DryingOptions heat;
+  heat.heat = true;
+  heat.meniscus = MeniscusPosition::throat;
+  const double Twb = wet_bulb_here(heat);
+  {
+    Network net = build_network(ps, {});
+    Drying dh(net, heat);
+    JumpRecord b;
+    ASSERT_TRUE(dh.step(b));
+    EXPECT_NEAR(b.meniscus_temperature_mean_K, Twb, 1e-9 * Twb);
+    EXPECT_NEAR(b.meniscus_temperature_min_K, Twb, 1e-9 * Twb);
+  }
+  Network net = small_packing();
+  Drying dh(net, heat);
+  JumpRecord r;
+  while (dh.step(r)) {
+    ASSERT_LT(std::abs(dh.energy_balance_error()), 1e-10) << "jump " << r.step;
+    ASSERT_GE(r.meniscus_temperature_min_K, Twb - 1e-9) << "jump " << r.step;
+    ASSERT_LT(r.meniscus_temperature_mean_K, heat.temperature_K);
+  }
+  EXPECT_LT(std::abs(dh.mass_balance_error()), 1e-12);
+}
+
 TEST(Heat, CheckpointContinuesIdentically) {
   Network net = small_packing();
   DryingOptions heat;

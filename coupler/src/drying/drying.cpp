@@ -588,6 +588,19 @@ void Drying::Impl::build_heat_graph(const Network& net, const DryingOptions& opt
     }
   heat_graph.bulk_geometry.resize(graph.n);
   for (std::int64_t i = 0; i < graph.n; ++i) heat_graph.bulk_geometry[i] = graph.bulk[i] / c;
+  if (!graph.g_wet_gas.empty()) {  // menisci in the throats: heat to them as the vapour from them
+    heat_graph.gas_wet_geometry.resize(graph.adj.size());
+    heat_graph.wet_gas_geometry.resize(graph.adj.size());
+    heat_graph.bulk_wet_geometry.resize(graph.n);
+    for (std::int64_t i = 0; i < graph.n; ++i) {
+      heat_graph.bulk_wet_geometry[i] = graph.bulk_from_wet(i) / c;
+      for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
+        const double eps = heat_graph.pore_link[e] ? heat.porosity : 1.0;
+        heat_graph.gas_wet_geometry[e] = graph.to_wet(e) / c / eps;
+        heat_graph.wet_gas_geometry[e] = graph.from_wet(e) / c / eps;
+      }
+    }
+  }
   // a heated bottom: the face shared equally among its pores (the network does not say
   // which part of the face each cell touches), each linked over its centre's height
   heat.bottom = opt.heat_bottom == HeatBottom::temperature ? 1 : opt.heat_bottom == HeatBottom::flux ? 2 : 0;

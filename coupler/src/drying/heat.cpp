@@ -60,8 +60,12 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
   for (std::int64_t i = 0; i < n; ++i)
     for (std::int64_t e = graph.start[i]; e < graph.start[i + 1]; ++e) {
       const std::int64_t k = graph.adj[e];
-      const double lambda = heat.pore_link[e] ? link_conductivity(hp, !gas[i], !gas[k]) : hp.air_W_m_K;
-      h[e] = lambda * heat.geometry[e];
+      // with menisci in the throats, a gas-wet link's heat crosses only its gas side
+      const bool split = !heat.gas_wet_geometry.empty() && gas[i] != gas[k];
+      const double lambda = !heat.pore_link[e] ? hp.air_W_m_K
+                            : split            ? link_conductivity(hp, false, false)
+                                               : link_conductivity(hp, !gas[i], !gas[k]);
+      h[e] = lambda * heat.link(e, gas[i], gas[k]);
     }
   const double c = hp.vapour_factor, L = hp.latent_heat_J_kg, la = hp.air_W_m_K;
   const double dT = 1e-3;  // K: the central difference of u*(T) (Newton needs only its slope)
@@ -99,7 +103,7 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
         diag_T -= h[e] / la;
         trip.emplace_back(rt, ti(k), h[e] / la);
       }
-      const double hb = la * heat.bulk_geometry[i], hs = bottom_link(i);
+      const double hb = la * heat.bulk(i, gas[i]), hs = bottom_link(i);
       F[rt] += (hb * (hp.air_temperature_K - T[i]) + hs * (hp.bottom_K - T[i]) + bottom_flux(i)) / la;
       diag_T -= (hb + hs) / la;
       trip.emplace_back(rt, rt, diag_T);
@@ -187,7 +191,7 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
   for (std::int64_t i = 0; i < n; ++i)
     if (!gas[i]) u[i] = hp.wet_u(T[i]);
   for (std::int64_t i = 0; i < n; ++i) {
-    sol.heat_in_W += la * heat.bulk_geometry[i] * (hp.air_temperature_K - T[i]) +
+    sol.heat_in_W += la * heat.bulk(i, gas[i]) * (hp.air_temperature_K - T[i]) +
                      bottom_link(i) * (hp.bottom_K - T[i]) + bottom_flux(i);
     if (gas[i]) continue;
     double evap = graph.bulk_from_wet(i) * (hp.bulk_u - u[i]);

@@ -21,6 +21,19 @@ struct HeatGraph {
   std::vector<double> geometry;        // per directed edge of the vapour graph, m
   std::vector<std::uint8_t> pore_link;  // 1: both ends pores (lambda from their phases)
   std::vector<double> bulk_geometry;    // per node, to the air above the layer, m
+  // [vapour] meniscus = "throat": a wet node's menisci sit in its throats and open faces, so
+  // the heat of a link between a gas and a wet node reaches them across the gas side alone,
+  // as the vapour leaves them (the vapour graph's g_gas_wet, g_wet_gas, bulk_wet over c).
+  // Per directed edge (i gas, j wet: gas_wet; i wet, j gas: wet_gas), and per wet node to
+  // the air; empty with the menisci at the pore centres.
+  std::vector<double> gas_wet_geometry, wet_gas_geometry, bulk_wet_geometry;
+  double link(std::int64_t e, bool i_gas, bool j_gas) const {
+    if (gas_wet_geometry.empty() || i_gas == j_gas) return geometry[e];
+    return i_gas ? gas_wet_geometry[e] : wet_gas_geometry[e];
+  }
+  double bulk(std::int64_t i, bool gas) const {
+    return bulk_wet_geometry.empty() || gas ? bulk_geometry[i] : bulk_wet_geometry[i];
+  }
   // per pore on the bottom face: its share of the face over its centre's height above it
   // (the link to a support, m) and its share of the face (a flux's, m^2); 0 elsewhere
   std::vector<double> bottom_geometry, bottom_area;
