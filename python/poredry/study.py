@@ -294,19 +294,26 @@ def write_ensemble(rows, path):
     os.replace(tmp, path)
 
 
+ENSEMBLE_TITLES = {"total_drying_time_s": "total drying time [s]",
+                   "plateau_rate_normalised": "plateau rate E/E0 (S = 0.5-0.9)",
+                   "saturation_end_of_semi_constant_rate": "S at the end of the semi-constant rate",
+                   "saturation_surface_drop": "S at the surface drop",
+                   "peak_clusters": "peak number of liquid clusters"}
+
+
 def ensemble_plot(out, ens):
-    """Mean +- 95 % CI per scene of the drying time, plateau rate and end of the
-    semi-constant period: the comparison of aggregates with its uncertainty."""
+    """Mean +- 95 % CI per scene of every ENSEMBLE quantity: the comparison of aggregates
+    with its uncertainty. With two packings Student's t is 12.7: the interval is wide and
+    itself uncertain, and the title says so."""
     from . import plot
 
     shown = [r for r in ens if r["finished"]]
     if not shown:
         return
-    fig, axes = plot.plt.subplots(1, 3, figsize=(12, 3.6))
+    fig, axes = plot.plt.subplots(1, len(ENSEMBLE), figsize=(4 * len(ENSEMBLE), 3.6))
     labels = [r["scene"] for r in shown]
-    for ax, (q, title) in zip(axes, [("total_drying_time_s", "total drying time [s]"),
-                                     ("plateau_rate_normalised", "plateau rate E/E0 (S = 0.5-0.9)"),
-                                     ("saturation_end_of_semi_constant_rate", "S at the end of the semi-constant rate")]):
+    for ax, q in zip(axes, ENSEMBLE):
+        title = ENSEMBLE_TITLES[q]
         mean = [r[f"{q}_mean"] for r in shown]
         ci = [r[f"{q}_ci95"] if r[f"{q}_ci95"] != "" else 0.0 for r in shown]
         ax.errorbar(range(len(shown)), mean, yerr=ci, fmt="o", capsize=4)
@@ -314,7 +321,10 @@ def ensemble_plot(out, ens):
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
     n = ", ".join(f"{r['scene']} {r['finished']}" for r in shown)
-    fig.suptitle(f"mean and 95 % confidence interval over the packings ({n})", fontsize=10)
+    few = min(r["finished"] for r in shown)
+    caution = ("; no interval from one packing" if few == 1 else
+               "; from 2 packings the interval is wide and rough (t = 12.7): use 3 or more" if few == 2 else "")
+    fig.suptitle(f"mean and 95 % confidence interval over the packings ({n}){caution}", fontsize=10)
     fig.tight_layout()
     fig_dir = Path(out) / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -441,6 +451,9 @@ def main(argv=None):
                   f"{r['plateau_rate_normalised_mean']:.3f}{ci('plateau_rate_normalised', '.2g')}, semi-constant "
                   f"period to S = {r['saturation_end_of_semi_constant_rate_mean']:.2f}"
                   f"{ci('saturation_end_of_semi_constant_rate', '.2g')} (95 % CI)")
+            if r["finished"] == 2:
+                print(f"[study]   {r['scene']}: two packings give a wide, rough interval (Student's t = 12.7); "
+                      "use replicates = 3 or more to compare aggregates")
     failed = [r for r in rows if r["status"] != "ok"]
     wall = time.perf_counter() - t0
     (out / "study.json").write_text(json.dumps({"scenes": len(rows), "failed": len(failed), "ranks": comm.Get_size(),

@@ -9,7 +9,11 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "reference"))  # the frozen reference results (reference.py)
 BIN = Path(os.environ.get("POREDRY_BIN", ROOT / "build" / "poredry"))
-MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1"}
+# mpi_yield_when_idle: a rank waiting in a collective gives its core away instead of spinning
+# (the test workers and the ranks share two cores; a spinning rank once pushed a two-rank
+# test past its timeout on a loaded machine)
+MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1",
+           "OMPI_MCA_mpi_yield_when_idle": "1"}
 
 
 def run(args, ranks=None, check=True, timeout=600, **kw):

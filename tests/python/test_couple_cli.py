@@ -26,7 +26,9 @@ def couple(tmp, pack, ranks=None, extra="", name=None, output_every=2):
     cfg = tmp / f"{name or 'c'}.toml"
     cfg.write_text(f"[coupling]\njumps_per_event = 100\noutput_every = {output_every}\n" + extra)
     out = tmp / (name or f"run{ranks or 1}")
-    run(["couple", "--in", SCRIPT, "--config", cfg, "--out", out, "--var", "pack", pack, "--quiet"], ranks=ranks)
+    # a whole two-way run: 3.6 min alone on two ranks; three times that on a loaded machine
+    run(["couple", "--in", SCRIPT, "--config", cfg, "--out", out, "--var", "pack", pack, "--quiet"], ranks=ranks,
+        timeout=1800)
     return out
 
 

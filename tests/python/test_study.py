@@ -157,4 +157,7 @@ def test_replicates_give_an_ensemble_with_confidence_intervals(tmp_path):
     assert float(ens["poly"]["total_drying_time_s_ci95"]) == pytest.approx(12.7062 * abs(t[0] - t[1]) / 2, rel=1e-4)
     assert ens["fixture"]["finished"] == "1" and ens["fixture"]["total_drying_time_s_ci95"] == ""
     assert "poly: 2 of 2 packing(s): drying time" in p.stdout and "(95 % CI)" in p.stdout
+    assert "poly: two packings give a wide, rough interval" in p.stdout  # and not for the one packing
+    assert "fixture: two packings" not in p.stdout
     assert_figure(tmp_path / "study" / "figures" / "ensemble.png")
+    assert len(study.ENSEMBLE_TITLES) == len(study.ENSEMBLE) == 5  # ensemble.png has a panel for each
