@@ -191,13 +191,14 @@ def test_one_way_serial_equals_two_ranks(one_way):
 
 def test_two_way_on_two_ranks_agrees_with_serial(packed, two_way, tmp_path):
     """Two-way: LIGGGHTS sums in another order on 2 ranks, so the networks differ at
-    round-off and the runs part ways; the drying time agrees within 3 % (measured 0.2-1.4 %
-    between the two over solver versions that differ at round-off; docs/tradeoffs.md finds a
-    spread of 0.2-2.5 % for two-way runs under small changes of their history)."""
+    round-off and the runs part ways as far as equivalent serial runs do (docs/couple.md:
+    relax_chunk_steps 197-203 dry this packing in 3,264.7-3,410.9 s, range 4.4 %, standard
+    deviation 1.7 %; 2 ranks 3,328.5-3,344.8 s, 2.4 % from the serial default). Bounded at
+    6 %, one and a half times that range: a rank count that changed the physics would show."""
     b = couple(tmp_path, packed, ranks=2, name="two2")
     sa, sb = (json.loads((p / "summary.json").read_text()) for p in (two_way, b))
     assert sb["mpi_ranks"] == 2
-    assert sb["total_drying_time_s"] == pytest.approx(sa["total_drying_time_s"], rel=0.03)
+    assert sb["total_drying_time_s"] == pytest.approx(sa["total_drying_time_s"], rel=0.06)
 
 
 def test_event_outputs(two_way):
@@ -208,6 +209,11 @@ def test_event_outputs(two_way):
     assert x.shape == (300, 3)
     f = arrays["capillary_force"].reshape(-1, 3)
     assert np.allclose(np.linalg.norm(f, axis=1), arrays["capillary_force_magnitude"], rtol=1e-12)
+    # ParaView's time series of the events: every particles_*.vtp once, in event order
+    series = ET.parse(two_way / "vtk" / "particles.pvd").getroot().find("Collection")
+    listed = [(int(d.get("timestep")), d.get("file")) for d in series.iter("DataSet")]
+    assert [f for _, f in listed] == [v.name for v in vtks]
+    assert [t for t, _ in listed] == [int(v.stem.split("_")[1]) for v in vtks]
     assert (two_way / "dem.dump").stat().st_size > 0  # the script's own LIGGGHTS dump
     header = open(two_way / "coupling.csv").readline().strip().split(",")
     for col in ("relax_steps", "kinetic_energy_J", "max_displacement_m", "height_m", "bulk_volume_m3",
