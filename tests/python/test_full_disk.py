@@ -39,10 +39,11 @@ def test_a_full_disk_is_an_error_not_a_short_file(small_disk, extra, what):
     assert not (out / what).exists() and not (out / "summary.json").exists()
 
 
-@pytest.mark.parametrize("small_disk", ["2M", "4M"], indirect=True)
+@pytest.mark.parametrize("small_disk", ["3M", "4200k"], indirect=True)
 def test_a_full_disk_at_a_later_save_keeps_the_earlier_states_readable(small_disk):
-    """The disk fills while snapshots.h5 grows (saved with every checkpoint): at 2 MB while it
-    is copied to append (once an "internal error"), at 4 MB while the new states are written.
+    """The disk fills while snapshots.h5 grows (saved with every checkpoint, beside the
+    network.h5 dry keeps): at 3 MB while it is copied to append (once an "internal error";
+    measured 2.5-3.7 MB), at 4.2 MB while the new states are written (3.85-4.6 MB).
     One error line, exit 2, and the states saved before are still a readable file."""
     import h5py
 
