@@ -454,3 +454,25 @@ def test_a_two_way_checkpoint_resumes_with_a_particle_above_the_top(tmp_path):
     # the planted 1.04e-10 kg (this run expels none) is all the mass balance misses
     assert float(rows[2]["expelled_kg"]) == pytest.approx(-1.04e-10, rel=1e-9)
     assert float(rows[-1]["mass_balance_error"]) == pytest.approx(1.04e-10 / m0, rel=1e-3)
+
+
+def test_a_script_without_ke_threshold_gets_the_packs_rest_threshold(packed, tmp_path):
+    """A script of one's own need not define ke_threshold: the relaxation's threshold is
+    derived from the particles as `poredry pack` derives it (0.5 N m v_quiet^2), within the
+    sampling of the mean mass (the pack uses its distribution's; measured 1.6 % apart on 200
+    particles)."""
+    import re
+    import shutil
+
+    pack = tmp_path / "pack"
+    shutil.copytree(packed, pack)
+    settings = pack / "dem_settings.in"
+    settings.write_text("".join(l for l in settings.read_text().splitlines(True) if "ke_threshold" not in l))
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(ONE_WAY + "max_events = 2\n")
+    p = run(["couple", "--in", SCRIPT, "--config", cfg, "--out", tmp_path / "o", "--var", "pack", pack, "--quiet"])
+    m = re.search(r"defines no variable ke_threshold: the relaxation ends below ([0-9.e+-]+) J", p.stdout + p.stderr)
+    assert m, p.stdout + p.stderr
+    expected = json.loads((packed / "summary.json").read_text())["kinetic_energy_threshold_J"]
+    assert float(m.group(1)) == pytest.approx(expected, rel=0.05)
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["events"] == 2

@@ -61,6 +61,9 @@ struct PackingOutcome {
 
 // The cube edge that holds `particles` of `distribution` at solid fraction phi, m.
 double packing_box_edge(const SizeDistribution& distribution, std::int64_t particles, double solid_fraction);
+// Rayleigh time of a sphere of radius r [m] (density kg/m^3, Young's modulus Pa): the time
+// step scale of Hertzian contacts.
+double rayleigh_time(double r, double density, double youngs, double poisson);
 
 // Runs on every rank of `comm` (LIGGGHTS' own domain decomposition). Throws poredry::Error
 // for what can be checked before LIGGGHTS starts; a LIGGGHTS ERROR ends the program.
@@ -92,6 +95,10 @@ class LiggghtsSession : public DemBackend {
   void set_forces(const std::vector<std::int64_t>& ids, const std::vector<Vec3>& force);
   void run(long steps) override;
   double kinetic_energy() override;
+  // The kinetic energy below which `poredry pack` calls a packing at rest, for these
+  // particles: 0.5 N m_mean v^2 with v 1e-5 smallest radii per Rayleigh time of the smallest
+  // (its density from its mass). For a script that defines no ke_threshold. Collective.
+  double quiet_kinetic_energy(const DemMaterial& material);
   long timestep() const override;
   // Runs one LIGGGHTS command on all ranks (for tests and scripts). Collective.
   void command(const std::string& cmd);

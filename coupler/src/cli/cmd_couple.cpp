@@ -148,6 +148,23 @@ DemParameters dem_parameters(LiggghtsSession& dem) {
   if (std::isfinite(youngs)) par.material.youngs_Pa = youngs;
   if (std::isfinite(poisson)) par.material.poisson = poisson;
   if (std::isfinite(ke)) par.kinetic_energy_threshold_J = ke;
+  // a script of one's own: what was not defined is said, and the rest threshold derived as
+  // `poredry pack` derives it (collective: every rank computes it)
+  const double derived = std::isfinite(ke) ? ke : dem.quiet_kinetic_energy(par.material);
+  if (!std::isfinite(ke)) par.kinetic_energy_threshold_J = derived;
+  dem.on_root([&] {
+    if (!std::isfinite(youngs) || !std::isfinite(poisson))
+      spdlog::warn("the script defines no variable {}: the contact statistics (mean contact force) take {} "
+                   "(define `variable youngs` and `variable poisson` as its fix property/global use)",
+                   !std::isfinite(youngs) && !std::isfinite(poisson) ? "youngs nor poisson"
+                   : !std::isfinite(youngs)                          ? "youngs"
+                                                                     : "poisson",
+                   fmt::format("E = {:.3g} Pa, nu = {}", par.material.youngs_Pa, par.material.poisson));
+    if (!std::isfinite(ke))
+      spdlog::info("the script defines no variable ke_threshold: the relaxation ends below {:.3g} J, the rest "
+                   "threshold of `poredry pack` for these particles ([coupling] relax_kinetic_energy_J sets another)",
+                   derived);
+  });
   return par;
 }
 

@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -162,6 +163,32 @@ double LiggghtsSession::kinetic_energy() {
   double total = 0;
   MPI_Allreduce(&ke, &total, 1, MPI_DOUBLE, MPI_SUM, impl_->comm);
   return total;
+}
+
+double LiggghtsSession::quiet_kinetic_energy(const DemMaterial& material) {
+  auto* atom = impl_->lmp->atom;
+  double local[3] = {0, 0, 0};         // particles, their mass (summed over the ranks)
+  double smallest[2] = {HUGE_VAL, 0};  // this rank's smallest radius and that particle's mass
+  for (int i = 0; i < atom->nlocal; ++i) {
+    local[0] += 1, local[1] += atom->rmass[i];
+    if (atom->radius[i] < smallest[0]) smallest[0] = atom->radius[i], smallest[1] = atom->rmass[i];
+  }
+  double total[3];
+  MPI_Allreduce(local, total, 3, MPI_DOUBLE, MPI_SUM, impl_->comm);
+  // the smallest particle of all ranks, and its mass from the rank that holds it
+  struct {
+    double r;
+    int rank;
+  } mine{smallest[0], 0}, least{};
+  MPI_Comm_rank(impl_->comm, &mine.rank);
+  MPI_Allreduce(&mine, &least, 1, MPI_DOUBLE_INT, MPI_MINLOC, impl_->comm);
+  double m_small = smallest[1];
+  MPI_Bcast(&m_small, 1, MPI_DOUBLE, least.rank, impl_->comm);
+  if (!(total[0] > 0) || !(least.r > 0) || !(m_small > 0)) return std::nan("");
+  const double density = m_small / (4.0 / 3.0 * M_PI * least.r * least.r * least.r);
+  const double t_r = rayleigh_time(least.r, density, material.youngs_Pa, material.poisson);
+  const double v_quiet = 1e-5 * least.r / t_r;
+  return 0.5 * total[0] * (total[1] / total[0]) * v_quiet * v_quiet;
 }
 
 double LiggghtsSession::variable(const std::string& name) {
