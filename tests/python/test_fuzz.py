@@ -136,3 +136,68 @@ def test_fuzz_networks(tmp_path):
         if p.returncode == 0:
             s = json.loads((out / "summary.json").read_text())
             assert np.isfinite(s["total_drying_time_s"]) and np.isfinite(s["mass_balance_error"]), s
+
+
+def test_fuzz_checkpoints(tmp_path):
+    """Mutated datasets and attributes of a dry checkpoint, resumed: refused (2) or resumed
+    (0), never a crash, a hang or an internal error."""
+    rng = np.random.default_rng(SEED + 3)
+    net = tmp_path / "net.h5"
+    run(["network", FIXTURE, "--out", net])
+    base = tmp_path / "base"
+    run(["dry", "--network", net, "--out", base, "--max-jumps", 300, "--checkpoint-every", 100, "--quiet"])
+    with h5py.File(base / "checkpoint.h5") as h:
+        datasets = [k for k in h if isinstance(h[k], h5py.Dataset)]
+        attrs = [k for k in h.attrs if np.asarray(h.attrs[k]).dtype.kind in "fiu"]
+    bad_values = [np.nan, np.inf, -np.inf, -1.0, 0.0, 1e308, 5e-324, 2.0 ** 63, 1e-300]
+    for i in range(30):
+        out = tmp_path / f"r{i}"
+        shutil.copytree(base, out)
+        with h5py.File(out / "checkpoint.h5", "r+") as h:
+            for _ in range(int(rng.integers(1, 3))):
+                if rng.random() < 0.5:
+                    k = attrs[int(rng.integers(len(attrs)))]
+                    h.attrs[k] = bad_values[int(rng.integers(len(bad_values)))]
+                else:
+                    k = datasets[int(rng.integers(len(datasets)))]
+                    d = h[k][()]
+                    if rng.random() < 0.5 and d.size:
+                        flat = d.reshape(-1).astype(float)
+                        flat[int(rng.integers(flat.size))] = bad_values[int(rng.integers(len(bad_values)))]
+                        d = flat.reshape(d.shape) if d.dtype.kind == "f" else np.nan_to_num(flat).clip(-2 ** 62, 2 ** 62).astype(np.int64).reshape(d.shape)
+                    else:
+                        d = d[: max(0, len(d) - int(rng.integers(1, 5)))]
+                    del h[k]
+                    h[k] = d
+        p = run(["dry", "--network", net, "--out", out, "--resume", "--max-jumps", 400, "--quiet"], check=False,
+                timeout=60)
+        check(p, [out / "summary.json"])
+
+
+def test_fuzz_study_files(tmp_path):
+    """Mutated study files: read_study returns the scenes or raises StudyError naming the
+    file, never another exception (a traceback, or rank 1 waiting for rank 0 forever)."""
+    import poredry.study as study
+
+    rng = random.Random(SEED + 4)
+    good = (f'[study]\nout = "{tmp_path / "o"}"\nparticles = 120\nseed = 5\nreplicates = 2\n'
+            '[[scene]]\nname = "poly"\npreset = "poly"\n'
+            f'[[scene]]\nname = "fixture"\ndump = "{FIXTURE}"\n')
+    study_values = ['"x"', "-1", "0", "1e400", "nan", "true", "[1, 2]", "{a = 1}", '"../x"', '"/tmp/y"', '"a/r1"',
+                    '"."', "3.5", '""']
+    for i in range(60):
+        f = tmp_path / f"s{i}.toml"
+        if i % 12 == 0:
+            f.write_bytes(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300))))
+        elif i % 3 == 0:
+            lines = good.splitlines()
+            k = rng.randrange(len(lines))
+            if "=" in lines[k]:
+                lines[k] = lines[k].split("=")[0] + "= " + rng.choice(study_values)
+            f.write_text("\n".join(lines) + "\n")
+        else:
+            f.write_text(mutate_text(rng, good), errors="surrogateescape")
+        try:
+            study.read_study(f)
+        except study.StudyError as e:
+            assert str(f) in str(e) or "[[scene]]" in str(e) or "default study" not in str(e), e

@@ -196,6 +196,9 @@ def compensated_run(tmp_path_factory):
     ("far_field_measures", -1, "attribute 'far_field_measures' = -1: must be a whole number >= 0"),
     ("far_field_measures", 2.5, "attribute 'far_field_measures' = 2.5: must be a whole number >= 0"),
     ("held_flux_kg_s", np.nan, "attribute 'held_flux_kg_s'"),
+    # finite but impossible: the mass balance overflowed to NaN (found by test_fuzz.py)
+    ("evaporated_compensation_kg", 1e308, "its compensation at most the mass itself"),
+    ("evaporated_kg", 1.0, "the evaporated mass must be at most twice that"),
 ])
 def test_a_damaged_compensated_checkpoint_is_refused(compensated_run, tmp_path, attr, value, fragment):
     out = damaged(compensated_run, tmp_path, lambda f: f.attrs.__setitem__(attr, value))

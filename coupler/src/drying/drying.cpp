@@ -856,6 +856,13 @@ void Drying::restore(const DryingState& st) {
         std::isfinite(st.evaporated_compensation_kg)))
     throw Error(fmt::format("checkpoint: time {} s, evaporated {} kg: must be finite and >= 0", st.time_s,
                             st.evaporated_kg));
+  // the evaporated mass cannot exceed what the sample held (twice it: a coupled run may take
+  // liquid in through its top), and a compensated sum's low-order part never exceeds the sum
+  // (an edited 1e308 overflowed the mass balance to NaN)
+  if (!(st.evaporated_kg <= 2 * initial_mass_ && std::abs(st.evaporated_compensation_kg) <= st.evaporated_kg))
+    throw Error(fmt::format("checkpoint: evaporated {} kg (compensation {} kg) of a sample that held {} kg: the "
+                            "evaporated mass must be at most twice that and its compensation at most the mass itself",
+                            st.evaporated_kg, st.evaporated_compensation_kg, initial_mass_));
   if (!(std::isfinite(st.clock_s) && std::isfinite(st.held_flux_kg_s) && st.far_field_share >= 0 &&
         st.far_field_share <= 1 && st.last_rate_kg_s >= 0 && std::isfinite(st.last_rate_kg_s) &&
         st.far_field_measures >= 0))
