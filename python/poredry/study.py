@@ -153,6 +153,9 @@ def read_study(path=None, bin=DEFAULT_BIN):
                                       or not isinstance(s["solid_fraction"], (int, float))
                                       or not 0 < s["solid_fraction"] < 1):
             raise StudyError(f"{w}: 'solid_fraction' must be a number in (0, 1), got {s['solid_fraction']!r}")
+        if "preset" in s and s.get("particles", 50) < 50 and not isinstance(s.get("particles"), bool):
+            raise StudyError(f"{w}: 'particles' = {s['particles']}: poredry pack needs at least 50 (fewer leave a box "
+                             "a few of its largest grains across)")
         replicates = s.pop("replicates", 1)
         if "dump" in s and replicates > 1 and "replicates" in sc:
             raise StudyError(f"{w} ('{s['name']}'): replicates = {replicates} needs a preset: a dump is one packing")

@@ -97,6 +97,12 @@ def test_couple_refuses_a_pack_restart_it_cannot_check(tmp_path):
     assert "no restart_fingerprint in" in p.stderr and "poredry pack --out" in p.stderr
 
 
+@pytest.mark.parametrize("n", [4, 27])
+def test_pack_refuses_too_few_particles_before_liggghts(tmp_path, n):
+    p = run(["pack", "--particles", n, "--out", tmp_path / "a"], check=False)  # an unclear LIGGGHTS error, exit 1
+    assert f"--particles {n}: a packing needs at least 50 particles" in error_line(p)
+
+
 def test_pack_refuses_a_negative_seed_and_a_fifo_script(tmp_path):
     p = run(["pack", "--particles", 50, "--seed", -1, "--out", tmp_path / "a"], check=False)
     assert "--seed -1: choose a seed from 0 to 1,000,000" in error_line(p)  # was the packing of seed 1

@@ -77,6 +77,7 @@ def test_default_study_is_the_four_paper_aggregates():
     ('[[scene]]\nname = "a"\n', "give exactly one of 'preset'"),
     ('[[scene]]\nname = "a"\npreset = "mono"\n[[scene]]\nname = "a"\npreset = "poly"\n', "scene name 'a' used twice"),
     ('[[scene]]\nname = "a"\npreset = "mono"\nparticles = -3\n', "'particles' must be a positive integer"),
+    ('[[scene]]\nname = "a"\npreset = "mono"\nparticles = 3\n', "'particles' = 3: poredry pack needs at least 50"),
     ('[[scene]]\nname = "a"\ndump = "nowhere.dump"\n', "dump file 'nowhere.dump' not found"),
     ('[study]\nout = "x"\n', "no [[scene]] tables"),
     ('[study\n', "not valid TOML"),

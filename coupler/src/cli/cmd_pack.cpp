@@ -16,6 +16,7 @@
 #include "poredry/particles.hpp"
 
 namespace poredry::cli {
+constexpr std::int64_t kMinPackParticles = 50;
 namespace {
 
 struct PackArgs {
@@ -47,6 +48,13 @@ int run_pack(const PackArgs& a, MPI_Comm comm) {
   }
   auto t0 = std::chrono::steady_clock::now();
   // the seed sets LIGGGHTS' insertion primes; a negative one gave the packing of its absolute value
+  // Fewer grains make a box a few of its largest grains across, and LIGGGHTS cannot insert
+  // them ("Unable to calculate region volume"; measured up to 27 particles with poly, 32 with
+  // bi30, at solid fraction 0.62; 50 pack with every preset up to 0.73)
+  if (a.particles < kMinPackParticles)
+    throw Error(fmt::format("--particles {}: a packing needs at least {} particles (fewer leave a box only a few of "
+                            "its largest grains across, where LIGGGHTS cannot insert them)",
+                            a.particles, kMinPackParticles));
   if (a.seed < 0 || a.seed > 1000000)
     throw Error(fmt::format("--seed {}: choose a seed from 0 to 1,000,000", a.seed));
   if (!a.script.empty()) require_regular_file(a.script, "LIGGGHTS packing script");
@@ -165,7 +173,7 @@ Command add_pack(CLI::App& app) {
   sub->add_option("--preset", args->preset, fmt::format("{}", fmt::join(preset_names(), " | ")))
       ->check(CLI::IsMember(preset_names()))
       ->capture_default_str();
-  sub->add_option("--particles", args->particles, "number of particles")->check(CLI::Range(4, 100000000))->capture_default_str();
+  sub->add_option("--particles", args->particles, "number of particles")->check(CLI::Range(1, 100000000))->capture_default_str();
   sub->add_option("--radius", args->radius,
                   "volume-equivalent radius [m]: every preset has mean particle volume 4/3 pi r^3, so equal "
                   "--particles gives the same box")
