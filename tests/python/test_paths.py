@@ -215,3 +215,30 @@ def test_dry_of_a_dump_keeps_its_network(tmp_path):
         np.testing.assert_array_equal(kept[name], built[name])
     with h5py.File(tmp_path / "o" / "snapshots.h5") as f:
         assert all(len(f[g]["pore.liquid_volume"]) == len(kept["pore.volume"]) for g in f)
+
+
+def test_dry_writes_the_pore_states_for_paraview(tmp_path, network):
+    """--vtk with --snapshot-every: every saved state's pores (saturation = liquid / volume,
+    cluster) as vtk/pores_NNNNNN.vtp, the same numbers as snapshots.h5, and vtk/pores.pvd
+    listing them in jump order; a fresh run into the folder does not list an older run's."""
+    import xml.etree.ElementTree as ET
+
+    out = tmp_path / "o"
+    (out / "vtk").mkdir(parents=True)
+    (out / "vtk" / "pores_999999.vtp").write_text("an older run's state\n")
+    run(["dry", "--network", network, "--out", out, "--snapshot-every", 500, "--vtk", "--quiet"])
+    series = [(int(d.get("timestep")), d.get("file"))
+              for d in ET.parse(out / "vtk" / "pores.pvd").getroot().iter("DataSet")]
+    with h5py.File(out / "snapshots.h5") as f:
+        steps = sorted(int(f[g].attrs["step"]) for g in f)
+        assert [t for t, _ in series] == steps and len(steps) >= 5
+        g = next(g for g in f if int(f[g].attrs["step"]) == steps[2])
+        liquid, cluster = f[g]["pore.liquid_volume"][:], f[g]["pore.cluster"][:]
+    piece = ET.parse(out / "vtk" / series[2][1]).getroot().find("PolyData/Piece")
+    arrays = {d.get("Name"): np.array(d.text.split(), float) for d in piece.iter("DataArray")}
+    volume = poredry.load_network(network)["pore.volume"]
+    np.testing.assert_allclose(arrays["saturation"], liquid / volume, rtol=1e-15)
+    np.testing.assert_array_equal(arrays["cluster"], cluster)
+    assert not (out / "vtk" / "pores_999999.vtp").exists()
+    p = run(["dry", "--network", network, "--out", tmp_path / "x", "--vtk"], check=False)
+    assert "--vtk writes the pores of every snapshot: add --snapshot-every K" in error_line(p)

@@ -34,6 +34,14 @@ Network read_network_h5(const std::string& path);
 // DIR/throats.vtp (lines between pore centres: radius, area, entry pressure),
 // DIR/particles.vtp (points: radius, id).
 void write_network_vtk(const std::string& dir, const Network& net, const ParticleSet& particles);
+// One saved state of a drying on the pores (points at their centres): saturation (liquid
+// over volume), cluster label (-1: gas) and volume, for ParaView.
+void write_pore_state_vtk(const std::string& path, const Network& net, const std::vector<double>& liquid_volume,
+                          const std::vector<std::int64_t>& cluster);
+// DIR/STEM.pvd: every DIR/STEM_NNNNNN.vtp there as one ParaView time series (the time is the
+// number NNNNNN: the jump or the event), rebuilt from the folder so that a resumed run's
+// series is whole.
+void write_vtk_series(const std::string& dir, const std::string& stem);
 // Particles as points with radius, id and (if given) force vector and magnitude.
 void write_particles_vtk(const std::string& path, const ParticleSet& particles, const std::vector<Vec3>* force);
 

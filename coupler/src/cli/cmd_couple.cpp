@@ -213,28 +213,7 @@ class EventOutput {
     for (auto id : run_.particles().id) per_particle.push_back(by_id.count(id) ? by_id[id] : Vec3{0, 0, 0});
     io::write_particles_vtk(fmt::format("{}/vtk/particles_{:06d}.vtp", out_, rec.event), run_.particles(),
                             &per_particle);
-    write_collection();
-  }
-  // vtk/particles.pvd: ParaView opens the events as one time series (the time is the event;
-  // coupling.csv gives each event's drying time and saturation). Rebuilt from the folder, so
-  // a resumed run lists the events of its first part too.
-  void write_collection() const {
-    std::vector<std::pair<long long, std::string>> files;
-    std::error_code ec;
-    for (auto it = std::filesystem::directory_iterator(out_ + "/vtk", ec); !ec && it != std::filesystem::directory_iterator();
-         it.increment(ec)) {
-      const std::string name = it->path().filename().string();
-      long long event = -1;
-      if (name.size() == 20 && name.rfind("particles_", 0) == 0 && name.substr(16) == ".vtp" &&
-          std::sscanf(name.c_str(), "particles_%6lld.vtp", &event) == 1)
-        files.emplace_back(event, name);
-    }
-    std::sort(files.begin(), files.end());
-    std::string xml = "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n";
-    for (const auto& [event, name] : files)
-      xml += fmt::format("    <DataSet timestep=\"{}\" part=\"0\" file=\"{}\"/>\n", event, name);
-    xml += "  </Collection>\n</VTKFile>\n";
-    io::write_text_atomic(out_ + "/vtk/particles.pvd", xml);
+    io::write_vtk_series(out_ + "/vtk", "particles");  // one ParaView time series of the events
   }
   void save() {  // the events since the last save, added to the file
     io::append_snapshots_h5(out_ + "/events.h5", pending_);

@@ -31,6 +31,7 @@ struct DryArgs {
   std::int64_t max_jumps = 0;
   bool quiet = false;
   bool forces = false;
+  bool vtk = false;  // with snapshots: OUT/vtk/pores_NNNNNN.vtp per saved state, OUT/vtk/pores.pvd
   std::int64_t checkpoint_every = 0;
   bool resume = false;
 };
@@ -75,8 +76,14 @@ Scene load_scene(const DryArgs& a, RunConfig& cfg) {
 class Snapshots {
  public:
   Snapshots(const DryArgs& a, const Scene& sc, const Drying& dry)
-      : path_(a.out + "/snapshots.h5"), every_(a.snapshot_every), sc_(sc), dry_(dry) {
+      : path_(a.out + "/snapshots.h5"), every_(a.snapshot_every), sc_(sc), dry_(dry),
+        vtk_(a.vtk ? a.out + "/vtk" : std::string()) {
     if (a.forces) forces_ = std::make_unique<CapillaryForceModel>(sc.net, sc.particles);
+    if (!vtk_.empty()) {
+      std::error_code ec;
+      std::filesystem::create_directories(vtk_, ec);
+      if (ec) throw Error(fmt::format("{}: cannot create the VTK folder: {}", vtk_, ec.message()));
+    }
   }
   bool due(std::int64_t step) const { return every_ > 0 && step % every_ == 0; }
   void take(std::int64_t step) {
@@ -90,6 +97,10 @@ class Snapshots {
       s.wall_force.assign(f.wall.begin(), f.wall.end());
       s.particle_position = sc_.particles.centre;
       s.particle_radius = sc_.particles.radius;
+    }
+    if (!vtk_.empty()) {
+      io::write_pore_state_vtk(fmt::format("{}/pores_{:06d}.vtp", vtk_, step), sc_.net, s.liquid_volume, s.cluster);
+      io::write_vtk_series(vtk_, "pores");
     }
     pending_.push_back(std::move(s));
   }
@@ -109,6 +120,7 @@ class Snapshots {
   int every_;
   const Scene& sc_;
   const Drying& dry_;
+  std::string vtk_;  // the folder of the pore states for ParaView (empty: none)
   std::unique_ptr<CapillaryForceModel> forces_;
   std::vector<io::DryingSnapshot> pending_;
   std::int64_t last_ = -1;
@@ -190,6 +202,14 @@ int dry_on_root(const DryArgs& a, RunConfig& cfg, MPI_Comm solver_comm) {
     std::error_code ec;
     std::filesystem::remove(ckpt_path, ec);
     std::filesystem::remove(a.out + "/snapshots.h5", ec);
+    // and its pore states for ParaView, which the series would list beside ours
+    for (auto it = std::filesystem::directory_iterator(a.out + "/vtk", ec);
+         !ec && it != std::filesystem::directory_iterator(); it.increment(ec)) {
+      const std::string name = it->path().filename().string();
+      if (name.rfind("pores_", 0) == 0 && it->path().extension() == ".vtp") std::filesystem::remove(it->path(), ec);
+    }
+    ec.clear();
+    std::filesystem::remove(a.out + "/vtk/pores.pvd", ec);
   }
   nlohmann::json options = drying_options_json(cfg, dry.options());
   options["network_fingerprint"] = sc.net.fingerprint();
@@ -315,6 +335,8 @@ int run_dry(const DryArgs& a, MPI_Comm comm) {
         throw Error("give either a DUMP file or --network net.h5 (one of them)");
       if (a.forces && a.snapshot_every <= 0)
         throw Error("--forces saves forces at every snapshot: add --snapshot-every K");
+      if (a.vtk && a.snapshot_every <= 0)
+        throw Error("--vtk writes the pores of every snapshot: add --snapshot-every K");
       if (a.forces && a.dump.empty())
         throw Error("--forces needs the particles: give the DUMP (the network is built from it) instead of --network");
       cfg = a.config.empty() ? parse_config("", "(defaults)") : load_config(a.config);
@@ -476,6 +498,9 @@ Command add_dry(CLI::App& app) {
   sub->add_option("--snapshot-every", args->snapshot_every, "save the state every K jumps to snapshots.h5 (0: never)");
   sub->add_option("--max-jumps", args->max_jumps, "stop after this many jumps (0: until dry)");
   sub->add_flag("--forces", args->forces, "also save the capillary forces at every snapshot (needs DUMP)");
+  sub->add_flag("--vtk", args->vtk,
+                "also write every snapshot's pores (saturation, cluster) to OUT/vtk/pores_NNNNNN.vtp, with "
+                "OUT/vtk/pores.pvd for ParaView");
   sub->add_option("--checkpoint-every", args->checkpoint_every,
                   "write OUT/checkpoint.h5 every K jumps (and always on Ctrl-C) for --resume");
   sub->add_flag("--resume", args->resume, "continue the run in OUT from OUT/checkpoint.h5 (same input and config)");

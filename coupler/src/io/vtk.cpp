@@ -1,4 +1,5 @@
 // VTK XML PolyData in ASCII: readable by ParaView and by any strict XML parser.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -99,6 +100,40 @@ void write_network_vtk(const std::string& dir, const Network& net, const Particl
   write_polydata(dir + "/throats.vtp", net.pore_centre, &net.throat_conns, {}, {radius, area, pe, closed});
 
   write_particles_vtk(dir + "/particles.vtp", particles, nullptr);
+}
+
+void write_pore_state_vtk(const std::string& path, const Network& net, const std::vector<double>& liquid_volume,
+                          const std::vector<std::int64_t>& cluster) {
+  if (liquid_volume.size() != net.n_pores() || cluster.size() != net.n_pores())
+    throw Error(fmt::format("{}: {} liquid volumes and {} cluster labels for {} pores", path, liquid_volume.size(),
+                            cluster.size(), net.n_pores()));
+  Array saturation{"saturation", 1, {}}, label{"cluster", 1, {}, true};
+  for (std::size_t p = 0; p < net.n_pores(); ++p) {
+    saturation.values.push_back(net.pore_volume[p] > 0 ? liquid_volume[p] / net.pore_volume[p] : 0.0);
+    label.values.push_back(static_cast<double>(cluster[p]));
+  }
+  write_polydata(path, net.pore_centre, nullptr, {saturation, label, {"volume", 1, net.pore_volume}}, {});
+}
+
+void write_vtk_series(const std::string& dir, const std::string& stem) {
+  std::vector<std::pair<long long, std::string>> files;
+  std::error_code ec;
+  const std::string prefix = stem + "_";
+  for (auto it = std::filesystem::directory_iterator(dir, ec); !ec && it != std::filesystem::directory_iterator();
+       it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.size() != prefix.size() + 10 || name.rfind(prefix, 0) != 0 || name.substr(prefix.size() + 6) != ".vtp")
+      continue;
+    const std::string digits = name.substr(prefix.size(), 6);
+    if (digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    files.emplace_back(std::stoll(digits), name);
+  }
+  std::sort(files.begin(), files.end());
+  std::string xml = "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n";
+  for (const auto& [number, name] : files)
+    xml += fmt::format("    <DataSet timestep=\"{}\" part=\"0\" file=\"{}\"/>\n", number, name);
+  xml += "  </Collection>\n</VTKFile>\n";
+  write_text_atomic(dir + "/" + stem + ".pvd", xml);
 }
 
 void write_particles_vtk(const std::string& path, const ParticleSet& particles, const std::vector<Vec3>* force) {
