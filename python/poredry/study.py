@@ -423,6 +423,9 @@ def main(argv=None):
             if not Path(args.bin).exists():
                 raise StudyError(f"{args.bin}: no poredry executable (build it: bash scripts/setup.sh, or pass --bin)")
             study, scenes = read_study(args.study, args.bin)
+            out_dir = Path(args.out or study["out"])
+            if out_dir.exists() and not out_dir.is_dir():
+                raise StudyError(f"--out {out_dir}: is a file; the study writes a folder of scene folders there")
         except StudyError as e:
             error = str(e)
         except Exception as e:  # whatever it is, rank 1 must hear of it, not wait in bcast

@@ -162,3 +162,20 @@ def test_replicates_give_an_ensemble_with_confidence_intervals(tmp_path):
     assert "fixture: two packings" not in p.stdout
     assert_figure(tmp_path / "study" / "figures" / "ensemble.png")
     assert len(study.ENSEMBLE_TITLES) == len(study.ENSEMBLE) == 5  # ensemble.png has a panel for each
+
+
+@pytest.mark.parametrize("case", ["out is a file", "bad study file"])
+def test_a_study_error_under_mpirun_ends_every_rank(tmp_path, case):
+    """Under `mpirun -np 2 python -m poredry.study` an error on rank 0 (an --out that is a
+    file, a study file that is not TOML) is reported once and ends both ranks: rank 1 once
+    waited in bcast forever when the error was not a StudyError."""
+    f = tmp_path / "s.toml"
+    f.write_text('[[scene]]\nname = "a"\npreset = "mono"\nparticles = 60\n' if case == "out is a file" else "[study\n")
+    blocker = tmp_path / "blocker"
+    blocker.write_text("a file\n")
+    env = dict(os.environ, **MPI_ENV, POREDRY_BIN=str(BIN))
+    p = subprocess.run(["mpirun", "-np", "2", sys.executable, "-m", "poredry.study", str(f), "--out", str(blocker)],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert p.stderr.count("[study] error:") == 1 and "Traceback" not in p.stderr
+    assert ("is a file; the study writes a folder" if case == "out is a file" else "not valid TOML") in p.stderr
