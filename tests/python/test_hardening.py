@@ -224,7 +224,7 @@ def test_a_compensated_checkpoint_without_a_measure_count_resumes(compensated_ru
 def without_option(key):
     def edit(f):
         options = json.loads(f.attrs["options"])
-        del options[key]
+        options.pop(key, None)  # a factor run no longer records amg_flux_tolerance at all
         f.attrs["options"] = json.dumps(options)
     return edit
 
@@ -319,3 +319,26 @@ def test_sanitized_reader_reads_every_damaged_checkpoint(stopped_run, tmp_path):
     p = subprocess.run([SANITIZED, "--gtest_filter=BadCheckpoints.*"], capture_output=True, text=True, env=env,
                        timeout=600)
     assert p.returncode == 0 and "[  PASSED  ] 1 test" in p.stdout, p.stdout[-4000:] + p.stderr[-4000:]
+
+
+def test_a_checkpoint_that_records_unused_options_as_0_resumes(stopped_run, tmp_path):
+    """Older versions recorded the options a mode does not read as 0 (local_hops of the exact
+    mode, viscosity_Pa_s with viscosity off, ...); they are left out now, and a checkpoint
+    holding those placeholders still resumes. A real 0 against a set value is still refused."""
+    old = {"local_hops": 0, "full_solve_every": 0, "held_flux_tolerance": 0.0, "amg_flux_tolerance": 0.0,
+           "gravity_m_s2": 0.0, "viscosity_Pa_s": 0.0, "heat_W_m_K_air_solid_liquid": [], "latent_heat_J_kg": 0.0,
+           "heat_bottom": "adiabatic", "heat_bottom_value": 0.0}
+
+    def with_placeholders(f):
+        options = json.loads(f.attrs["options"])
+        assert not set(old) & set(options)  # none of them recorded by this version
+        f.attrs["options"] = json.dumps(options | old)
+
+    out = damaged(stopped_run, tmp_path, with_placeholders)
+    run(["dry", "--network", stopped_run / "net.h5", "--out", out, "--resume", "--max-jumps", 310, "--quiet"])
+    assert len((out / "drying.csv").read_text().splitlines()) == 311
+    cfg = tmp_path / "v.toml"
+    cfg.write_text("[physics]\nviscosity = true\n")
+    p = run(["dry", "--network", stopped_run / "net.h5", "--config", cfg, "--out", out, "--resume", "--quiet"],
+            check=False)
+    assert "the run used viscosity = false" in error_line(p)

@@ -39,7 +39,8 @@ def test_auto_model_is_resolved_and_recorded(tmp_path):
     run(["dry", DUMP, "--config", cfg, "--out", tmp_path / "d", "--quiet", "--max-jumps", 50])
     o = json.loads((tmp_path / "d" / "summary.json").read_text())["options"]
     assert o["physics_model"] == "auto" and o["kelvin"] is False and o["gravity"] is False
-    assert o["viscosity"] is False and o["viscosity_Pa_s"] == 0.0
+    # an option the run does not read is not recorded (was 0, read as a setting)
+    assert o["viscosity"] is False and "viscosity_Pa_s" not in o
     assert o["heat"] is True  # dry air, heat only from the air: the wet surface cools by 15 K
     # a liquid 1e4 times water's viscosity under a 0.1 mm layer: Ca ~ 2, auto turns viscosity on
     cfg.write_text('[physics]\nmodel = "auto"\n[liquid]\nviscosity_Pa_s = 10.0\n[boundary_layer]\nthickness_m = 1e-4\n')

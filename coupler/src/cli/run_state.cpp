@@ -22,57 +22,63 @@
 
 namespace poredry::cli {
 
+// Options a mode or physics does not read are left out (they were recorded as 0, a value
+// that reads as a setting); check_same_options accepts that 0 of older checkpoints.
 nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o) {
-  return {{"temperature_K", o.temperature_K},
-          {"pressure_Pa", o.pressure_Pa},
-          {"relative_humidity", o.relative_humidity},
-          {"vapour_pressure_Pa", o.saturation_pressure()},
-          {"surface_tension_N_m", o.surface_tension_N_m},
-          {"density_kg_m3", o.liquid_density_kg_m3},
-          {"diffusivity_m2_s", o.diffusivity_m2_s},
-          {"molar_mass_kg_kmol", o.molar_mass_kg_kmol},
-          {"gas_constant_J_kmol_K", o.gas_constant_J_kmol_K},
-          {"stefan", o.stefan},
-          {"meniscus", to_string(o.meniscus)},
-          {"boundary_layer", to_string(o.boundary_layer)},
-          {"boundary_layer_thickness_m", o.boundary_layer_thickness_m},
-          {"boundary_layer_cell_size_m", o.boundary_layer_cell_size_m},
-          {"solver_mode", to_string(o.mode)},
-          {"jumps_per_solve", o.jumps_per_solve},
-          {"local_hops", o.mode == SolverMode::local || o.mode == SolverMode::compensated ? o.local_hops : 0},
-          {"full_solve_every", o.mode == SolverMode::local ? o.full_solve_every : 0},
-          {"held_flux_tolerance", o.mode == SolverMode::compensated ? o.held_flux_tolerance : 0.0},
-          {"full_solver", to_string(o.full_solver)},
-          {"amg_flux_tolerance", o.full_solver == FullSolver::amg ? o.amg_flux_tolerance : 0.0},
-          {"amg_ranks", o.amg_ranks},
-          {"entry_radius", cfg.entry_pressures_from == "network file (not recorded)"
-                               ? std::string("not recorded")
-                               : to_string(cfg.network.entry_radius)},
-          {"entry_pressures_from", cfg.entry_pressures_from},
-          {"physics_model", o.auto_physics ? "auto" : "paper"},
-          {"kelvin", o.kelvin},
-          {"gravity", o.gravity},
-          {"gravity_m_s2", o.gravity ? o.gravity_m_s2 : 0.0},
-          {"viscosity", o.viscosity},
-          {"viscosity_Pa_s", o.viscosity ? o.liquid_viscosity_Pa_s : 0.0},
-          {"heat", o.heat},
-          {"heat_W_m_K_air_solid_liquid", o.heat ? nlohmann::json::array({o.air_conductivity_W_m_K,
-                                                                          o.solid_conductivity_W_m_K,
-                                                                          o.liquid_conductivity_W_m_K})
-                                                 : nlohmann::json::array()},
-          {"latent_heat_J_kg", o.heat ? o.latent_heat_J_kg : 0.0},
-          {"heat_bottom", o.heat ? to_string(o.heat_bottom) : "adiabatic"},
-          {"heat_bottom_value", !o.heat                                    ? 0.0
-                                : o.heat_bottom == HeatBottom::temperature ? o.bottom_temperature_K
-                                : o.heat_bottom == HeatBottom::flux        ? o.bottom_heat_flux_W_m2
-                                                                           : 0.0}};
+  nlohmann::json j = {{"temperature_K", o.temperature_K},
+                      {"pressure_Pa", o.pressure_Pa},
+                      {"relative_humidity", o.relative_humidity},
+                      {"vapour_pressure_Pa", o.saturation_pressure()},
+                      {"surface_tension_N_m", o.surface_tension_N_m},
+                      {"density_kg_m3", o.liquid_density_kg_m3},
+                      {"diffusivity_m2_s", o.diffusivity_m2_s},
+                      {"molar_mass_kg_kmol", o.molar_mass_kg_kmol},
+                      {"gas_constant_J_kmol_K", o.gas_constant_J_kmol_K},
+                      {"stefan", o.stefan},
+                      {"meniscus", to_string(o.meniscus)},
+                      {"boundary_layer", to_string(o.boundary_layer)},
+                      {"boundary_layer_thickness_m", o.boundary_layer_thickness_m},
+                      {"boundary_layer_cell_size_m", o.boundary_layer_cell_size_m},
+                      {"solver_mode", to_string(o.mode)},
+                      {"jumps_per_solve", o.jumps_per_solve},
+                      {"full_solver", to_string(o.full_solver)},
+                      {"amg_ranks", o.amg_ranks},
+                      {"entry_radius", cfg.entry_pressures_from == "network file (not recorded)"
+                                           ? std::string("not recorded")
+                                           : to_string(cfg.network.entry_radius)},
+                      {"entry_pressures_from", cfg.entry_pressures_from},
+                      {"physics_model", o.auto_physics ? "auto" : "paper"},
+                      {"kelvin", o.kelvin},
+                      {"gravity", o.gravity},
+                      {"viscosity", o.viscosity},
+                      {"heat", o.heat}};
+  if (o.mode == SolverMode::local || o.mode == SolverMode::compensated) j["local_hops"] = o.local_hops;
+  if (o.mode == SolverMode::local) j["full_solve_every"] = o.full_solve_every;
+  if (o.mode == SolverMode::compensated) j["held_flux_tolerance"] = o.held_flux_tolerance;
+  if (o.full_solver == FullSolver::amg) j["amg_flux_tolerance"] = o.amg_flux_tolerance;
+  if (o.gravity) j["gravity_m_s2"] = o.gravity_m_s2;
+  if (o.viscosity) j["viscosity_Pa_s"] = o.liquid_viscosity_Pa_s;
+  if (o.heat) {
+    j["heat_W_m_K_air_solid_liquid"] = {o.air_conductivity_W_m_K, o.solid_conductivity_W_m_K,
+                                        o.liquid_conductivity_W_m_K};
+    j["latent_heat_J_kg"] = o.latent_heat_J_kg;
+    j["heat_bottom"] = to_string(o.heat_bottom);
+    if (o.heat_bottom == HeatBottom::temperature) j["heat_bottom_value"] = o.bottom_temperature_K;
+    if (o.heat_bottom == HeatBottom::flux) j["heat_bottom_value"] = o.bottom_heat_flux_W_m2;
+  }
+  return j;
 }
 
 void check_same_options(const std::string& checkpoint, const std::string& then_json, const nlohmann::json& now) {
   const auto then = nlohmann::json::parse(then_json, nullptr, false);
   if (then.is_discarded() || !then.is_object())
     throw Error(fmt::format("{}: attribute 'options' is not the JSON object poredry writes (damaged checkpoint)", checkpoint));
-  for (auto it = then.begin(); it != then.end(); ++it)
+  // what older versions recorded for an option the mode does not read (now left out)
+  auto unused_placeholder = [](const nlohmann::json& v) {
+    return (v.is_number() && v.get<double>() == 0.0) || (v.is_array() && v.empty()) || v == "adiabatic";
+  };
+  for (auto it = then.begin(); it != then.end(); ++it) {
+    if (!now.contains(it.key()) && unused_placeholder(it.value())) continue;
     if (!now.contains(it.key()) || now[it.key()] != it.value()) {
       const bool network = it.key() == "network_fingerprint";
       throw Error(fmt::format("{}: the run used {} = {}, this {} has {}: resume with the same {}", checkpoint, it.key(),
@@ -80,6 +86,7 @@ void check_same_options(const std::string& checkpoint, const std::string& then_j
                               now.contains(it.key()) ? now[it.key()].dump() : "nothing",
                               network ? "DUMP or --network" : "--config"));
     }
+  }
   // keys added since, with the value every run before them had (amg_flux_tolerance: the amg
   // solves stopped at 1e-6 of the drive, as the factor's runs record it; amg_ranks: one process)
   static const std::map<std::string, nlohmann::json> implied = {{"amg_flux_tolerance", 0.0}, {"amg_ranks", 1}};
