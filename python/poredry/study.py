@@ -100,7 +100,8 @@ def read_study(path=None, bin=DEFAULT_BIN):
     else:
         path = Path(path)
         try:
-            doc = tomllib.loads(regular_file(path, "study file").read_text(encoding="utf-8"))
+            text = regular_file(path, "study file").read_text(encoding="utf-8")
+            doc = tomllib.loads(text)
         except PoredryFileError as e:
             raise StudyError(str(e)) from None
         except UnicodeDecodeError as e:
@@ -108,20 +109,24 @@ def read_study(path=None, bin=DEFAULT_BIN):
         except tomllib.TOMLDecodeError as e:
             raise StudyError(f"{path}: not valid TOML: {e}") from None
         base, where = path.parent, str(path)
+    # the line of each table, for the messages (tomllib gives none)
+    lines = text.splitlines() if path is not None else []
+    headers = [i + 1 for i, l in enumerate(lines) if l.strip().startswith("[[scene]]")]
+    study_line = next((i + 1 for i, l in enumerate(lines) if l.strip().startswith("[study]")), None)
     _check_keys(doc, {"study", "scene"}, where)
     if not isinstance(doc.get("study", {}), dict):
         raise StudyError(f"{where}: 'study' must be a table ([study]), got {type(doc['study']).__name__}")
     if not isinstance(doc.get("scene", []), list) or not all(isinstance(t, dict) for t in doc.get("scene", [])):
         raise StudyError(f"{where}: 'scene' must be an array of tables ([[scene]])")
     study = dict(doc.get("study", {}))
-    _check_keys(study, STUDY_KEYS, f"{where} [study]")
+    _check_keys(study, STUDY_KEYS, f"{where}:{study_line} [study]" if study_line else f"{where} [study]")
     scenes = doc.get("scene", [])
     if not scenes:
         raise StudyError(f"{where}: no [[scene]] tables; add at least one with a name and a preset or dump")
     names = set()
     out = []
     for k, sc in enumerate(scenes):
-        w = f"{where} [[scene]] #{k + 1}"
+        w = f"{where}:{headers[k]} [[scene]] #{k + 1}" if k < len(headers) else f"{where} [[scene]] #{k + 1}"
         _check_keys(sc, SCENE_KEYS, w)
         s = {key: study[key] for key in ("particles", "seed", "radius_m", "solid_fraction", "config", "replicates")
              if key in study}

@@ -179,3 +179,15 @@ def test_a_study_error_under_mpirun_ends_every_rank(tmp_path, case):
     assert p.returncode == 2, p.stdout + p.stderr
     assert p.stderr.count("[study] error:") == 1 and "Traceback" not in p.stderr
     assert ("is a file; the study writes a folder" if case == "out is a file" else "not valid TOML") in p.stderr
+
+
+def test_study_errors_give_the_line_of_the_scene(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text('[study]\nparticles = 120\n\n[[scene]]\nname = "a"\npreset = "mono"\n\n'
+                 '[[scene]]\nname = "b"\npreset = "poli"\n')
+    with pytest.raises(study.StudyError) as e:
+        study.read_study(f)
+    assert str(e.value).startswith(f"{f}:8 [[scene]] #2: unknown preset 'poli'")
+    f.write_text('[study]\nparticle = 120\n[[scene]]\nname = "a"\npreset = "mono"\n')
+    with pytest.raises(study.StudyError, match=r"s\.toml:1 \[study\]: unknown key 'particle'"):
+        study.read_study(f)
