@@ -242,3 +242,17 @@ def test_dry_writes_the_pore_states_for_paraview(tmp_path, network):
     assert not (out / "vtk" / "pores_999999.vtp").exists()
     p = run(["dry", "--network", network, "--out", tmp_path / "x", "--vtk"], check=False)
     assert "--vtk writes the pores of every snapshot: add --snapshot-every K" in error_line(p)
+
+
+def test_a_frame_claiming_more_atoms_than_the_file_holds_is_refused_while_indexing(tmp_path):
+    """The claim is checked as the frames are indexed (a 3e8-atom claim in a 2.4 GB file was
+    found only after reading it whole): here the first frame's, although the last frame (the
+    one read by default) is whole."""
+    text = FIXTURE.read_text()
+    lines = text.splitlines()
+    lines[3] = "300000000"
+    bad = tmp_path / "two_frames.dump"
+    bad.write_text("\n".join(lines) + "\n" + text)
+    p = run(["network", bad, "--out", tmp_path / "n.h5"], check=False)
+    assert f"{bad}:4: the header claims 300000000 atoms, but only" in error_line(p)
+    assert not (tmp_path / "n.h5").exists()

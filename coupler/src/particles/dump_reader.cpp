@@ -86,15 +86,35 @@ class LineReader {
   std::string buf_;
 };
 
-std::vector<FrameStart> index_frames(std::ifstream& in) {
+// Every frame's start. A frame's claimed atom count is checked against the bytes left as soon
+// as it is read: an atom line (id x y z radius) takes at least 10 bytes, and a claim the file
+// cannot hold would otherwise be found only after the whole file had been indexed (3e8 atoms
+// claimed in a 2.4 GB file read to its end first).
+std::vector<FrameStart> index_frames(std::ifstream& in, const std::string& path) {
   std::vector<FrameStart> frames;
   std::string buf;
   long line = 0;
+  in.seekg(0, std::ios::end);
+  const double size = static_cast<double>(in.tellg());
+  in.seekg(0);
+  bool count_next = false;
   for (;;) {
     std::streampos pos = in.tellg();
     if (!std::getline(in, buf)) break;
     ++line;
-    if (trim(buf) == "ITEM: TIMESTEP") frames.push_back({pos, line});
+    const std::string_view t = trim(buf);
+    if (count_next) {
+      count_next = false;
+      double n = 0;
+      const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), n);
+      const double left = size - static_cast<double>(in.tellg());
+      if (ec == std::errc() && end == t.data() + t.size() && n > 100000 && n * 10.0 > left + 1.0)
+        throw Error(fmt::format("{}:{}: the header claims {} atoms, but only {} bytes follow (truncated file, or a "
+                                "wrong NUMBER OF ATOMS)",
+                                path, line, std::string(t), static_cast<long long>(left)));
+    }
+    if (t == "ITEM: TIMESTEP") frames.push_back({pos, line});
+    count_next = t == "ITEM: NUMBER OF ATOMS";
   }
   in.clear();
   return frames;
@@ -111,12 +131,12 @@ std::ifstream open_dump(const std::string& path) {
 
 int count_dump_frames(const std::string& path) {
   auto in = open_dump(path);
-  return static_cast<int>(index_frames(in).size());
+  return static_cast<int>(index_frames(in, path).size());
 }
 
 ParticleSet read_dump(const std::string& path, int frame) {
   auto in = open_dump(path);
-  auto frames = index_frames(in);
+  auto frames = index_frames(in, path);
   if (frames.empty())
     throw Error(fmt::format("{}:1: no 'ITEM: TIMESTEP' line: empty file or not a LIGGGHTS dump custom file", path));
   int n_frames = static_cast<int>(frames.size());
