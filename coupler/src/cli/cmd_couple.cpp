@@ -1,7 +1,6 @@
 // `poredry couple`: the drying's capillary forces fed into a running LIGGGHTS simulation.
-#include <chrono>
-#include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdlib>
@@ -147,11 +146,9 @@ DemParameters dem_parameters(LiggghtsSession& dem) {
   const double youngs = dem.variable("youngs"), poisson = dem.variable("poisson"), ke = dem.variable("ke_threshold");
   if (std::isfinite(youngs)) par.material.youngs_Pa = youngs;
   if (std::isfinite(poisson)) par.material.poisson = poisson;
-  if (std::isfinite(ke)) par.kinetic_energy_threshold_J = ke;
   // a script of one's own: what was not defined is said, and the rest threshold derived as
   // `poredry pack` derives it (collective: every rank computes it)
-  const double derived = std::isfinite(ke) ? ke : dem.quiet_kinetic_energy(par.material);
-  if (!std::isfinite(ke)) par.kinetic_energy_threshold_J = derived;
+  par.kinetic_energy_threshold_J = std::isfinite(ke) ? ke : dem.quiet_kinetic_energy(par.material);
   dem.on_root([&] {
     if (!std::isfinite(youngs) || !std::isfinite(poisson))
       spdlog::warn("the script defines no variable {}: the contact statistics (mean contact force) take {} "
@@ -163,7 +160,7 @@ DemParameters dem_parameters(LiggghtsSession& dem) {
     if (!std::isfinite(ke))
       spdlog::info("the script defines no variable ke_threshold: the relaxation ends below {:.3g} J, the rest "
                    "threshold of `poredry pack` for these particles ([coupling] relax_kinetic_energy_J sets another)",
-                   derived);
+                   par.kinetic_energy_threshold_J);
   });
   return par;
 }

@@ -113,7 +113,8 @@ int run_network(const NetworkArgs& a, MPI_Comm comm) {
                t_read, rep.seconds_triangulation, rep.seconds_geometry, t_write, total);
   spdlog::info("  peak memory: {:.0f} MiB after reading, {:.0f} MiB after the network, {:.0f} MiB after writing",
                mem_read, mem_network, peak_rss_mib());
-  spdlog::info("wrote {}{}", a.out, a.vtk.empty() ? "" : fmt::format(" and {}", (std::filesystem::path(a.vtk) / "{pores,throats,particles}.vtp").lexically_normal().string()));
+  const auto vtk_files = (std::filesystem::path(a.vtk) / "{pores,throats,particles}.vtp").lexically_normal();
+  spdlog::info("wrote {}{}", a.out, a.vtk.empty() ? "" : " and " + vtk_files.string());
   return 0;
 }
 
