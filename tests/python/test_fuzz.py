@@ -200,4 +200,4 @@ def test_fuzz_study_files(tmp_path):
         try:
             study.read_study(f)
         except study.StudyError as e:
-            assert str(f) in str(e) or "[[scene]]" in str(e) or "default study" not in str(e), e
+            assert str(e).startswith(str(f)), e  # every refusal names the file (and its line or key)
