@@ -1,4 +1,4 @@
-"""Post-processing of poredry runs: the files of DESIGN.md section 7 as numpy arrays.
+"""Post-processing of poredry runs: the files of docs/formats.md as numpy arrays.
 
 Arrays are keyed OpenPNM-style ("pore.volume", "throat.conns", ...), in SI units.
 """

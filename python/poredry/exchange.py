@@ -1,4 +1,4 @@
-"""Networks both ways between poredry's network file (DESIGN.md section 7) and OpenPNM 3.
+"""Networks both ways between poredry's network file (docs/formats.md) and OpenPNM 3.
 
 The file's names are OpenPNM-style already; where OpenPNM has a name of its own for the
 same quantity, or uses the file's name for another one, the network gets OpenPNM's

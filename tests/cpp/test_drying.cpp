@@ -261,7 +261,7 @@ void expect_config_error(const std::string& toml, const std::string& fragment) {
 TEST(Config, DefaultsParseAndBadValuesAreRefused) {
   RunConfig c = parse_config(default_config_toml(), "defaults");
   EXPECT_EQ(c.drying.pressure_Pa, 101325.0);
-  EXPECT_NEAR(c.drying.saturation_pressure(), 2338.8, 1.0);  // DESIGN.md: 2338.8 Pa at 20 C
+  EXPECT_NEAR(c.drying.saturation_pressure(), 2338.8, 1.0);  // theory.md: older tables' 2338.8 Pa at 20 C
   expect_config_error("[environment]\ntemperature_K = 380.0\n", "temperature_K = 380: water boils at 373.");
   expect_config_error("[liquid]\nvapour_pressure_Pa = 2e5\n", "vapour_pressure_Pa = 200000 is not below");
   expect_config_error("[environment]\nrelative_humidity = 1.2\n", "relative_humidity = 1.2: must be in [0, 1)");

@@ -64,7 +64,7 @@ def test_two_way_run_stays_contained_and_shrinks(packed, two_way):
     """The aggregate keeps its particles and shrinks a little: displacements from the packing
     to the end of the drying (mean <= 0.5, 99th percentile <= 2 mean radii, the highest top
     rises <= 0.5 mean radii) and the height strain (99th percentile of the tops) between -5 %
-    and +0.2 %: the limits of shared/tools/coupled_sanity.py."""
+    and +0.2 %: a drying aggregate that keeps its grains and shrinks a little."""
     s = json.loads((two_way / "summary.json").read_text())
     assert s["stop_reason"].startswith(("dry", "1 liquid", "2 liquid", "3 liquid")), s["stop_reason"]
     assert s["options"]["coupling"] == "two-way" and s["network_rebuilds"] > 0
@@ -147,8 +147,8 @@ def test_one_way_events_equal_the_frozen_reference(one_way):
 def test_one_way_run_stays_contained(packed, one_way, ranks):
     """One-way forces are those of the start's network: applied wherever the grains go
     (one_way_force_range = 0), they move a loose grain of this packing 14.5 mean radii and
-    lift its top 9.8 out of the sample. With the default range: the limits of
-    shared/tools/coupled_sanity.py (mean displacement <= 0.5 and 99th percentile <= 2 mean
+    lift its top 9.8 out of the sample. With the default range: containment and
+    shrinkage (mean displacement <= 0.5 and 99th percentile <= 2 mean
     radii, the highest top rises <= 0.5 mean radii, height strain of the 99th percentile of
     tops <= +0.2 %), and no grain moves more than 2 mean radii (1.02 here)."""
     start = dem_frames(packed / "packing.dump")

@@ -1,4 +1,4 @@
-"""`poredry dry` and `poredry config`: the output contract of DESIGN.md section 7, config
+"""`poredry dry` and `poredry config`: the output contract of docs/formats.md, config
 errors from the command line, interruption."""
 import csv
 import json
@@ -117,7 +117,7 @@ def resolve_snapshot(run_dir, step):
 
 @pytest.mark.parametrize("step", ["step_000000", "step_000500", "step_001500"])
 def test_a_snapshot_is_re_solved_from_the_file_alone(dried, step):
-    """DESIGN.md section 7: the vapour problem in snapshots.h5 is complete. From the file's
+    """docs/formats.md: the vapour problem in snapshots.h5 is complete. From the file's
     conductances, bulk links, fixed values and transform only, scipy's sparse solve gives the
     saved field to 1e-10 of p_v* (measured: 1e-10 Pa, 4e-14 of p_v*). The saved field is
     that of the saved state (after the step's Haines jump), solved for the snapshot; the run
@@ -304,7 +304,7 @@ def test_heat_writes_temperatures_and_resumes_as_the_uninterrupted_run(tmp_path)
         assert float(x["time_s"]) == pytest.approx(float(y["time_s"]), rel=1e-11)
         assert float(x["meniscus_temperature_mean_K"]) == pytest.approx(float(y["meniscus_temperature_mean_K"]),
                                                                            rel=1e-11)
-    # the first jump: every meniscus at the wet-bulb temperature (DESIGN.md section 9: 277.93 K)
+    # the first jump: every meniscus at the wet-bulb temperature (theory.md §5.4: 277.93 K)
     assert float(b[0]["meniscus_temperature_min_K"]) == pytest.approx(277.93, abs=0.005)
     assert all(float(x["meniscus_temperature_min_K"]) <= float(x["meniscus_temperature_mean_K"]) < 293.15 for x in b)
     s = json.loads((tmp_path / "full" / "summary.json").read_text())

@@ -1,4 +1,4 @@
-"""`poredry network`: the HDF5 contract of DESIGN.md section 7, VTK files, errors."""
+"""`poredry network`: the HDF5 contract of docs/formats.md, VTK files, errors."""
 import math
 import xml.etree.ElementTree as ET
 

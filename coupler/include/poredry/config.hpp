@@ -1,5 +1,5 @@
 #pragma once
-// The TOML run configuration (DESIGN.md section 7). Every key is documented in one table
+// The TOML run configuration (docs/formats.md). Every key is documented in one table
 // (config.cpp); unknown keys and impossible values are errors naming the key, with a
 // suggestion.
 #include <map>

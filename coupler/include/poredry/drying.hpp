@@ -1,7 +1,7 @@
 #pragma once
 // Drying of a pore network by invasion percolation driven by vapour diffusion (with Stefan
 // correction) through the gas-filled pores and a boundary layer, one Haines jump at a time
-// (DESIGN.md section 4): isothermal and inviscid as in the paper, or with evaporative
+// (theory.md §3–4): isothermal and inviscid as in the paper, or with evaporative
 // cooling and viscous flow in the liquid (section 9). Knows the network, nothing after it.
 #include <mpi.h>
 
@@ -30,7 +30,7 @@ inline constexpr std::array<Choice<SolverMode>, 5> kSolverModes{{{SolverMode::ex
                                                                  {SolverMode::batched, "batched"},
                                                                  {SolverMode::local, "local"},
                                                                  {SolverMode::compensated, "compensated"}}};
-// Where a wet interface pore's meniscus sits for the vapour (DESIGN.md section 9): at its
+// Where a wet interface pore's meniscus sits for the vapour (theory.md §5.3): at its
 // centre (the paper's Eq. 1, links of full centre-to-centre length) or in the throat to its
 // gas neighbour (links from the gas node's centre to the facet, network throat_centre_to_facet;
 // a surface pore's at its open face).
@@ -48,7 +48,7 @@ inline const char* to_string(SolverMode m) { return choice_name(kSolverModes, m)
 inline const char* to_string(FullSolver s) { return choice_name(kFullSolvers, s); }
 inline const char* to_string(BoundaryLayerModel m) { return choice_name(kBoundaryLayerModels, m); }
 
-// The vapour variable (DESIGN.md section 4, Eq. 1 with the Stefan correction): the balance
+// The vapour variable (theory.md §3.1): the balance
 // is linear in u = ln((P - p_v) / (P - p_v,inf)), or in u = -(p_v - p_v,inf) / P for linear
 // Fick diffusion; both are 0 in the bulk air, so that u keeps the digits of the driving
 // difference in humid air.
@@ -117,16 +117,16 @@ struct DryingOptions {
   bool kelvin = false;         // meniscus vapour pressure p_v* exp(p_l M / (rho R T)), p_l < 0
   bool gravity = false;        // hydrostatic liquid pressure in the invasion thresholds
   double gravity_m_s2 = 9.81;  // along -z
-  // viscous flow in each liquid cluster (DESIGN.md section 9): Poiseuille throats carry the
+  // viscous flow in each liquid cluster (theory.md §5.5): Poiseuille throats carry the
   // evaporated liquid from the cluster's weakest meniscus to the others, and a pore fails
   // on its threshold less the viscous drop to it
   bool viscosity = false;
-  // evaporative cooling (DESIGN.md section 9): temperature per node, each meniscus at
+  // evaporative cooling (theory.md §5.4): temperature per node, each meniscus at
   // p_v*(T) and taking the latent heat of its evaporation, heat from the air through the
   // boundary layer and by conduction through the aggregate
   bool heat = false;
   bool auto_physics = false;   // model = "auto": kelvin, gravity and viscosity as analyse_scene says
-  // properties the scene analysis weighs heat and liquid flow with (DESIGN.md section 9)
+  // properties the scene analysis weighs heat and liquid flow with (theory.md §9)
   double air_conductivity_W_m_K = 0.0257;  // lambda of the air in the boundary layer
   double latent_heat_J_kg = 2.454e6;       // Delta h_v of water at 20 C
   double solid_conductivity_W_m_K = 1.0;     // the particles (glass)
@@ -158,11 +158,11 @@ struct DryingOptions {
 };
 
 // Evaporation rate of a free liquid surface of area top_area under the boundary layer, kg/s
-// (DESIGN.md section 4: E0 = A_top (delta / s_BL) P M / (R T) (u_inf - u*), u of vapour_u).
+// (theory.md §3.3: E0 = A_top (delta / s_BL) P M / (R T) (u_inf - u*), u of vapour_u).
 double free_surface_rate(const DryingOptions& opt, double top_area_m2);
 
 // The temperature a wet surface settles at when the heat of evaporation comes only from the
-// air through the boundary layer (DESIGN.md section 9), K: lambda (T_air - T_s) = Delta h_v
+// air through the boundary layer (theory.md §5.4), K: lambda (T_air - T_s) = Delta h_v
 // delta P M / (R T_air) (u_inf - u*(T_s)), the same layer for heat and vapour, gas
 // properties at T_air, water's p_v*(T_s). NaN when p_v* is given as a number (no p_v*(T)).
 double wet_bulb_temperature(const DryingOptions& opt);
@@ -173,7 +173,7 @@ double wet_bulb_temperature(const DryingOptions& opt);
 double default_cell_size_m(const Network& net);
 
 // Saturation vapour pressure of water over liquid, Pa (Buck 1996, fitted from -40 C up:
-// 2338.4 Pa at 20 C). DESIGN.md section 4.
+// 2338.4 Pa at 20 C). theory.md, defaults.
 inline constexpr double kBuckLowestTemperature_K = 233.15;
 double water_saturation_pressure(double temperature_K);
 // Boiling temperature of water at pressure P, K (the inverse of the above).
@@ -235,7 +235,7 @@ struct JumpRecord {
 
 // The vapour problem as solved at one step: nodes are pores 0..N-1, then boundary-layer
 // nodes N..N+B-1.
-// The vapour problem as solved, complete (DESIGN.md section 7): with u = ln((P - p_v) /
+// The vapour problem as solved, complete (docs/formats.md): with u = ln((P - p_v) /
 // (P - p_v,inf)) (stefan) or u = -(p_v - p_v,inf) / P (linear Fick), every solved node i has
 // sum_j g_ij (u_j - u_i) + g_bulk,i (0 - u_i) = 0, the bulk air above the layer at u = 0.
 struct VapourProblem {
@@ -288,7 +288,7 @@ class Drying {
   Drying(const Drying&) = delete;
   Drying& operator=(const Drying&) = delete;
 
-  // Advances to the next Haines jump (DESIGN.md section 4, "Step": t_c = rho_l V_l,entry / E_c,
+  // Advances to the next Haines jump (theory.md §4.2: t_c = rho_l V_l,entry / E_c,
   // dt the smallest); false when nothing more can happen (see stop_reason).
   bool step(JumpRecord& out);
   bool done() const;
@@ -299,7 +299,7 @@ class Drying {
   double liquid_mass() const;       // kg
   double evaporated_mass() const { return evaporated_.value(); }  // kg, integral of the rate
   double initial_liquid_mass() const { return initial_mass_; }
-  // (initial - remaining - evaporated) / initial: 0 to round-off (DESIGN.md's mass invariant)
+  // (initial - remaining - evaporated) / initial: 0 to round-off (theory.md §4.2's mass invariant)
   double mass_balance_error() const {
     return (initial_mass_ - liquid_mass() - evaporated_mass()) / initial_mass_;
   }
@@ -316,13 +316,13 @@ class Drying {
   // state (as pore_temperatures(), without solving it twice)
   VapourProblem vapour_problem(std::vector<double>* temperatures = nullptr) const;
   SolverStats solver_stats() const;
-  // Gauge pressure of every pore (DESIGN.md sections 4 and 5), Pa: gas 0, liquid -P_c of its cluster (with gravity plus
+  // Gauge pressure of every pore (theory.md §4.1 and §7), Pa: gas 0, liquid -P_c of its cluster (with gravity plus
   // the hydrostatic head below the top face), a partial pore S times that (S its
   // saturation); a cluster without gas access has no meniscus: 0.
   std::vector<double> pore_pressures() const;
   // The same without the partial-pore weighting: the liquid's own pressure, Pa.
   std::vector<double> liquid_pressures() const;
-  // Evaporation rate of a free water surface over the top face, kg/s (DESIGN.md section 4:
+  // Evaporation rate of a free water surface over the top face, kg/s (theory.md §3.3:
   // E0 = A_top (delta / s_BL) P M / (R T) ln((P - p_v,inf) / (P - p_v*))).
   double free_surface_rate() const;
   DryingState state() const;

@@ -1,6 +1,6 @@
 #pragma once
 // Closed-form geometry of one tetrahedral cell and one triangular facet of the regular
-// triangulation (DESIGN.md section 3). Pure functions: the exact tests call them directly.
+// triangulation (theory.md §2). Pure functions: the exact tests call them directly.
 #include <array>
 
 #include "poredry/particles.hpp"

@@ -1,5 +1,5 @@
 #pragma once
-// File formats of DESIGN.md section 7. Every writer writes to `path.tmp` and renames, so
+// File formats of docs/formats.md. Every writer writes to `path.tmp` and renames, so
 // a file is either complete or absent.
 #include <string>
 

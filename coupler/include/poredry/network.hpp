@@ -1,7 +1,7 @@
 #pragma once
 // The pore network of a sphere packing: pores are the tetrahedral cells of the regular
 // (weighted Delaunay) triangulation of the sphere centres with weights r^2, minus the solid
-// sectors; throats are the facets two cells share (DESIGN.md section 3). Arrays follow
+// sectors; throats are the facets two cells share (theory.md §2). Arrays follow
 // OpenPNM's naming: pore_* has one entry per pore, throat_* one per throat.
 #include <array>
 #include <cstdint>

@@ -516,7 +516,7 @@ void Drying::Impl::throat_menisci(const Network& net, const OpenThroats& nb, con
   }
 }
 
-// Pores, then the boundary layer's nodes (DESIGN.md section 4, Eq. 1): conductance c A / L
+// Pores, then the boundary layer's nodes (theory.md §3.1–3.3): conductance c A / L
 // per open throat; returns the number of boundary-layer nodes. opt: the grid's cell size is
 // filled in when it was left to the default.
 std::int64_t Drying::Impl::build_vapour_graph(const Network& net, const OpenThroats& nb, DryingOptions& opt) {
@@ -558,7 +558,7 @@ std::int64_t Drying::Impl::build_vapour_graph(const Network& net, const OpenThro
   return layer_nodes;
 }
 
-// Heat rides on the vapour graph's links (DESIGN.md section 9): the same A/L, divided by the
+// Heat rides on the vapour graph's links (theory.md §5.4): the same A/L, divided by the
 // porosity inside the aggregate (the vapour's A is the void's share of the cross-section,
 // heat crosses all of it), the air's conductivity in the layer.
 void Drying::Impl::build_heat_graph(const Network& net, const DryingOptions& opt) {
@@ -1072,7 +1072,7 @@ void Drying::update_vapour_field() {
 }
 
 // Evaporation rate of every live cluster, kg/s: the fluxes from its wet pores that touch
-// gas (DESIGN.md section 4, Eq. 2). The live-cluster and interface lists are compacted as
+// gas (theory.md §3.4). The live-cluster and interface lists are compacted as
 // pores empty and clusters die.
 void Drying::Impl::cluster_rates() {
   if (!lazy || rates_due) {  // lazy draining visits the live clusters only after a sweep
@@ -1141,7 +1141,7 @@ void Drying::Impl::sweep_rates() {
   redrain_all = true;
 }
 
-// Viscous drainage (DESIGN.md section 9). The liquid cluster c evaporates flows through
+// Viscous drainage (theory.md §5.5). The liquid cluster c evaporates flows through
 // Poiseuille throats from its receding menisci to the others: at every other pore j
 // sum_k g_jk (p_k - p_j) = e_j / rho (e_j its menisci's rate), and a receding meniscus d
 // sits at its threshold, p_d = -T_d (thresholds carry the gravity head, so p is the

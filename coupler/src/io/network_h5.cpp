@@ -1,4 +1,4 @@
-// HDF5 network file (DESIGN.md section 7) through the HDF5 C library.
+// HDF5 network file (docs/formats.md) through the HDF5 C library.
 #include <filesystem>
 #include <hdf5.h>
 
@@ -170,7 +170,7 @@ struct Reader {
   std::vector<T> read(const std::string& name, std::size_t cols, std::size_t* rows, bool flags = false) const {
     static_assert(std::is_same_v<T, double> || std::is_same_v<T, std::int64_t>);
     if (!has(name))
-      throw Error(fmt::format("{}: dataset '{}' is missing (a network file needs the datasets of DESIGN.md section 7)",
+      throw Error(fmt::format("{}: dataset '{}' is missing (a network file needs the datasets of docs/formats.md)",
                               path, name));
     H5Handle set(H5Dopen2(file, name.c_str(), H5P_DEFAULT), H5Dclose);
     if (set < 0) throw Error(fmt::format("{}: '{}' is not a dataset", path, name));
@@ -274,7 +274,7 @@ struct Reader {
   Vec3 attr_vec3(const std::string& name) const {
     Vec3 out{0, 0, 0};
     if (H5Aexists(file, name.c_str()) <= 0)
-      throw Error(fmt::format("{}: attribute '{}' is missing (the sample box, DESIGN.md section 7)", path, name));
+      throw Error(fmt::format("{}: attribute '{}' is missing (the sample box, docs/formats.md)", path, name));
     H5Handle a(H5Aopen(file, name.c_str(), H5P_DEFAULT), H5Aclose);
     H5Handle space(H5Aget_space(a), H5Sclose);
     H5Handle type(H5Aget_type(a), H5Tclose);
