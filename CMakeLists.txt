@@ -51,8 +51,16 @@ add_library(poredry_core
   coupler/src/network/constriction.cpp
   coupler/src/network/network.cpp
   coupler/src/network/network_builder.cpp
+  coupler/src/graph/graph.cpp
   coupler/src/drying/boundary_layer.cpp
   coupler/src/drying/drying.cpp
+  coupler/src/drying/checkpoint.cpp
+  coupler/src/drying/clusters.cpp
+  coupler/src/drying/interface.cpp
+  coupler/src/drying/drainage.cpp
+  coupler/src/drying/viscous.cpp
+  coupler/src/drying/vapour_field.cpp
+  coupler/src/drying/options.cpp
   coupler/src/drying/scene.cpp
   coupler/src/drying/vapour_solver.cpp
   coupler/src/drying/amg_solver.cpp

@@ -1,9 +1,15 @@
-"""What every benchmark does: run poredry, print each row of figures as it comes, write them all as CSV."""
+"""What every benchmark does: run poredry, print each row of figures as it comes, write them all as CSV,
+each row stamped with where and when it was measured (commit, date, host, threads)."""
 import csv
+import datetime
 import os
+import platform
 import subprocess
 import time
 from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PROVENANCE = ("commit", "date", "host", "threads")
 
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
 
@@ -25,13 +31,40 @@ def print_row(row):
     print(", ".join(f"{k}={v}" for k, v in row.items()), flush=True)
 
 
+def provenance():
+    """The commit (with "+changes" when the tree differs from it), today's date, the machine
+    (host name and CPU model) and the cores a run could use."""
+    def git(*a):
+        return subprocess.run(["git", "-C", str(ROOT), *a], capture_output=True, text=True).stdout.strip()
+    commit = git("rev-parse", "--short=12", "HEAD") or "unknown"
+    if git("status", "--porcelain", "--untracked-files=no"):
+        commit += "+changes"
+    cpu = ""
+    try:
+        cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    host = platform.node() + (f" ({cpu})" if cpu else "")
+    return {"commit": commit, "date": datetime.date.today().isoformat(), "host": host, "threads": os.cpu_count()}
+
+
 def write_table(rows, path):
-    """Writes the rows to a CSV file, creating its folder; a key some rows lack is left empty there."""
+    """Writes the rows to a CSV file (complete or not at all), creating its folder; a key some rows lack
+    is left empty there. Rows measured now get this run's provenance; rows kept from an earlier file
+    keep theirs (a row without any says "unrecorded")."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    keys = list(dict.fromkeys(k for row in rows for k in row))
-    with open(path, "w", newline="") as f:
+    here = provenance()
+    for row in rows:
+        fresh = not any(k in row for k in PROVENANCE[:3])
+        for k in PROVENANCE:
+            if not row.get(k):
+                row[k] = here[k] if fresh else "unrecorded"
+    keys = list(dict.fromkeys([*PROVENANCE, *(k for row in rows for k in row)]))
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, restval="")
         w.writeheader()
         w.writerows(rows)
+    tmp.replace(path)
     print(f"wrote {path}")

@@ -4,6 +4,7 @@ particles, each dried in every solver mode that finishes in the budget, against 
     .venv/bin/python benchmarks/scale.py [--sizes 1000 5000 20000] [--modes exact local batched10]
                                          [--budget 3600] [--work /tmp/poredry-scale] [--reuse]
                                          [--prefix-sizes 100000] [--prefix-jumps 20000 | --prefix-fraction F]
+                                         [--baseline-bin OTHER/poredry --modes exact-baseline exact ...]
 
 For every packing and mode: pores, wall time of the drying, jumps per second, peak memory of
 the dry process (network read + drying), and the errors against `exact` on the same packing
@@ -54,6 +55,8 @@ MODES = {
     "compensated-amg2": '[solver]\nmode = "compensated"\nfull_solver = "amg"\namg_ranks = 2\n',
     "compensated20-amg2": '[solver]\nmode = "compensated"\nheld_flux_tolerance = 0.2\nfull_solver = "amg"\namg_ranks = 2\n',
     "reference": '[solver]\nmode = "reference"\n',
+    # exact with the executable of --baseline-bin (another build): an A/B of a change in one run
+    "exact-baseline": "",
 }
 
 
@@ -109,8 +112,11 @@ def main():
     ap.add_argument("--work", default="/tmp/poredry-scale")
     ap.add_argument("--reuse", action="store_true", help="use finished dryings in --work")
     ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
+    ap.add_argument("--baseline-bin", help="the executable of mode exact-baseline (an A/B against --bin)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "scale.csv"))
     args = ap.parse_args()
+    if "exact-baseline" in args.modes and not args.baseline_bin:
+        ap.error("mode exact-baseline needs --baseline-bin")
     if args.sizes is None:
         args.sizes = [] if args.prefix_sizes else [1000, 5000, 20000]
     Path(args.work).mkdir(parents=True, exist_ok=True)
@@ -141,7 +147,8 @@ def main():
                 cfg.write_text(text)
                 limit = ["--max-jumps", jumps] if prefix else []
                 ranks = re.search(r"amg_ranks = (\d+)", text)
-                run([args.bin, "dry", "--network", pack / "network.h5", "--config", cfg, "--out", out, "--quiet",
+                exe = args.baseline_bin if mode == "exact-baseline" else args.bin
+                run([exe, "dry", "--network", pack / "network.h5", "--config", cfg, "--out", out, "--quiet",
                      *limit], ranks=int(ranks.group(1)) if ranks else 1)
             runs[mode] = poredry.load_run(out)
             if not prefix:

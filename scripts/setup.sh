@@ -32,7 +32,7 @@ if [ ! -x "$venv/bin/python" ]; then
   /usr/bin/python3 -m venv "$venv"
 fi
 stamp="$venv/.poredry-deps"
-req="numpy scipy h5py mpi4py matplotlib pytest pytest-xdist"
+req="numpy scipy h5py mpi4py matplotlib pytest pytest-xdist lizard==1.26.2"
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$req" ]; then
   "$venv/bin/pip" install -q --upgrade pip
   "$venv/bin/pip" install -q $req

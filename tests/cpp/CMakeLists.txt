@@ -11,6 +11,8 @@ add_executable(poredry_tests
   test_coupling.cpp
 )
 target_link_libraries(poredry_tests PRIVATE poredry_core GTest::gtest_main)
+# the drying's private headers (its solvers, its test switches)
+target_include_directories(poredry_tests PRIVATE ${CMAKE_SOURCE_DIR}/coupler/src/drying)
 target_compile_definitions(poredry_tests PRIVATE POREDRY_TEST_FIXTURES="${CMAKE_SOURCE_DIR}/tests/fixtures")
 gtest_discover_tests(poredry_tests DISCOVERY_TIMEOUT 60)
 

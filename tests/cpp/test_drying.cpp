@@ -17,7 +17,8 @@
 #include "poredry/numerics.hpp"
 #include "poredry/particles.hpp"
 // the vapour solvers are internal to the drying stage: their own test reaches in
-#include "../../coupler/src/drying/vapour_solver.hpp"
+#include "testing.hpp"  // the drying's private test switches (coupler/src/drying)
+#include "vapour_solver.hpp"
 #include "test_util.hpp"
 
 using namespace poredry;
@@ -204,8 +205,38 @@ TEST(Drying, ExactEqualsReference) {
   }
 }
 
+TEST(Drying, ThresholdTiesBreakOnTheLowerPoreIndex) {
+  // theory.md §4.1: two wet pores of one cluster with equal thresholds to the gas, the same
+  // in every respect but their index: the lower index drains first. Pore 0 at the top; pores
+  // 1 and 2 below it, linked to it and to each other by equal throats.
+  Network net = fixtures::stefan_tube(2, 1e-12, 1e-8, 1e-4, 3e-5);
+  net.pore_volume.push_back(net.pore_volume[1]);
+  net.pore_centre.push_back(net.pore_centre[1]);
+  net.pore_spheres.push_back({-1, -1, -1, -1});
+  net.pore_surface.push_back(false);
+  net.pore_surface_area.push_back(0.0);
+  net.pore_surface_distance.push_back(0.0);
+  net.pore_surface_entry_pressure.push_back(std::numeric_limits<double>::infinity());
+  for (std::array<std::int64_t, 2> c : {std::array<std::int64_t, 2>{0, 2}, std::array<std::int64_t, 2>{1, 2}}) {
+    net.throat_conns.push_back(c);
+    net.throat_area.push_back(net.throat_area[0]);
+    net.throat_radius.push_back(net.throat_radius[0]);
+    net.throat_length.push_back(net.throat_length[0]);
+    net.throat_entry_pressure.push_back(net.throat_entry_pressure[0]);
+  }
+  net.void_volume += net.pore_volume[2];
+  Drying d(net, {});
+  auto rec = dry_all(d);
+  ASSERT_EQ(rec.size(), 3u);
+  EXPECT_EQ(rec[0].emptied_pore, 0);
+  EXPECT_EQ(rec[1].emptied_pore, 1);  // the tie: pore 2 has the same threshold, volume and rate
+  EXPECT_EQ(rec[2].emptied_pore, 2);
+}
+
 TEST(Drying, LatticeTiesAreDeterministic) {
-  // FCC: every throat has the same entry pressure; ties break on the pore index
+  // FCC: every throat has the same entry pressure; ties break on the pore index. The first
+  // jumps are frozen: a change of the tie rule (or of how the lattice's pores are numbered)
+  // changes them from the first jump on.
   auto ps = fixtures::fcc_block(2, 1e-4);
   Network net = build_network(ps, {});
   Drying a(net, {}), b(net, {});
@@ -213,6 +244,11 @@ TEST(Drying, LatticeTiesAreDeterministic) {
   ASSERT_EQ(ra.size(), rb.size());
   for (std::size_t k = 0; k < ra.size(); ++k) ASSERT_EQ(ra[k].emptied_pore, rb[k].emptied_pore);
   EXPECT_EQ(a.liquid_mass(), 0.0);
+  const std::vector<std::int64_t> frozen = {104, 245, 37, 128, 129, 131, 204, 215, 216, 231, 233, 243, 266, 273, 275,
+                                             210, 195, 130, 285, 202, 23,  127, 92,  12,  229, 26,  290, 232, 8,   87};
+  std::vector<std::int64_t> first;
+  for (std::size_t k = 0; k < frozen.size() && k < ra.size(); ++k) first.push_back(ra[k].emptied_pore);
+  EXPECT_EQ(first, frozen) << ::testing::PrintToString(first);
 }
 
 TEST(Drying, ExtremesStayFiniteAndConserveMass) {
@@ -334,9 +370,13 @@ TEST(Drying, CarriedRatesEqualRatesSummedAfresh) {
   cases[5].viscosity = true;
   for (std::size_t k = 0; k < cases.size(); ++k) {
     SCOPED_TRACE(k);
-    DryingOptions fresh = cases[k];
-    fresh.incremental_rates = false;
-    Drying a(net, cases[k]), b(net, fresh);
+    Drying a(net, cases[k]);
+    std::unique_ptr<Drying> fresh;
+    {
+      drying::testing::ScopedSwitches sums_afresh({.incremental_rates = false});
+      fresh = std::make_unique<Drying>(net, cases[k]);
+    }
+    Drying& b = *fresh;
     auto ra = dry_all(a), rb = dry_all(b);
     ASSERT_EQ(ra.size(), rb.size());
     for (std::size_t j = 0; j < ra.size(); ++j) {
@@ -362,9 +402,13 @@ TEST(Drying, LazyDrainsEqualDrainsAtEveryJump) {
   const std::vector<DryingOptions> cases = carried_rate_modes();
   for (std::size_t k = 0; k < cases.size(); ++k) {
     SCOPED_TRACE(k);
-    DryingOptions eager = cases[k];
-    eager.lazy_draining = false;
-    Drying a(net, cases[k]), b(net, eager), unread(net, cases[k]);
+    Drying a(net, cases[k]), unread(net, cases[k]);
+    std::unique_ptr<Drying> eager;
+    {
+      drying::testing::ScopedSwitches every_jump({.lazy_draining = false});
+      eager = std::make_unique<Drying>(net, cases[k]);
+    }
+    Drying& b = *eager;
     const double rho = cases[k].liquid_density_kg_m3;
     JumpRecord ra, rb, ru;
     std::int64_t jumps = 0;

@@ -9,8 +9,12 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, assert_figure, read_dump, run
-from reference import ONE_WAY, ONE_WAY_EVENTS
 import reference
+
+# the frozen one-way case's settings (tests/reference/cases), without its event count
+ONE_WAY = "".join(l + "\n" for l in reference.load("couple_one_way_poly300")["config"].splitlines()
+                  if l and not l.startswith("max_events"))
+ONE_WAY_EVENTS = 10
 
 SCRIPT = ROOT / "liggghts_inputs" / "couple.in"
 
@@ -86,6 +90,13 @@ def test_two_way_run_stays_contained_and_shrinks(packed, two_way):
         assert float(row["mass_balance_error"]) <= 1e-13
         assert float(row["kinetic_energy_J"]) < s["options"]["relax_kinetic_energy_J"] or row["relax_capped"] == "1"
     assert min(float(r["volumetric_strain"]) for r in rows) < -0.005  # the capillary load compacts it
+
+
+def test_two_way_events_equal_the_frozen_reference(two_way):
+    """The serial two-way run is the frozen case couple_two_way_poly300 (same settings)."""
+    assert reference.load("couple_two_way_poly300")["config"].strip() == "[coupling]\njumps_per_event = 100\noutput_every = 2"
+    bad = reference.compare("couple_two_way_poly300", reference.couple_quantities(two_way))
+    assert not bad, "\n".join(bad)
 
 
 def test_force_free_control_does_not_move(packed, tmp_path):

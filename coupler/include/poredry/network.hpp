@@ -4,6 +4,7 @@
 // sectors; throats are the facets two cells share (theory.md §2). Arrays follow
 // OpenPNM's naming: pore_* has one entry per pore, throat_* one per throat.
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -97,6 +98,9 @@ struct Network {
 
   std::size_t n_pores() const { return pore_volume.size(); }
   std::size_t n_throats() const { return throat_conns.size(); }
+  // The one rule of which throats carry liquid and vapour (theory.md §2.3): an open area and
+  // a finite entry pressure. A closed throat carries neither.
+  bool throat_open(std::size_t t) const { return throat_area[t] > 0 && std::isfinite(throat_entry_pressure[t]); }
   // Checks array lengths, index ranges and value ranges; throws poredry::Error naming `source`.
   void validate(const std::string& source) const;
   // 64-bit FNV-1a of every pore and throat array and the box, as 16 hex digits: a resume

@@ -1,318 +1,320 @@
-// The liquid of a drying network carried over to the network rebuilt from moved particles.
+// The liquid of a drying network carried over to the network rebuilt from moved particles
+// (theory.md §8.3), in named phases: where each new pore takes its state from, which new
+// pores are wet, the liquid bodies that old and new clusters form, each body's volume
+// balanced, and at most one partial pore per cluster.
 #include <algorithm>
 #include <cmath>
 #include <map>
-#include <numeric>
 #include <queue>
 
 #include <fmt/format.h>
 
 #include "poredry/coupling.hpp"
 #include "poredry/error.hpp"
+#include "poredry/graph.hpp"
 #include "poredry/numerics.hpp"
 
 namespace poredry {
 namespace {
 
+class Transfer {
+ public:
+  Transfer(const Network& old_net, const ParticleSet& old_ps, const std::vector<double>& old_liquid,
+           const Network& new_net, const ParticleSet& new_ps)
+      : old_net_(old_net), old_ps_(old_ps), old_liquid_(old_liquid), new_net_(new_net), new_ps_(new_ps),
+        no_(old_net.n_pores()), nn_(new_net.n_pores()), lo_(old_net), ln_(new_net) {
+    surface_pe_.assign(nn_, HUGE_VAL);
+    for (std::size_t q = 0; q < nn_; ++q)
+      if (new_net.pore_surface[q] && new_net.pore_surface_area[q] > 0)
+        surface_pe_[q] = new_net.pore_surface_entry_pressure[q];
+  }
 
-// Pore-to-pore links that carry liquid and gas (the drying's rule: open area, finite entry pressure).
-struct Links {
-  std::vector<std::int64_t> start, adj;
-  std::vector<double> pe;
-  std::vector<double> surface_pe;  // inf unless the pore opens on the top
-  explicit Links(const Network& net) {
-    const std::size_t np = net.n_pores();
-    std::vector<std::int64_t> deg(np, 0);
-    auto open = [&](std::size_t t) { return net.throat_area[t] > 0 && std::isfinite(net.throat_entry_pressure[t]); };
-    for (std::size_t t = 0; t < net.n_throats(); ++t)
-      if (open(t)) ++deg[net.throat_conns[t][0]], ++deg[net.throat_conns[t][1]];
-    start.assign(np + 1, 0);
-    for (std::size_t p = 0; p < np; ++p) start[p + 1] = start[p] + deg[p];
-    adj.resize(start[np]);
-    pe.resize(start[np]);
-    std::vector<std::int64_t> at(start.begin(), start.end() - 1);
-    for (std::size_t t = 0; t < net.n_throats(); ++t)
-      if (open(t)) {
-        auto [a, b] = net.throat_conns[t];
-        adj[at[a]] = b, pe[at[a]++] = net.throat_entry_pressure[t];
-        adj[at[b]] = a, pe[at[b]++] = net.throat_entry_pressure[t];
+  LiquidTransfer run() {
+    out_.liquid.assign(nn_, 0.0);
+    find_sources();
+    wet_new_pores();
+    form_bodies();
+    for (std::int64_t b = 0; b < nbodies_; ++b) balance_body(b);
+    leave_one_partial_per_cluster();
+    measure_balance();
+    return std::move(out_);
+  }
+
+ private:
+  double pe(std::int64_t e) const { return new_net_.throat_entry_pressure[ln_.throat[e]]; }
+
+  // Each new pore takes the state of the old pore of the same cell (same sorted particle ids
+  // and walls), else of the old pore around its centre.
+  void find_sources() {
+    std::map<std::array<std::int64_t, 4>, std::int64_t> old_index;
+    for (std::size_t p = 0; p < no_; ++p) old_index[pore_key(old_net_, p)] = static_cast<std::int64_t>(p);
+    std::unique_ptr<PoreLocator> old_locator;
+    src_.assign(nn_, -1);
+    for (std::size_t q = 0; q < nn_; ++q) {
+      auto it = old_index.find(pore_key(new_net_, q));
+      if (it != old_index.end()) {
+        src_[q] = it->second;
+        ++out_.kept;
+        continue;
       }
-    surface_pe.assign(np, HUGE_VAL);
-    for (std::size_t p = 0; p < np; ++p)
-      if (net.pore_surface[p] && net.pore_surface_area[p] > 0) surface_pe[p] = net.pore_surface_entry_pressure[p];
-  }
-};
-
-// Connected components of the wet pores; -1 for dry ones.
-std::vector<std::int64_t> components(const Links& l, const std::vector<std::uint8_t>& wet, std::int64_t& count) {
-  const std::size_t n = wet.size();
-  std::vector<std::int64_t> label(n, -1);
-  count = 0;
-  std::vector<std::int64_t> stack;
-  for (std::size_t s = 0; s < n; ++s) {
-    if (!wet[s] || label[s] >= 0) continue;
-    label[s] = count;
-    stack.assign(1, static_cast<std::int64_t>(s));
-    while (!stack.empty()) {
-      std::int64_t x = stack.back();
-      stack.pop_back();
-      for (std::int64_t e = l.start[x]; e < l.start[x + 1]; ++e)
-        if (wet[l.adj[e]] && label[l.adj[e]] < 0) {
-          label[l.adj[e]] = count;
-          stack.push_back(l.adj[e]);
-        }
-    }
-    ++count;
-  }
-  return label;
-}
-
-}  // namespace
-
-LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_ps, const std::vector<double>& old_liquid,
-                               const Network& new_net, const ParticleSet& new_ps) {
-  const std::size_t no = old_net.n_pores(), nn = new_net.n_pores();
-  if (old_liquid.size() != no)
-    throw Error(fmt::format("liquid transfer: {} liquid volumes for {} pores", old_liquid.size(), no));
-  LiquidTransfer out;
-  out.liquid.assign(nn, 0.0);
-
-  // sources: the same cell, else the old cell around the new centre
-  std::map<std::array<std::int64_t, 4>, std::int64_t> old_index;
-  for (std::size_t p = 0; p < no; ++p) old_index[pore_key(old_net, p)] = static_cast<std::int64_t>(p);
-  std::unique_ptr<PoreLocator> old_locator;
-  std::vector<std::int64_t> src(nn, -1);
-  for (std::size_t q = 0; q < nn; ++q) {
-    auto it = old_index.find(pore_key(new_net, q));
-    if (it != old_index.end()) {
-      src[q] = it->second;
-      ++out.kept;
-      continue;
-    }
-    if (!old_locator) old_locator = std::make_unique<PoreLocator>(old_ps, old_net);
-    src[q] = old_locator->locate(new_net.pore_centre[q]);
-    ++out.located;
-  }
-  std::vector<std::uint8_t> old_wet(no), wet(nn, 0), used(no, 0);
-  for (std::size_t p = 0; p < no; ++p) old_wet[p] = old_liquid[p] > 0;
-  for (std::size_t q = 0; q < nn; ++q)
-    if (src[q] >= 0 && old_wet[src[q]]) wet[q] = 1, used[src[q]] = 1;
-  // a wet old pore that no new pore took its state from: its liquid goes to the new pore
-  // around its centre (or, outside the new sample, leaves it)
-  std::vector<std::pair<std::int64_t, std::int64_t>> orphan_links;  // (old pore, new pore)
-  std::unique_ptr<PoreLocator> new_locator;
-  std::vector<std::uint8_t> gone(no, 0);
-  NeumaierSum expelled;
-  for (std::size_t p = 0; p < no; ++p) {
-    if (!old_wet[p] || used[p]) continue;
-    if (!new_locator) new_locator = std::make_unique<PoreLocator>(new_ps, new_net);
-    std::int64_t q = new_locator->locate(old_net.pore_centre[p]);
-    if (q < 0) {
-      gone[p] = 1;
-      expelled.add(old_liquid[p]);
-      continue;
-    }
-    wet[q] = 1;
-    orphan_links.push_back({static_cast<std::int64_t>(p), q});
-  }
-  // a wet pore is full, except a kept pore that was partial: its saturation (a partial pore
-  // is its cluster's entry pore until it is empty)
-  std::vector<std::uint8_t> partial(nn, 0);
-  for (std::size_t q = 0; q < nn; ++q) {
-    if (!wet[q]) continue;
-    out.liquid[q] = new_net.pore_volume[q];
-    const std::int64_t p = src[q];
-    if (p >= 0 && old_liquid[p] < old_net.pore_volume[p] && pore_key(new_net, q) == pore_key(old_net, p)) {
-      out.liquid[q] = old_liquid[p] * (new_net.pore_volume[q] / old_net.pore_volume[p]);
-      partial[q] = 1;
+      if (!old_locator) old_locator = std::make_unique<PoreLocator>(old_ps_, old_net_);
+      src_[q] = old_locator->locate(new_net_.pore_centre[q]);
+      ++out_.located;
     }
   }
 
-  // liquid bodies: old and new clusters linked through the sources
-  const Links lo(old_net), ln(new_net);
-  std::int64_t nco = 0, ncn = 0;
-  const auto oc = components(lo, old_wet, nco);
-  const auto nc = components(ln, wet, ncn);
-  std::vector<std::int64_t> parent(static_cast<std::size_t>(nco + ncn));
-  std::iota(parent.begin(), parent.end(), 0);
-  auto find = [&](std::int64_t a) {
-    while (parent[a] != a) a = parent[a] = parent[parent[a]];
-    return a;
-  };
-  auto unite = [&](std::int64_t a, std::int64_t b) { parent[find(a)] = find(b); };
-  for (std::size_t q = 0; q < nn; ++q)
-    if (wet[q] && src[q] >= 0 && old_wet[src[q]]) unite(oc[src[q]], nco + nc[q]);
-  for (auto [p, q] : orphan_links) unite(oc[p], nco + nc[q]);
-  std::vector<std::int64_t> body_of_root(parent.size(), -1);
-  std::int64_t nbodies = 0;
-  auto body = [&](std::int64_t node) {
-    std::int64_t r = find(node);
-    if (body_of_root[r] < 0) body_of_root[r] = nbodies++;
-    return body_of_root[r];
-  };
-  std::vector<std::int64_t> new_body(nn, -1);
-  for (std::size_t q = 0; q < nn; ++q)
-    if (wet[q]) new_body[q] = body(nco + nc[q]);
-  std::vector<NeumaierSum> old_mass(nbodies), new_mass(nbodies);
-  for (std::size_t p = 0; p < no; ++p)
-    if (old_wet[p] && !gone[p]) {
-      std::int64_t b = body(oc[p]);
-      if (b >= static_cast<std::int64_t>(old_mass.size())) old_mass.resize(b + 1), new_mass.resize(b + 1);
-      old_mass[b].add(old_liquid[p]);
+  // A new pore is wet when its source was. A wet old pore that no new pore took its state
+  // from gives its liquid to the new pore around its centre (or, outside the new sample, it
+  // leaves). A wet pore is full, except a kept pore that was partial: its saturation.
+  void wet_new_pores() {
+    old_wet_.assign(no_, 0);
+    wet_.assign(nn_, 0);
+    std::vector<std::uint8_t> used(no_, 0);
+    for (std::size_t p = 0; p < no_; ++p) old_wet_[p] = old_liquid_[p] > 0;
+    for (std::size_t q = 0; q < nn_; ++q)
+      if (src_[q] >= 0 && old_wet_[src_[q]]) wet_[q] = 1, used[src_[q]] = 1;
+    std::unique_ptr<PoreLocator> new_locator;
+    gone_.assign(no_, 0);
+    for (std::size_t p = 0; p < no_; ++p) {
+      if (!old_wet_[p] || used[p]) continue;
+      if (!new_locator) new_locator = std::make_unique<PoreLocator>(new_ps_, new_net_);
+      const std::int64_t q = new_locator->locate(old_net_.pore_centre[p]);
+      if (q < 0) {
+        gone_[p] = 1;
+        expelled_.add(old_liquid_[p]);
+        continue;
+      }
+      wet_[q] = 1;
+      orphan_links_.push_back({static_cast<std::int64_t>(p), q});
     }
-  old_mass.resize(nbodies);
-  new_mass.resize(nbodies);
-  std::vector<std::vector<std::int64_t>> members(nbodies);
-  for (std::size_t q = 0; q < nn; ++q)
-    if (wet[q]) {
-      new_mass[new_body[q]].add(out.liquid[q]);
-      members[new_body[q]].push_back(static_cast<std::int64_t>(q));
+    partial_.assign(nn_, 0);
+    for (std::size_t q = 0; q < nn_; ++q) {
+      if (!wet_[q]) continue;
+      out_.liquid[q] = new_net_.pore_volume[q];
+      const std::int64_t p = src_[q];
+      if (p >= 0 && old_liquid_[p] < old_net_.pore_volume[p] && pore_key(new_net_, q) == pore_key(old_net_, p)) {
+        out_.liquid[q] = old_liquid_[p] * (new_net_.pore_volume[q] / old_net_.pore_volume[p]);
+        partial_[q] = 1;
+      }
     }
-  out.bodies = nbodies;
+  }
 
-  std::vector<double> threshold(nn, HUGE_VAL);
-  std::vector<std::int64_t> mark(nn, 0);
-  std::int64_t stamp = 0;
-  std::vector<NeumaierSum> body_expelled(nbodies);
-  // what a consolidated cluster could not drain (no gas access), by one of its bodies
-  std::vector<NeumaierSum> merged_exchange(nbodies);
-  // Drain `need` from the pores of one body in the order of invasion: a partial pore first
-  // (it is its cluster's entry pore until empty), then the wet pore of least entry pressure to
-  // gas, so that the one partial pore left is the one the drying drains next. A body with no
-  // gas access has no meniscus to recede: its deficit is taken from outside (negative
-  // expelled), which keeps the balance exact.
-  auto drain = [&](const std::vector<std::int64_t>& pores, double need, NeumaierSum& exchanged) {
-    using Entry = std::pair<double, std::int64_t>;
-    std::priority_queue<Entry, std::vector<Entry>, std::greater<>> heap;
-    ++stamp;
-    for (std::int64_t q : pores) mark[q] = stamp;  // only these pores give liquid
+  // Liquid bodies: the old and new clusters linked through the sources, each with its old
+  // and new volume and its new pores.
+  void form_bodies() {
+    std::int64_t nco = 0, ncn = 0;
+    const auto oc = graph::components(lo_, old_wet_, nco);
+    const auto nc = graph::components(ln_, wet_, ncn);
+    graph::UnionFind links(static_cast<std::size_t>(nco + ncn));
+    for (std::size_t q = 0; q < nn_; ++q)
+      if (wet_[q] && src_[q] >= 0 && old_wet_[src_[q]]) links.unite(oc[src_[q]], nco + nc[q]);
+    for (auto [p, q] : orphan_links_) links.unite(oc[p], nco + nc[q]);
+    std::vector<std::int64_t> body_of_root(links.size(), -1);
+    auto body = [&](std::int64_t node) {
+      const std::size_t r = links.find(node);
+      if (body_of_root[r] < 0) body_of_root[r] = nbodies_++;
+      return body_of_root[r];
+    };
+    new_body_.assign(nn_, -1);
+    for (std::size_t q = 0; q < nn_; ++q)
+      if (wet_[q]) new_body_[q] = body(nco + nc[q]);
+    for (std::size_t p = 0; p < no_; ++p)
+      if (old_wet_[p] && !gone_[p]) {
+        const std::int64_t b = body(oc[p]);
+        if (b >= static_cast<std::int64_t>(old_mass_.size())) old_mass_.resize(b + 1);
+        old_mass_[b].add(old_liquid_[p]);
+      }
+    old_mass_.resize(nbodies_);
+    std::vector<NeumaierSum> new_mass(nbodies_);
+    members_.assign(nbodies_, {});
+    for (std::size_t q = 0; q < nn_; ++q)
+      if (wet_[q]) {
+        new_mass[new_body_[q]].add(out_.liquid[q]);
+        members_[new_body_[q]].push_back(static_cast<std::int64_t>(q));
+      }
+    delta_.resize(nbodies_);
+    for (std::int64_t b = 0; b < nbodies_; ++b) delta_[b] = old_mass_[b].value() - new_mass[b].value();
+    out_.bodies = nbodies_;
+    body_expelled_.assign(nbodies_, {});
+    merged_exchange_.assign(nbodies_, {});
+    threshold_.assign(nn_, HUGE_VAL);
+    mark_.assign(nn_, 0);
+  }
+
+  // Drains `need` from `pores` in the order of invasion: a partial pore first (it is its
+  // cluster's entry pore until empty), then the wet pore of least entry pressure to gas, so
+  // that the one partial pore left is the one the drying drains next. A body with no gas
+  // access has no meniscus to recede: its deficit is taken from outside (negative expelled),
+  // which keeps the balance exact.
+  using Entry = std::pair<double, std::int64_t>;
+  using MinHeap = std::priority_queue<Entry, std::vector<Entry>, std::greater<>>;
+  void drain(const std::vector<std::int64_t>& pores, double need, NeumaierSum& exchanged) {
+    MinHeap heap;
+    ++stamp_;
+    for (std::int64_t q : pores) mark_[q] = stamp_;  // only these pores give liquid
     for (std::int64_t q : pores) {
-      if (!wet[q]) continue;
-      double t = ln.surface_pe[q];
-      for (std::int64_t e = ln.start[q]; e < ln.start[q + 1]; ++e)
-        if (!wet[ln.adj[e]]) t = std::min(t, ln.pe[e]);
-      if (partial[q] && std::isfinite(t)) t = -HUGE_VAL;
-      threshold[q] = t;
+      if (!wet_[q]) continue;
+      double t = surface_pe_[q];
+      for (std::int64_t e = ln_.start[q]; e < ln_.start[q + 1]; ++e)
+        if (!wet_[ln_.adj[e]]) t = std::min(t, pe(e));
+      if (partial_[q] && std::isfinite(t)) t = -HUGE_VAL;
+      threshold_[q] = t;
       if (std::isfinite(t) || t < 0) heap.emplace(t, q);
     }
     while (need > 0 && !heap.empty()) {
       auto [t, q] = heap.top();
       heap.pop();
-      if (!wet[q] || t != threshold[q]) continue;
-      const double take = std::min(out.liquid[q], need);
+      if (!wet_[q] || t != threshold_[q]) continue;
+      const double take = std::min(out_.liquid[q], need);
       need -= take;
-      out.liquid[q] -= take;
-      partial[q] = 1;
-      if (need > 0 || out.liquid[q] <= 0) {
-        out.liquid[q] = 0.0;
-        wet[q] = 0;
-        partial[q] = 0;
-        for (std::int64_t e = ln.start[q]; e < ln.start[q + 1]; ++e) {
-          std::int64_t r = ln.adj[e];
-          if (wet[r] && mark[r] == stamp && ln.pe[e] < threshold[r]) {
-            threshold[r] = ln.pe[e];
-            heap.emplace(ln.pe[e], r);
-          }
-        }
-      }
+      out_.liquid[q] -= take;
+      partial_[q] = 1;
+      if (need > 0 || out_.liquid[q] <= 0) empty_while_draining(q, heap);
     }
     if (need > 0) exchanged.add(-need);
-  };
-  for (std::int64_t b = 0; b < nbodies; ++b) {
-    double delta = old_mass[b].value() - new_mass[b].value();
-    if (delta < 0) {
-      drain(members[b], -delta, body_expelled[b]);
-    } else if (delta > 0) {
-      // fill whole gas pores next to the body, the narrowest throat first (imbibition), then
-      // drain the overshoot in invasion order (the partial pore must touch gas)
-      using Entry = std::pair<double, std::int64_t>;
-      std::priority_queue<Entry> heap;
-      auto push_gas_neighbours = [&](std::int64_t q) {
-        for (std::int64_t e = ln.start[q]; e < ln.start[q + 1]; ++e)
-          if (!wet[ln.adj[e]]) heap.emplace(ln.pe[e], ln.adj[e]);
-      };
-      for (std::int64_t q : members[b]) push_gas_neighbours(q);
-      double left = delta;
-      while (left > 0 && !heap.empty()) {
-        auto [pe, r] = heap.top();
-        heap.pop();
-        if (wet[r]) continue;
-        out.liquid[r] = new_net.pore_volume[r];
-        wet[r] = 1;
-        partial[r] = 0;
-        new_body[r] = b;
-        members[b].push_back(r);
-        left -= out.liquid[r];
-        if (left > 0) push_gas_neighbours(r);
+  }
+  // q gave its last liquid: its wet neighbours among the draining pores gain a meniscus to it
+  void empty_while_draining(std::int64_t q, MinHeap& heap) {
+    out_.liquid[q] = 0.0;
+    wet_[q] = 0;
+    partial_[q] = 0;
+    for (std::int64_t e = ln_.start[q]; e < ln_.start[q + 1]; ++e) {
+      const std::int64_t r = ln_.adj[e];
+      if (wet_[r] && mark_[r] == stamp_ && pe(e) < threshold_[r]) {
+        threshold_[r] = pe(e);
+        heap.emplace(pe(e), r);
       }
-      if (left > 0) body_expelled[b].add(left);  // saturated and pressed: out through the top
-      else if (left < 0) drain(members[b], -left, body_expelled[b]);
     }
   }
+
+  // A body that lost volume drains it; one that gained fills whole gas pores next to it, the
+  // narrowest throat first (imbibition), then drains the overshoot in invasion order; where
+  // no gas pore is left (saturated and pressed) the excess leaves through the top.
+  void balance_body(std::int64_t b) {
+    const double delta = delta_[b];
+    if (delta < 0) {
+      drain(members_[b], -delta, body_expelled_[b]);
+      return;
+    }
+    if (!(delta > 0)) return;
+    std::priority_queue<Entry> heap;  // widest entry pressure first: the narrowest throat
+    auto push_gas_neighbours = [&](std::int64_t q) {
+      for (std::int64_t e = ln_.start[q]; e < ln_.start[q + 1]; ++e)
+        if (!wet_[ln_.adj[e]]) heap.emplace(pe(e), ln_.adj[e]);
+    };
+    for (std::int64_t q : members_[b]) push_gas_neighbours(q);
+    double left = delta;
+    while (left > 0 && !heap.empty()) {
+      auto [p_e, r] = heap.top();
+      heap.pop();
+      if (wet_[r]) continue;
+      out_.liquid[r] = new_net_.pore_volume[r];
+      wet_[r] = 1;
+      partial_[r] = 0;
+      new_body_[r] = b;
+      members_[b].push_back(r);
+      left -= out_.liquid[r];
+      if (left > 0) push_gas_neighbours(r);
+    }
+    if (left > 0) body_expelled_[b].add(left);
+    else if (left < 0) drain(members_[b], -left, body_expelled_[b]);
+  }
+
   // Bodies that the filling joined may hold several partial pores in one cluster: fill them
   // and drain what they lacked in invasion order, which leaves one. Bodies so joined balance
   // as one (group).
-  std::vector<std::int64_t> group(nbodies);
-  std::iota(group.begin(), group.end(), 0);
-  auto gfind = [&](std::int64_t a) {
-    while (group[a] != a) a = group[a] = group[group[a]];
-    return a;
-  };
-  {
+  void leave_one_partial_per_cluster() {
+    group_.reset(nbodies_);
     std::int64_t nfinal = 0;
-    const auto fc = components(ln, wet, nfinal);
+    const auto fc = graph::components(ln_, wet_, nfinal);
     std::vector<std::int64_t> first(nfinal, -1);
-    for (std::size_t q = 0; q < nn; ++q) {
-      if (!wet[q] || new_body[q] < 0) continue;
-      if (first[fc[q]] < 0) first[fc[q]] = new_body[q];
-      group[gfind(new_body[q])] = gfind(first[fc[q]]);
+    for (std::size_t q = 0; q < nn_; ++q) {
+      if (!wet_[q] || new_body_[q] < 0) continue;
+      if (first[fc[q]] < 0) first[fc[q]] = new_body_[q];
+      group_.attach(group_.find(new_body_[q]), group_.find(first[fc[q]]));
     }
     std::vector<std::vector<std::int64_t>> cluster(nfinal);
     std::vector<int> partials(nfinal, 0);
-    for (std::size_t q = 0; q < nn; ++q)
-      if (wet[q]) {
+    for (std::size_t q = 0; q < nn_; ++q)
+      if (wet_[q]) {
         cluster[fc[q]].push_back(static_cast<std::int64_t>(q));
-        partials[fc[q]] += out.liquid[q] < new_net.pore_volume[q];
+        partials[fc[q]] += out_.liquid[q] < new_net_.pore_volume[q];
       }
     for (std::int64_t c = 0; c < nfinal; ++c) {
       if (partials[c] < 2) continue;
       NeumaierSum lack;
       for (std::int64_t q : cluster[c])
-        if (out.liquid[q] < new_net.pore_volume[q]) {
-          lack.add(new_net.pore_volume[q] - out.liquid[q]);
-          out.liquid[q] = new_net.pore_volume[q];
-          partial[q] = 0;
+        if (out_.liquid[q] < new_net_.pore_volume[q]) {
+          lack.add(new_net_.pore_volume[q] - out_.liquid[q]);
+          out_.liquid[q] = new_net_.pore_volume[q];
+          partial_[q] = 0;
         }
-      drain(cluster[c], lack.value(), merged_exchange[first[c]]);
+      drain(cluster[c], lack.value(), merged_exchange_[first[c]]);
     }
   }
-  // the balance of every body (bodies that the filling joined into one cluster count as one),
-  // from the final volumes; relative to its mass, or to its largest pore where that is more
-  // (a nearly empty body's last partial pore carries the round-off of whole pore volumes)
-  std::vector<NeumaierSum> m0(nbodies), m1(nbodies), ex(nbodies);
-  std::vector<double> scale(nbodies, 0.0);
-  for (std::int64_t b = 0; b < nbodies; ++b) {
-    m0[gfind(b)].add(old_mass[b].value());
-    ex[gfind(b)].add(body_expelled[b].value());
-    ex[gfind(b)].add(merged_exchange[b].value());
-    expelled.add(body_expelled[b].value());
-    expelled.add(merged_exchange[b].value());
-  }
-  for (std::size_t q = 0; q < nn; ++q)
-    if (new_body[q] >= 0) {
-      const std::int64_t g = gfind(new_body[q]);
-      m1[g].add(out.liquid[q]);
-      scale[g] = std::max(scale[g], new_net.pore_volume[q]);
+
+  // The balance of every body (bodies joined into one cluster count as one), from the final
+  // volumes; relative to its mass, or to its largest pore where that is more (a nearly empty
+  // body's last partial pore carries the round-off of whole pore volumes).
+  void measure_balance() {
+    std::vector<NeumaierSum> m0(nbodies_), m1(nbodies_), ex(nbodies_);
+    std::vector<double> scale(nbodies_, 0.0);
+    for (std::int64_t b = 0; b < nbodies_; ++b) {
+      const std::size_t g = group_.find(b);
+      m0[g].add(old_mass_[b].value());
+      ex[g].add(body_expelled_[b].value());
+      ex[g].add(merged_exchange_[b].value());
+      expelled_.add(body_expelled_[b].value());
+      expelled_.add(merged_exchange_[b].value());
     }
-  for (std::int64_t g = 0; g < nbodies; ++g) {
-    if (gfind(g) != g) continue;
-    const double ref = std::max(m0[g].value(), scale[g]);
-    if (ref > 0)
-      out.max_body_error =
-          std::max(out.max_body_error, std::abs(m0[g].value() - m1[g].value() - ex[g].value()) / ref);
+    for (std::size_t q = 0; q < nn_; ++q)
+      if (new_body_[q] >= 0) {
+        const std::size_t g = group_.find(new_body_[q]);
+        m1[g].add(out_.liquid[q]);
+        scale[g] = std::max(scale[g], new_net_.pore_volume[q]);
+      }
+    for (std::int64_t g = 0; g < nbodies_; ++g) {
+      if (group_.find(g) != static_cast<std::size_t>(g)) continue;
+      const double ref = std::max(m0[g].value(), scale[g]);
+      if (ref > 0)
+        out_.max_body_error =
+            std::max(out_.max_body_error, std::abs(m0[g].value() - m1[g].value() - ex[g].value()) / ref);
+    }
+    out_.expelled_m3 = expelled_.value();
   }
-  out.expelled_m3 = expelled.value();
-  return out;
+
+  const Network& old_net_;
+  const ParticleSet& old_ps_;
+  const std::vector<double>& old_liquid_;
+  const Network& new_net_;
+  const ParticleSet& new_ps_;
+  const std::size_t no_, nn_;
+  const graph::PoreGraph lo_, ln_;
+  std::vector<double> surface_pe_;  // new pores: the open face's entry pressure, inf where none
+  LiquidTransfer out_;
+  std::vector<std::int64_t> src_;                                  // per new pore: its source, -1 none
+  std::vector<std::uint8_t> old_wet_, wet_, gone_, partial_;
+  std::vector<std::pair<std::int64_t, std::int64_t>> orphan_links_;  // (old pore, new pore)
+  NeumaierSum expelled_;
+  std::int64_t nbodies_ = 0;
+  std::vector<std::int64_t> new_body_;
+  std::vector<NeumaierSum> old_mass_;
+  std::vector<double> delta_;  // per body: old volume less the new pores' volume, m^3
+  std::vector<std::vector<std::int64_t>> members_;
+  std::vector<NeumaierSum> body_expelled_, merged_exchange_;
+  std::vector<double> threshold_;
+  std::vector<std::int64_t> mark_;
+  std::int64_t stamp_ = 0;
+  graph::UnionFind group_;
+};
+
+}  // namespace
+
+LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_ps, const std::vector<double>& old_liquid,
+                               const Network& new_net, const ParticleSet& new_ps) {
+  if (old_liquid.size() != old_net.n_pores())
+    throw Error(fmt::format("liquid transfer: {} liquid volumes for {} pores", old_liquid.size(), old_net.n_pores()));
+  return Transfer(old_net, old_ps, old_liquid, new_net, new_ps).run();
 }
 
 }  // namespace poredry

@@ -9,6 +9,7 @@
 #include <Eigen/SparseCore>
 #include <Eigen/UmfPackSupport>
 
+#include "poredry/drying.hpp"
 #include "vapour_solver.hpp"
 
 namespace poredry::drying {
@@ -39,21 +40,28 @@ struct HeatGraph {
   std::vector<double> bottom_geometry, bottom_area;
 };
 
+// The properties and boundary conditions of the heat balance, all from DryingOptions
+// (heat_parameters): no value of their own, so that the config schema stays the one place
+// of every default.
 struct HeatParameters {
-  double air_temperature_K = 293.15;
-  double latent_heat_J_kg = 2.454e6;
-  double air_W_m_K = 0.0257;     // the boundary layer and the links of the layer
-  double gas_W_m_K = 0.0257;     // the gas in emptied pores
-  double liquid_W_m_K = 0.598;   // water at 20 C
-  double solid_W_m_K = 1.0;      // the particles (glass ~1)
-  double porosity = 0.4;         // of the sample: the geometric mean's weight
-  int bottom = 0;                // 0 adiabatic, 1 a support at bottom_K, 2 a flux bottom_W_m2
-  double bottom_K = 293.15, bottom_W_m2 = 0;
-  double vapour_factor = 0;      // c = delta P M / (R T_air), kg/(m s) per unit of u
-  double bulk_u = 0;             // u of the bulk air
+  static constexpr double kUnset = __builtin_nan("");
+  double air_temperature_K = kUnset;
+  double latent_heat_J_kg = kUnset;
+  double air_W_m_K = kUnset;     // the boundary layer and the links of the layer
+  double gas_W_m_K = kUnset;     // the gas in emptied pores
+  double liquid_W_m_K = kUnset;
+  double solid_W_m_K = kUnset;
+  double porosity = kUnset;      // of the sample: the geometric mean's weight
+  HeatBottom bottom = HeatBottom::adiabatic;
+  double bottom_K = kUnset, bottom_W_m2 = kUnset;
+  double vapour_factor = kUnset;  // c = delta P M / (R T_air), kg/(m s) per unit of u
+  double bulk_u = kUnset;         // u of the bulk air
   std::function<double(double)> wet_u;  // u*(T) at a meniscus of temperature T
-  double boiling_K = 373.15;            // where p_v*(T) = P: no meniscus reaches it
+  double boiling_K = kUnset;            // where p_v*(T) = P: no meniscus reaches it
 };
+// The run's heat parameters: porosity of the sample, c the vapour conductance factor, bulk_u
+// the bulk air's u.
+HeatParameters heat_parameters(const DryingOptions& opt, double porosity, double c, double bulk_u);
 
 // lambda of a pore-pore link: the packed bed saturated with the link's fluid by the
 // geometric mean lambda_s^(1 - eps) lambda_f^eps (Woodside & Messmer 1961); a link
