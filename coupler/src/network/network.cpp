@@ -7,7 +7,7 @@
 #include <limits>
 
 #include <Eigen/Sparse>
-#include <Eigen/SparseCholesky>
+#include <Eigen/IterativeLinearSolvers>
 #include <fmt/format.h>
 
 #include "poredry/error.hpp"
@@ -206,9 +206,21 @@ double sample_conductance(const Network& net, const std::vector<double>& g) {
     }
     Eigen::SparseMatrix<double> a(n, n);
     a.setFromTriplets(t.begin(), t.end());
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(a);
-    if (ldlt.info() != Eigen::Success) throw Error("the sample's Laplace problem could not be factorised");
-    const Eigen::VectorXd x = ldlt.solve(b);
+    // Conjugate gradients preconditioned by an incomplete Cholesky factor, to a residual of
+    // 1e-13 of the drive (a direct solve's digits): Eigen's simplicial LDL^T with AMD filled in
+    // far more on 3-D networks (minutes and gigabytes at 100,000 particles), and CHOLMOD's
+    // factors were no faster here (docs/benchmarks.md, network build)
+    Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper,
+                             Eigen::IncompleteCholesky<double>>
+        cg;
+    cg.setTolerance(1e-13);
+    cg.setMaxIterations(static_cast<Eigen::Index>(std::max<std::int64_t>(1000, 10 * n)));
+    cg.compute(a);
+    if (cg.info() != Eigen::Success) throw Error("the sample's Laplace problem could not be preconditioned");
+    const Eigen::VectorXd x = cg.solve(b);
+    if (cg.info() != Eigen::Success || !x.allFinite())
+      throw Error(fmt::format("the sample's Laplace problem did not converge ({} iterations, residual {:.3g})",
+                              cg.iterations(), cg.error()));
     for (std::int64_t r = 0; r < n; ++r) value[free_pores[r]] = x[r];
   }
   double into_top = 0;
