@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job on the built-in default scene (theory.md): installs what is
+# The main job on the built-in default scene (docs/theory.md): installs what is
 # missing, builds, packs the `poly` aggregate (2,000 spheres, radii 50-150 um) with
 # LIGGGHTS, builds its pore network, dries it (exact mode, 1 mm boundary layer into dry air at
 # 20 C) and runs the two-way coupled DEM with the capillary forces (the aggregate shrinks as

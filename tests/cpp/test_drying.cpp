@@ -206,7 +206,7 @@ TEST(Drying, ExactEqualsReference) {
 }
 
 TEST(Drying, ThresholdTiesBreakOnTheLowerPoreIndex) {
-  // theory.md §4.1: two wet pores of one cluster with equal thresholds to the gas, the same
+  // docs/theory.md §4.1: two wet pores of one cluster with equal thresholds to the gas, the same
   // in every respect but their index: the lower index drains first. Pore 0 at the top; pores
   // 1 and 2 below it, linked to it and to each other by equal throats.
   Network net = fixtures::stefan_tube(2, 1e-12, 1e-8, 1e-4, 3e-5);
@@ -297,7 +297,7 @@ void expect_config_error(const std::string& toml, const std::string& fragment) {
 TEST(Config, DefaultsParseAndBadValuesAreRefused) {
   RunConfig c = parse_config(default_config_toml(), "defaults");
   EXPECT_EQ(c.drying.pressure_Pa, 101325.0);
-  EXPECT_NEAR(c.drying.saturation_pressure(), 2338.8, 1.0);  // theory.md: older tables' 2338.8 Pa at 20 C
+  EXPECT_NEAR(c.drying.saturation_pressure(), 2338.8, 1.0);  // docs/theory.md: older tables' 2338.8 Pa at 20 C
   expect_config_error("[environment]\ntemperature_K = 380.0\n", "temperature_K = 380: water boils at 373.");
   expect_config_error("[liquid]\nvapour_pressure_Pa = 2e5\n", "vapour_pressure_Pa = 200000 is not below");
   expect_config_error("[environment]\nrelative_humidity = 1.2\n", "relative_humidity = 1.2: must be in [0, 1)");
@@ -1042,4 +1042,47 @@ TEST(VapourSolver, TheBackwardSolveSplitsBelowALongTopSeparator) {
   EXPECT_EQ(drying::make_rowadd_solver(gr, gas, 2)->stats().threads, 2);
   EXPECT_EQ(drying::make_rowadd_solver(gr, gas, 4)->stats().threads, 4);
   EXPECT_EQ(drying::make_rowadd_solver(gr, gas, 1)->stats().threads, 1);
+}
+
+namespace {
+// Every option field: its value in a config with every key at the schema's default, and in
+// a default-constructed struct. The sizes below make a new field fail to compile until it
+// is listed here.
+#define POREDRY_DRYING_FIELDS(X)                                                                                  \
+  X(temperature_K) X(pressure_Pa) X(relative_humidity) X(surface_tension_N_m) X(liquid_density_kg_m3)            \
+  X(vapour_pressure_Pa) X(diffusivity_m2_s) X(stefan) X(meniscus) X(molar_mass_kg_kmol) X(gas_constant_J_kmol_K) \
+  X(boundary_layer) X(boundary_layer_thickness_m) X(boundary_layer_cell_size_m) X(mode) X(jumps_per_solve)       \
+  X(local_hops) X(full_solve_every) X(held_flux_tolerance) X(full_solver) X(amg_flux_tolerance) X(amg_ranks)     \
+  X(solver_threads) X(lookahead) X(kelvin) X(gravity) X(gravity_m_s2) X(viscosity) X(heat) X(auto_physics)       \
+  X(air_conductivity_W_m_K) X(latent_heat_J_kg) X(solid_conductivity_W_m_K) X(liquid_conductivity_W_m_K)        \
+  X(heat_bottom) X(bottom_temperature_K) X(bottom_heat_flux_W_m2) X(liquid_viscosity_Pa_s)
+#define POREDRY_NETWORK_FIELDS(X) X(entry_radius) X(top) X(surface_tension_N_m) X(min_cell_porosity) X(length_floor_fraction)
+#define POREDRY_COUPLING_FIELDS(X)                                                                                   \
+  X(fix_id) X(two_way) X(jumps_per_event) X(relax_chunk_steps) X(relax_max_steps) X(relax_kinetic_energy_J)         \
+  X(rebuild_displacement) X(one_way_force_range) X(force_ramp_steps) X(max_rebuilds_per_event) X(output_every)     \
+  X(end_saturation) X(end_time_s) X(max_events) X(checkpoint_every)
+#define POREDRY_COUNT(f) +1
+static_assert((0 POREDRY_DRYING_FIELDS(POREDRY_COUNT)) == 38 && sizeof(DryingOptions) == 240,
+              "DryingOptions changed: list its fields in POREDRY_DRYING_FIELDS and update the count and size");
+static_assert((0 POREDRY_NETWORK_FIELDS(POREDRY_COUNT)) == 5 && sizeof(NetworkOptions) == 32,
+              "NetworkOptions changed: list its fields in POREDRY_NETWORK_FIELDS and update the count and size");
+static_assert((0 POREDRY_COUPLING_FIELDS(POREDRY_COUNT)) == 15 && sizeof(CouplingOptions) == 136,
+              "CouplingOptions changed: list its fields in POREDRY_COUPLING_FIELDS and update the count and size");
+}  // namespace
+
+TEST(Config, StructDefaultsAreTheSchemasDefaults) {
+  // The config schema (docs/config-keys.md) is the one place of every default; the option
+  // structs' initialisers must say the same, or a library caller and a config user would run
+  // different physics. The grid cell size stays 0 (left to the network) in both.
+  const RunConfig schema = parse_config(default_config_toml(), "defaults");
+  const DryingOptions drying{};
+  const NetworkOptions network{};
+  const CouplingOptions coupling{};
+#define POREDRY_SAME(owner, f) EXPECT_EQ(schema.owner.f, owner.f) << #owner "." #f;
+#define POREDRY_SAME_DRYING(f) POREDRY_SAME(drying, f)
+#define POREDRY_SAME_NETWORK(f) POREDRY_SAME(network, f)
+#define POREDRY_SAME_COUPLING(f) POREDRY_SAME(coupling, f)
+  POREDRY_DRYING_FIELDS(POREDRY_SAME_DRYING)
+  POREDRY_NETWORK_FIELDS(POREDRY_SAME_NETWORK)
+  POREDRY_COUPLING_FIELDS(POREDRY_SAME_COUPLING)
 }

@@ -1,4 +1,4 @@
-// Exact values of theory.md §2 for equal touching spheres of radius R.
+// Exact values of docs/theory.md §2 for equal touching spheres of radius R.
 #include <cmath>
 
 #include <gtest/gtest.h>

@@ -300,7 +300,7 @@ TEST(Checkpoint, RestoredRunContinuesIdentically) {
   }
 }
 
-// theory.md §5.4's independent reference: dry air at 20 C, 1 atm, lambda 0.0257 W/(m K),
+// docs/theory.md §5.4's independent reference: dry air at 20 C, 1 atm, lambda 0.0257 W/(m K),
 // delta 2.5e-5 m^2/s, Delta h_v 2.454e6 J/kg: the wet surface settles at 277.93 K (p_v* 859 Pa)
 // and evaporates at 0.365 of the isothermal rate (both given to the digits stated there).
 TEST(Scene, WetBulbTemperatureIsTheDesignsReference) {
@@ -479,7 +479,7 @@ TEST(Viscosity, VanishingFlowIsTheInviscidRunAndRealFlowReordersIt) {
 }
 
 namespace {
-// u* at a meniscus of temperature T (Stefan transform, water's p_v*(T)), as theory.md §5.4's
+// u* at a meniscus of temperature T (Stefan transform, water's p_v*(T)), as docs/theory.md §5.4's
 // section 4 defines it
 double wet_u_at(const DryingOptions& o, double T) {
   const double pinf = o.bulk_vapour_pressure(), P = o.pressure_Pa;
@@ -515,7 +515,7 @@ TEST(Heat, FullyWetPackingSettlesAtTheWetBulbTemperature) {
   DryingOptions iso, heat;
   heat.heat = true;
   const double Twb = wet_bulb_here(heat);
-  EXPECT_NEAR(Twb, 277.93, 0.005);  // theory.md §5.4's reference, to its digits
+  EXPECT_NEAR(Twb, 277.93, 0.005);  // docs/theory.md §5.4's reference, to its digits
   JumpRecord a, b;
   Drying d0(net, iso), dh(net, heat);
   ASSERT_TRUE(d0.step(a));

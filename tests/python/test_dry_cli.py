@@ -304,7 +304,7 @@ def test_heat_writes_temperatures_and_resumes_as_the_uninterrupted_run(tmp_path)
         assert float(x["time_s"]) == pytest.approx(float(y["time_s"]), rel=1e-11)
         assert float(x["meniscus_temperature_mean_K"]) == pytest.approx(float(y["meniscus_temperature_mean_K"]),
                                                                            rel=1e-11)
-    # the first jump: every meniscus at the wet-bulb temperature (theory.md §5.4: 277.93 K)
+    # the first jump: every meniscus at the wet-bulb temperature (docs/theory.md §5.4: 277.93 K)
     assert float(b[0]["meniscus_temperature_min_K"]) == pytest.approx(277.93, abs=0.005)
     assert all(float(x["meniscus_temperature_min_K"]) <= float(x["meniscus_temperature_mean_K"]) < 293.15 for x in b)
     s = json.loads((tmp_path / "full" / "summary.json").read_text())

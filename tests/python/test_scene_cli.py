@@ -19,7 +19,7 @@ def test_scene_prints_numbers_and_what_the_config_has_on(tmp_path):
     assert kelvin[-3:] == ["no", "kelvin", "off"]
     assert "Kelvin radius l_K = 2 gamma M / (rho R T) = 1.08e-09 m" in out
     assert "gravity can stay off" in out
-    # heat from the air only: theory.md §5.4's wet-surface reference for dry air at 20 C
+    # heat from the air only: docs/theory.md §5.4's wet-surface reference for dry air at 20 C
     heat = next(l for l in out.splitlines() if l.startswith("heat:")).split()
     assert float(heat[-5]) == 0.635 and heat[-3:] == ["yes", "heat", "off"]  # 1 - 0.365
     assert "a wet surface cools to 277.93 K (15.22 K below the air) and evaporates at 0.365" in out

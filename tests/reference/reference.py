@@ -43,7 +43,7 @@ TOLERANCE = {
     "events": ("exact",), "force_particle_ids": ("exact",), "n_rebuilds": ("exact",),
     # sums of 10^4 doubles in a fixed order: another compiler's contractions move the last bits
     "porosity": ("rel", 1e-10), "void_volume_m3": ("rel", 1e-10),
-    # the exact solver matches the reference mode to 1e-9 (theory.md §6); a run
+    # the exact solver matches the reference mode to 1e-9 (docs/theory.md §6); a run
     # matches itself far closer, so 1e-9 is what any solver change may cost
     "total_drying_time_s": ("rel", 1e-9), "time_at_saturation_s": ("rel", 1e-9),
     "rate_at_saturation": ("abs", 1e-9), "meniscus_temperature_min_K": ("rel", 1e-9),

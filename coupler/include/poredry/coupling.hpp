@@ -1,6 +1,6 @@
 #pragma once
 // Coupled drying: the drying's capillary forces acting on a DEM packing, event by event
-// (theory.md §8). The event loop is written against DemBackend, which the LIGGGHTS
+// (docs/theory.md §8). The event loop is written against DemBackend, which the LIGGGHTS
 // adapter (poredry/liggghts.hpp) implements and the tests replace by a double; nothing here
 // names LIGGGHTS.
 //

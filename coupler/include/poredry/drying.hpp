@@ -1,7 +1,7 @@
 #pragma once
 // Drying of a pore network by invasion percolation driven by vapour diffusion (with Stefan
 // correction) through the gas-filled pores and a boundary layer, one Haines jump at a time
-// (theory.md §3–4): isothermal and inviscid as in the paper, or with evaporative cooling and
+// (docs/theory.md §3–4): isothermal and inviscid as in the paper, or with evaporative cooling and
 // viscous flow in the liquid (§5). Knows the network, nothing after it. <mpi.h>: the amg full
 // solves may run on several processes (DryingOptions::amg_ranks).
 #include <mpi.h>
@@ -87,7 +87,7 @@ class Drying {
   Drying(const Drying&) = delete;
   Drying& operator=(const Drying&) = delete;
 
-  // Advances to the next Haines jump (theory.md §4.2: t_c = rho_l V_l,entry / E_c,
+  // Advances to the next Haines jump (docs/theory.md §4.2: t_c = rho_l V_l,entry / E_c,
   // dt the smallest); false when nothing more can happen (see stop_reason).
   bool step(JumpRecord& out);
   bool done() const;
@@ -98,7 +98,7 @@ class Drying {
   double liquid_mass() const;       // kg
   double evaporated_mass() const;  // kg, integral of the rate
   double initial_liquid_mass() const { return initial_mass_; }
-  // (initial - remaining - evaporated) / initial: 0 to round-off (theory.md §4.2's mass invariant)
+  // (initial - remaining - evaporated) / initial: 0 to round-off (docs/theory.md §4.2's mass invariant)
   double mass_balance_error() const {
     return (initial_mass_ - liquid_mass() - evaporated_mass()) / initial_mass_;
   }
@@ -115,13 +115,13 @@ class Drying {
   // state (as pore_temperatures(), without solving it twice)
   VapourProblem vapour_problem(std::vector<double>* temperatures = nullptr) const;
   SolverStats solver_stats() const;
-  // Gauge pressure of every pore (theory.md §4.1 and §7), Pa: gas 0, liquid -P_c of its cluster (with gravity plus
+  // Gauge pressure of every pore (docs/theory.md §4.1 and §7), Pa: gas 0, liquid -P_c of its cluster (with gravity plus
   // the hydrostatic head below the top face), a partial pore S times that (S its
   // saturation); a cluster without gas access has no meniscus: 0.
   std::vector<double> pore_pressures() const;
   // The same without the partial-pore weighting: the liquid's own pressure, Pa.
   std::vector<double> liquid_pressures() const;
-  // Evaporation rate of a free water surface over the top face, kg/s (theory.md §3.3:
+  // Evaporation rate of a free water surface over the top face, kg/s (docs/theory.md §3.3:
   // E0 = A_top (delta / s_BL) P M / (R T) ln((P - p_v,inf) / (P - p_v*))).
   double free_surface_rate() const;
   DryingState state() const;

@@ -1,5 +1,5 @@
 #pragma once
-// The options of a drying run (theory.md §3–6) and the water and free-surface relations they
+// The options of a drying run (docs/theory.md §3–6) and the water and free-surface relations they
 // define. Plain values, filled from the config (io/config.cpp documents every key, and its
 // schema holds every default that these initialisers repeat; a test keeps the two equal).
 #include <array>
@@ -24,7 +24,7 @@ inline constexpr std::array<Choice<SolverMode>, 5> kSolverModes{{{SolverMode::ex
                                                                  {SolverMode::batched, "batched"},
                                                                  {SolverMode::local, "local"},
                                                                  {SolverMode::compensated, "compensated"}}};
-// Where a wet interface pore's meniscus sits for the vapour (theory.md §5.3): at its
+// Where a wet interface pore's meniscus sits for the vapour (docs/theory.md §5.3): at its
 // centre (the paper's Eq. 1, links of full centre-to-centre length) or in the throat to its
 // gas neighbour (links from the gas node's centre to the facet, network throat_centre_to_facet;
 // a surface pore's at its open face).
@@ -42,7 +42,7 @@ inline const char* to_string(SolverMode m) { return choice_name(kSolverModes, m)
 inline const char* to_string(FullSolver s) { return choice_name(kFullSolvers, s); }
 inline const char* to_string(BoundaryLayerModel m) { return choice_name(kBoundaryLayerModels, m); }
 
-// The vapour variable (theory.md §3.1): the balance
+// The vapour variable (docs/theory.md §3.1): the balance
 // is linear in u = ln((P - p_v) / (P - p_v,inf)), or in u = -(p_v - p_v,inf) / P for linear
 // Fick diffusion; both are 0 in the bulk air, so that u keeps the digits of the driving
 // difference in humid air.
@@ -103,16 +103,16 @@ struct DryingOptions {
   bool kelvin = false;         // meniscus vapour pressure p_v* exp(p_l M / (rho R T)), p_l < 0
   bool gravity = false;        // hydrostatic liquid pressure in the invasion thresholds
   double gravity_m_s2 = 9.81;  // along -z
-  // viscous flow in each liquid cluster (theory.md §5.5): Poiseuille throats carry the
+  // viscous flow in each liquid cluster (docs/theory.md §5.5): Poiseuille throats carry the
   // evaporated liquid from the cluster's weakest meniscus to the others, and a pore fails
   // on its threshold less the viscous drop to it
   bool viscosity = false;
-  // evaporative cooling (theory.md §5.4): temperature per node, each meniscus at
+  // evaporative cooling (docs/theory.md §5.4): temperature per node, each meniscus at
   // p_v*(T) and taking the latent heat of its evaporation, heat from the air through the
   // boundary layer and by conduction through the aggregate
   bool heat = false;
   bool auto_physics = false;   // model = "auto": kelvin, gravity and viscosity as analyse_scene says
-  // properties the scene analysis weighs heat and liquid flow with (theory.md §9)
+  // properties the scene analysis weighs heat and liquid flow with (docs/theory.md §9)
   double air_conductivity_W_m_K = 0.0257;  // lambda of the air in the boundary layer
   double latent_heat_J_kg = 2.454e6;       // Delta h_v of water at 20 C
   double solid_conductivity_W_m_K = 1.0;     // the particles (glass)
@@ -150,11 +150,11 @@ struct DryingOptions {
 };
 
 // Evaporation rate of a free liquid surface of area top_area under the boundary layer, kg/s
-// (theory.md §3.3: E0 = A_top (delta / s_BL) P M / (R T) (u_inf - u*), u of vapour_u).
+// (docs/theory.md §3.3: E0 = A_top (delta / s_BL) P M / (R T) (u_inf - u*), u of vapour_u).
 double free_surface_rate(const DryingOptions& opt, double top_area_m2);
 
 // The temperature a wet surface settles at when the heat of evaporation comes only from the
-// air through the boundary layer (theory.md §5.4), K: lambda (T_air - T_s) = Delta h_v
+// air through the boundary layer (docs/theory.md §5.4), K: lambda (T_air - T_s) = Delta h_v
 // delta P M / (R T_air) (u_inf - u*(T_s)), the same layer for heat and vapour, gas
 // properties at T_air, water's p_v*(T_s). NaN when p_v* is given as a number (no p_v*(T)).
 double wet_bulb_temperature(const DryingOptions& opt);
@@ -165,7 +165,7 @@ double wet_bulb_temperature(const DryingOptions& opt);
 double default_cell_size_m(const Network& net);
 
 // Saturation vapour pressure of water over liquid, Pa (Buck 1996, fitted from -40 C up:
-// 2338.4 Pa at 20 C). theory.md, defaults.
+// 2338.4 Pa at 20 C). docs/theory.md, defaults.
 inline constexpr double kBuckLowestTemperature_K = 233.15;
 double water_saturation_pressure(double temperature_K);
 // Boiling temperature of water at pressure P, K (the inverse of the above).

@@ -1,5 +1,5 @@
 #pragma once
-// Capillary forces on the particles from a filling state (theory.md §7): the fluid
+// Capillary forces on the particles from a filling state (docs/theory.md §7): the fluid
 // pressure of every pore on the sphere sectors inside it, plus the pressure jump carried
 // by every interface face (liquid | gas, liquid | air at the open top), shared among the
 // face's spheres by contact-line arc length (Yuan & Chareyre's form). Knows the network

@@ -1,6 +1,6 @@
 #pragma once
 // Closed-form geometry of one tetrahedral cell and one triangular facet of the regular
-// triangulation (theory.md §2). Pure functions: the exact tests call them directly.
+// triangulation (docs/theory.md §2). Pure functions: the exact tests call them directly.
 #include <array>
 
 #include "poredry/particles.hpp"

@@ -1,6 +1,6 @@
 #pragma once
 // The pore graph shared by the drying and the liquid transfer of a rebuilt network: the pores
-// linked through their open throats (Network::throat_open, theory.md §2.3) as compressed rows,
+// linked through their open throats (Network::throat_open, docs/theory.md §2.3) as compressed rows,
 // union-find, and the connected components of a set of pores.
 #include <cstdint>
 #include <numeric>

@@ -1,7 +1,7 @@
 #pragma once
 // The pore network of a sphere packing: pores are the tetrahedral cells of the regular
 // (weighted Delaunay) triangulation of the sphere centres with weights r^2, minus the solid
-// sectors; throats are the facets two cells share (theory.md §2). Arrays follow
+// sectors; throats are the facets two cells share (docs/theory.md §2). Arrays follow
 // OpenPNM's naming: pore_* has one entry per pore, throat_* one per throat.
 #include <array>
 #include <cmath>
@@ -98,7 +98,7 @@ struct Network {
 
   std::size_t n_pores() const { return pore_volume.size(); }
   std::size_t n_throats() const { return throat_conns.size(); }
-  // The one rule of which throats carry liquid and vapour (theory.md §2.3): an open area and
+  // The one rule of which throats carry liquid and vapour (docs/theory.md §2.3): an open area and
   // a finite entry pressure. A closed throat carries neither.
   bool throat_open(std::size_t t) const { return throat_area[t] > 0 && std::isfinite(throat_entry_pressure[t]); }
   // Checks array lengths, index ranges and value ranges; throws poredry::Error naming `source`.

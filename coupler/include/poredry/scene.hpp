@@ -1,5 +1,5 @@
 #pragma once
-// Which physics a scene requires (theory.md §9): its dimensionless numbers against their
+// Which physics a scene requires (docs/theory.md §9): its dimensionless numbers against their
 // thresholds (`poredry scene`; model = "auto" turns on what matters).
 #include <cstdint>
 

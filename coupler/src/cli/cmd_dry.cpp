@@ -256,8 +256,8 @@ int dry_on_root(const DryArgs& a, RunConfig& cfg, MPI_Comm solver_comm) {
   double last_report = 0, worst_energy = 0;
   const double start_saturation = dry.saturation();  // below 1 in a resumed run
   const std::int64_t start_step = rec.step;
-  // the pace counts from here: reading, building and factorising come before (about 200 s
-  // of a resumed 100,000-particle run, which made its first estimates 25 times too long)
+  // the pace counts from here: reading, building and factorising come before (a large part
+  // of a resumed run, which would make its first estimates far too long)
   const double loop_start = elapsed();
   bool stop_file = false;
   while (!stop_signal() && !stop_file && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {

@@ -1,5 +1,5 @@
 // The liquid of a drying network carried over to the network rebuilt from moved particles
-// (theory.md §8.3), in named phases: where each new pore takes its state from, which new
+// (docs/theory.md §8.3), in named phases: where each new pore takes its state from, which new
 // pores are wet, the liquid bodies that old and new clusters form, each body's volume
 // balanced, and at most one partial pore per cluster.
 #include <algorithm>

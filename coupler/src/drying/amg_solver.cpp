@@ -52,7 +52,7 @@ void check(HYPRE_Int rc, const char* what) {
 // conductances as the states of the two ends make them, and for the links that leave the
 // block the place of their row among the block's outside neighbours (halo, sorted; -1 for
 // a link inside). Made once; a solve then reads it front to back (through the network's
-// numbering, the assembly was 12 % of a drying at 20,000 particles).
+// numbering, the assembly was a large part of a drying).
 struct RowGraph {
   std::int64_t n = 0, first = 0, end = 0;
   std::vector<std::int64_t> start{0};
@@ -132,14 +132,12 @@ class AmgPart {
       HYPRE_BoomerAMGSetCoarsenType(amg_, 10);  // HMIS, with extended+i interpolation
       HYPRE_BoomerAMGSetInterpType(amg_, 6);
       HYPRE_BoomerAMGSetPMaxElmts(amg_, 4);
-      // aggressive coarsening on the first two levels (one before 2026-12-23): the setups
-      // cost 40 % less and come less often (100,000 particles at 0.2 on two processes: 64
-      // instead of 80, 24.9 s instead of 40.7 s, the drying 163.6 s instead of 176.7 s; the
-      // same errors against exact at 20,000 particles to 3e-5 in drying time)
+      // aggressive coarsening on the first two levels: cheaper setups, needed less often, for
+      // the same errors against exact (docs/benchmarks.md)
       HYPRE_BoomerAMGSetAggNumLevels(amg_, 2);
       // symmetric Gauss-Seidel keeps CG's preconditioner SPD (across processes: Jacobi
       // between their blocks, still symmetric); in one process its l1 variant (8) takes the
-      // same iterations, each 9 % slower (20,000 particles)
+      // same iterations, each slower
       HYPRE_BoomerAMGSetRelaxType(amg_, 6);
       HYPRE_BoomerAMGSetStrongThreshold(amg_, 0.25);
       hierarchy_matrix_ = std::move(a);
@@ -156,8 +154,8 @@ class AmgPart {
   // node's Laplacian row, an identity row (scaled by the node's own conductance sum, so that
   // every row has the same scale) for a wet one. Its dimension never changes, so a hierarchy
   // built for an earlier gas region still preconditions a later one (it only grows: a wet
-  // node of now was wet then). Straight into hypre's arrays: through the IJ interface (hashed
-  // and sorted) the assembly took 8 % of a 20,000-particle drying.
+  // node of now was wet then). Straight into hypre's arrays: the IJ interface hashes and
+  // sorts every entry, at every solve.
   std::unique_ptr<Matrix> assemble(const SolveState& s) {
     const std::int64_t rows = blk_.rows();
     const std::uint8_t* gas = s.gas.data();
@@ -237,8 +235,8 @@ class AmgPart {
   // not, kg/s) is at most flux_tolerance of both the evaporation rate and the imbalance the
   // solve started from. The full solve only has to remove what the local re-solves held (a
   // tenth of the rate or so, compensated) and the imbalance bounds the error of the rates it
-  // leaves: at 0.1, 8 iterations instead of 14 at 20,000 particles and 100,000, the drying
-  // time moved by 7e-5 of itself.
+  // leaves: at 0.1 about half the iterations of the full tolerance, the drying time moved by
+  // less than 1e-4 of itself (docs/benchmarks.md).
   HYPRE_Int conjugate_gradients(hypre_ParCSRMatrix* a, double tolerance, double flux_tolerance) {
     const std::int64_t n = blk_.rows();
     const double* b = b_.value();
@@ -417,10 +415,9 @@ class Amg : public VapourSolver {
 
   // The rows in nested-dissection order (METIS through CHOLMOD, postordered): neighbours in
   // the network are then near in memory, where the network's own numbering scatters them
-  // (median 878 rows apart at 20,000 particles, a third of the links more than n/20). At
-  // 100,000 particles, whose vectors and matrix do not fit in the cache, a drying's solves
-  // took 268.5 s instead of 318.1 s (setups 63.4 against 85.2 s); at 20,000 the same time.
-  // The ordering costs 5.7 s there, once. Without METIS, the network's order.
+  // (a third of the links more than n/20 rows apart). It pays once the vectors and the matrix
+  // no longer fit in the cache (docs/benchmarks.md); the ordering is made once. Without METIS,
+  // the network's order.
   void order_rows() {
     const std::int64_t n = g_.n;
     order_.resize(n);
@@ -495,7 +492,8 @@ class Amg : public VapourSolver {
     const std::int64_t n = g_.n;
     // unknowns relative to a wet node's value (u* without Kelvin): the right-hand side is then
     // the drive itself, not u* on every wet row, and the tolerance is relative to that drive
-    // (relative to u*, a residual of 1e-10 moved a 20,000-particle drying time by 14 %)
+    // (relative to u*, a residual tolerance far below the drive's size still moved a drying time
+  // by several per cent)
     double ref = u_bulk;
     for (std::int64_t i = 0; i < n; ++i)
       if (!gas[i]) {

@@ -1,5 +1,5 @@
 #pragma once
-// The boundary layer between the sample's top face and the bulk air (theory.md §3.3):
+// The boundary layer between the sample's top face and the bulk air (docs/theory.md §3.3):
 // its links to the vapour graph, as columns (one resistance per surface pore) or as a grid of
 // gas nodes over the top face.
 #include <cstdint>

@@ -1,4 +1,4 @@
-// A drying's state for a checkpoint, and a run continued from one (theory.md §4.2: the
+// A drying's state for a checkpoint, and a run continued from one (docs/theory.md §4.2: the
 // clusters, thresholds and the solver's factor are rebuilt from the liquid and the gas flags).
 #include <cmath>
 

@@ -1,5 +1,5 @@
 #pragma once
-// The liquid clusters of a drying network (theory.md §4.1): which cluster each wet pore
+// The liquid clusters of a drying network (docs/theory.md §4.1): which cluster each wet pore
 // belongs to, each cluster's invasion thresholds in a heap, its entry pore, and the split of a
 // cluster when a pore that held it together empties. Knows nothing of the vapour.
 #include <cstdint>

@@ -1,5 +1,5 @@
 #pragma once
-// The clusters whose drain must start anew (lazy draining, theory.md §4.2): their rate, entry
+// The clusters whose drain must start anew (lazy draining, docs/theory.md §4.2): their rate, entry
 // pore or life changed since the last jump. Marked by the clusters and the interface, read by
 // the drainage.
 #include <cstdint>

@@ -1,5 +1,5 @@
 #pragma once
-// How the clusters drain through their entry pores in one Haines jump (theory.md §4.2): a
+// How the clusters drain through their entry pores in one Haines jump (docs/theory.md §4.2): a
 // pass over every live cluster (with viscosity, through every receding meniscus at its share
 // of the rate), or lazily, from a heap of the times the entry pores empty.
 #include <cstdint>

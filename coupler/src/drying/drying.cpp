@@ -1,4 +1,4 @@
-// The drying facade (theory.md §3–4): the parts of drying_impl.hpp chosen once in the
+// The drying facade (docs/theory.md §3–4): the parts of drying_impl.hpp chosen once in the
 // constructor, and one Haines jump at a time.
 #include "poredry/drying.hpp"
 

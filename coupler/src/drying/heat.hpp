@@ -1,5 +1,5 @@
 #pragma once
-// Evaporative cooling (theory.md §5.4): the quasi-steady vapour and heat balances,
+// Evaporative cooling (docs/theory.md §5.4): the quasi-steady vapour and heat balances,
 // coupled through each meniscus' p_v*(T) and its latent heat, solved together by Newton's
 // method on one sparse system.
 #include <cstdint>

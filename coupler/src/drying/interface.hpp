@@ -1,5 +1,5 @@
 #pragma once
-// The wet pores at the gas and what they evaporate (theory.md §3.4): the interface pores,
+// The wet pores at the gas and what they evaporate (docs/theory.md §3.4): the interface pores,
 // their vapour links to gas nodes, and the evaporation rate of every cluster, summed from
 // the field afresh or carried between full solves (incremental rates).
 #include <cstdint>

@@ -1,4 +1,4 @@
-// The dimensionless numbers of a scene (theory.md §9): which physics it requires.
+// The dimensionless numbers of a scene (docs/theory.md §9): which physics it requires.
 #include <algorithm>
 #include <cmath>
 #include <limits>

@@ -65,7 +65,7 @@ void VapourField::throat_menisci(const Network& net, const LiquidLinks& links, c
   }
 }
 
-// Pores, then the boundary layer's nodes (theory.md §3.1–3.3): conductance c A / L per open
+// Pores, then the boundary layer's nodes (docs/theory.md §3.1–3.3): conductance c A / L per open
 // throat.
 void VapourField::build_vapour_graph(const Network& net, const LiquidLinks& links, DryingOptions& opt) {
   VapourLinks vg;
@@ -106,7 +106,7 @@ void VapourField::build_vapour_graph(const Network& net, const LiquidLinks& link
   if (throat) throat_menisci(net, links, opt);
 }
 
-// Heat rides on the vapour graph's links (theory.md §5.4): the same A/L, divided by the
+// Heat rides on the vapour graph's links (docs/theory.md §5.4): the same A/L, divided by the
 // porosity inside the aggregate (the vapour's A is the void's share of the cross-section,
 // heat crosses all of it), the air's conductivity in the layer.
 void VapourField::build_heat_graph(const Network& net, const DryingOptions& opt) {

@@ -1,5 +1,5 @@
 #pragma once
-// The vapour field of a drying (theory.md §3, §5.4, §6): the vapour graph of pores and
+// The vapour field of a drying (docs/theory.md §3, §5.4, §6): the vapour graph of pores and
 // boundary-layer nodes, which nodes are gas, u on every node, the solver, and how each solver
 // mode keeps the field up to date (exact with lookahead, reference, batched, local,
 // compensated; with heat, the coupled vapour-heat solve).

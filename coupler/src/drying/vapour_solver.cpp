@@ -28,10 +28,9 @@ struct Common {
     }
     c.print = 0;
   }
-  // CHOLMOD's nested dissection (METIS separators, CAMD within): on the vapour graph of the
-  // default scene 27 % fewer factor entries than CHOLMOD's default AMD, 2.5x less row-add
-  // time and 1.2x less time in CHOLMOD's own solve (measured by hand, 2.0 -> 0.79 s and
-  // 8.0 -> 6.8 s); postordered, as the multithreaded solve needs
+  // CHOLMOD's nested dissection (METIS separators, CAMD within): on the vapour graphs of
+  // packings it leaves fewer factor entries than CHOLMOD's default AMD, and the row-adds and
+  // solves touch fewer columns (docs/benchmarks.md); postordered, as the multithreaded solve needs
   void nested_dissection() {
     c.nmethods = 1;
     c.method[0].ordering = CHOLMOD_NESDIS;
@@ -454,8 +453,7 @@ class RowAdd : public VapourSolver {
       init_read_set();
     } else {
       // the whole field: every gas node is read, but a subtree of wet nodes alone (most of
-      // the tree early in a drying: at 100,000 particles, 586,589 nodes) has nothing to
-      // solve, since a wet node's column and row hold its diagonal alone
+      // the tree early in a drying) has nothing to solve, since a wet node's column and row hold its diagonal alone
       for (std::int64_t i : gas_nodes_) fs_.need_for_good(iperm_[i]);
     }
   }

@@ -1,5 +1,5 @@
 #pragma once
-// Viscous drainage (theory.md §5.5): which menisci of a liquid cluster recede, and how much
+// Viscous drainage (docs/theory.md §5.5): which menisci of a liquid cluster recede, and how much
 // each supplies, when the evaporated liquid flows through Poiseuille throats.
 #include <cstdint>
 #include <limits>

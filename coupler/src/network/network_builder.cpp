@@ -292,7 +292,7 @@ double NetworkBuilder::entry_radius(double inscribed, double msp) {
   return msp;
 }
 
-// theory.md §2.2: tetrahedron less the four sphere sectors, lenses added back.
+// docs/theory.md §2.2: tetrahedron less the four sphere sectors, lenses added back.
 NetworkBuilder::CellVolumes NetworkBuilder::interior_cell(const std::array<Vertex, 4>& v) {
   CellVolumes out;
   std::array<Vec3, 4> x{v[0].x, v[1].x, v[2].x, v[3].x};
@@ -352,7 +352,7 @@ NetworkBuilder::CellVolumes NetworkBuilder::wall_cell(const std::array<Vertex, 4
 }
 
 // The cell's face on the top plane, less the particles' cross-sections: where the cell
-// meets the air (theory.md §2).
+// meets the air (docs/theory.md §2).
 NetworkBuilder::OpenFace NetworkBuilder::open_top(const std::vector<Vertex>& real, const std::vector<int>& faces,
                                                   const Vec3& centre) {
   OpenFace out;
