@@ -24,7 +24,7 @@ double sample_hydraulic_conductance(const Network& net, double mu) {
   std::vector<double> g(net.n_throats(), 0.0);
   for (std::size_t t = 0; t < net.n_throats(); ++t) {
     const double r = net.throat_radius[t];
-    if (net.throat_area[t] > 0 && r > 0 && std::isfinite(net.throat_entry_pressure[t]))
+    if (net.throat_open(t) && r > 0)
       g[t] = M_PI * std::pow(r, 4) / (8 * mu * net.throat_length[t]);
   }
   return sample_conductance(net, g);
@@ -42,7 +42,7 @@ SceneAnalysis analyse_scene(const Network& net, const DryingOptions& opt) {
   a.porosity = bulk > 0 ? net.void_volume / bulk : 0.0;
   std::vector<double> pe, radius;
   for (std::size_t t = 0; t < net.n_throats(); ++t)
-    if (net.throat_area[t] > 0 && std::isfinite(net.throat_entry_pressure[t]) && net.throat_radius[t] > 0) {
+    if (net.throat_open(t) && net.throat_radius[t] > 0) {
       pe.push_back(net.throat_entry_pressure[t]);
       radius.push_back(net.throat_radius[t]);
     }

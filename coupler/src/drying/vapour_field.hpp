@@ -38,7 +38,7 @@ class VapourField {
   VapourSolver& solver() { return *solver_; }
   const VapourSolver* solver_if_any() const { return solver_.get(); }
 
-  // pore p turned to gas; `track`: the local modes re-solve around it
+  // pore p turned to gas (the local modes re-solve around it at the next field update)
   void set_gas(std::int64_t p) {
     gas[p] = 1;
     solver_->set_gas(p);

@@ -234,7 +234,7 @@ SampleDiffusivity dry_effective_diffusivity(const Network& net) {
   SampleDiffusivity d;
   std::vector<double> g(net.n_throats(), 0.0);
   for (std::size_t t = 0; t < net.n_throats(); ++t)
-    if (net.throat_area[t] > 0 && std::isfinite(net.throat_entry_pressure[t]) && net.throat_length[t] > 0)
+    if (net.throat_open(t) && net.throat_length[t] > 0)
       g[t] = net.throat_area[t] / net.throat_length[t];
   const std::vector<std::uint8_t> bottom = bottom_pores(net);
   double z_top = 0, z_bottom = 0;
