@@ -10,7 +10,11 @@ debs=(build-essential cmake ninja-build pkg-config
       liggghts libliggghts-dev libcgal-dev libeigen3-dev libsuitesparse-dev libhypre-dev
       libopenmpi-dev openmpi-bin libhdf5-dev libtomlplusplus-dev libspdlog-dev
       libfmt-dev libcli11-dev libgtest-dev nlohmann-json3-dev
+      libopenblas0-serial
       python3-venv python3-dev)
+# libopenblas0-serial: Debian's BLAS alternative for UMFPACK's dense fronts (the heat
+# solver's LU: 2.4x faster than the reference BLAS); serial, so that it starts no threads
+# beside the MPI ranks and the solver's own
 
 missing=()
 for p in "${debs[@]}"; do

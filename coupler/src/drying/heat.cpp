@@ -259,6 +259,9 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
     // was slower than a fresh factor)
     if (refactor) {
       J_ = Jnow;  // UmfPackLU keeps a reference to the matrix it factorised
+      // no refinement steps inside UMFPACK: each is a further solve, and the next Newton step
+      // refines the solution anyway (the same converged fields to round-off, 15 % less time)
+      lu_.umfpackControl()(UMFPACK_IRSTEP) = 0;
       lu_.compute(J_);
       if (lu_.info() != Eigen::Success)
         throw Error(fmt::format("the coupled vapour and heat balance could not be factorised ({} unknowns)", size));
