@@ -12,6 +12,7 @@
 #include "poredry/error.hpp"
 #include "poredry/network.hpp"
 #include "poredry/particles.hpp"
+#include "testing.hpp"  // the drying's private test switches (coupler/src/drying)
 #include "test_util.hpp"
 
 using namespace poredry;
@@ -476,6 +477,37 @@ TEST(Viscosity, VanishingFlowIsTheInviscidRunAndRealFlowReordersIt) {
   while (g.step(r)) moved += k < plain.size() && r.emptied_pore != plain[k], ++k;
   EXPECT_GT(moved, static_cast<std::int64_t>(plain.size() / 10));
   EXPECT_LT(std::abs(g.mass_balance_error()), 1e-12);
+}
+
+// The resistance bound (docs/theory.md §5.5) decides a cluster's step without its flow solve
+// only where the solve would find the entry pore alone: the run with it is the run that
+// solves every cluster at every jump, pore for pore and bit for bit. Water (the bound decides
+// most steps) and a liquid of 0.3 Pa s (Ca ~ 0.01: where the flow reorders some jumps, both
+// kinds of step occur).
+TEST(Viscosity, ResistanceBoundDecidesAsTheFlowSolveWould) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  for (double mu : {1.002e-3, 0.3}) {
+    DryingOptions v;
+    v.viscosity = true;
+    v.liquid_viscosity_Pa_s = mu;
+    auto run = [&](bool bound, SolverStats& st) {
+      drying::testing::ScopedSwitches sw({.viscous_bound = bound});
+      Drying d(net, v);
+      std::vector<std::pair<std::int64_t, double>> seq;
+      JumpRecord r;
+      while (d.step(r)) seq.emplace_back(r.emptied_pore, r.time_s);
+      st = d.solver_stats();
+      return seq;
+    };
+    SolverStats with, without;
+    const auto a = run(true, with), b = run(false, without);
+    EXPECT_EQ(a, b) << "mu = " << mu;
+    EXPECT_GT(with.viscous_bound_decisions, 0) << "mu = " << mu;
+    EXPECT_GT(with.viscous_flow_solves, 0) << "mu = " << mu;
+    EXPECT_EQ(without.viscous_bound_decisions, 0);
+    EXPECT_EQ(without.viscous_flow_solves, with.viscous_flow_solves + with.viscous_bound_decisions) << "mu = " << mu;
+  }
 }
 
 namespace {

@@ -58,6 +58,9 @@ struct SolverStats {
   // exact mode's lookahead: solves that started a block (a pass over the factor), and
   // solves the block answered (the nodes turned to gas were among the forecast ones)
   std::int64_t lookahead_blocks = 0, lookahead_hits = 0;
+  // viscosity: the cluster steps whose liquid flow was solved, and those a resistance bound
+  // decided without a solve (docs/theory.md §5.5)
+  std::int64_t viscous_flow_solves = 0, viscous_bound_decisions = 0;
 };
 
 // Everything a drying run needs to continue (a checkpoint): the clusters, thresholds and

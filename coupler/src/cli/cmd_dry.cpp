@@ -161,6 +161,8 @@ nlohmann::json dry_summary(const Drying& dry, std::int64_t jumps, std::int64_t p
                         {"solve_s", st.solve_s},         {"solves", st.solves},
                         {"updates", st.updates},         {"threads", st.threads},
                         {"lookahead_blocks", st.lookahead_blocks}, {"lookahead_hits", st.lookahead_hits}};
+  if (dry.options().viscosity)
+    j["viscous_flow"] = {{"cluster_solves", st.viscous_flow_solves}, {"bound_decisions", st.viscous_bound_decisions}};
   return j;
 }
 

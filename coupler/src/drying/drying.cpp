@@ -76,7 +76,7 @@ Drying::Impl::Impl(const Network& network, DryingOptions& options)
   marks.lazy = incremental && sw.lazy_draining && !opt.viscosity;
   if (opt.viscosity)
     viscous = std::make_unique<drying::ViscousFlow>(links, clusters, interface, opt.liquid_density_kg_m3,
-                                                    static_cast<std::int64_t>(net.n_pores()));
+                                                    static_cast<std::int64_t>(net.n_pores()), sw.viscous_bound);
   drainage = marks.lazy ? drying::make_lazy_drainage(clusters, interface, marks, opt.liquid_density_kg_m3)
                         : drying::make_every_cluster_drainage(clusters, interface, opt.liquid_density_kg_m3,
                                                               viscous.get());
@@ -245,14 +245,14 @@ std::vector<double> Drying::liquid_pressures() const {
   std::vector<double> pc;
   m.clusters.capillary_pressures(pc);
   std::vector<double> p(net_.n_pores(), 0.0);
-  const std::vector<double>* levels = m.viscous ? &m.viscous->levels() : nullptr;
+  // viscosity: the flow of the current clusters at the last step's evaporation rates
+  const std::vector<double> levels = m.viscous ? m.viscous->current_levels(m.interface.rates()) : std::vector<double>{};
   for (std::size_t i = 0; i < p.size(); ++i) {
     const std::int64_t c = m.clusters.label(static_cast<std::int64_t>(i));
     if (c < 0) continue;
     p[i] = m.liquid_pressure(pc[c], net_.pore_centre[i][2]);
-    // viscosity: the field of the cluster's last flow solve (before that step's jump)
-    if (levels && p[i] != 0.0 && std::isfinite((*levels)[i]))
-      p[i] = (*levels)[i] + m.rho_g * (m.links.z_top - net_.pore_centre[i][2]);
+    if (!levels.empty() && p[i] != 0.0 && std::isfinite(levels[i]))
+      p[i] = levels[i] + m.rho_g * (m.links.z_top - net_.pore_centre[i][2]);
   }
   return p;
 }
@@ -271,7 +271,12 @@ double Drying::free_surface_rate() const { return poredry::free_surface_rate(opt
 
 SolverStats Drying::solver_stats() const {
   const drying::VapourSolver* s = impl_->field.solver_if_any();
-  return s ? s->stats() : SolverStats{};
+  SolverStats st = s ? s->stats() : SolverStats{};
+  if (impl_->viscous) {
+    st.viscous_flow_solves = impl_->viscous->flow_solves();
+    st.viscous_bound_decisions = impl_->viscous->bound_decisions();
+  }
+  return st;
 }
 
 VapourProblem Drying::vapour_problem(std::vector<double>* temperatures) const {

@@ -10,6 +10,9 @@ struct Switches {
   // with incremental rates and no viscosity, a heap of the times the entry pores empty, not
   // a pass over every live cluster at every jump; false drains every cluster at every jump
   bool lazy_draining = true;
+  // viscosity: a cluster whose receding set a resistance bound proves is its entry pore alone
+  // is not solved; false solves every cluster's flow at every jump
+  bool viscous_bound = true;
 };
 Switches& switches();
 

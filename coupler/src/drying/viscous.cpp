@@ -30,6 +30,14 @@ void ViscousFlow::drainage(std::int64_t c, std::int64_t first, const std::vector
   const std::size_t out_begin = out.size();
   gather(c, first);
   const double base = clusters_.threshold(first);
+  if (use_bound_ && !solve_always_ && held_alone(base)) {
+    // the receding set is {first} (the inviscid choice, bit for bit); no field is solved
+    for (std::int64_t x : members_) level_[x] = std::numeric_limits<double>::quiet_NaN(), index_[x] = -1;
+    out.push_back({first, rates[c]});
+    ++bound_decisions_;
+    return;
+  }
+  if (!solve_always_) ++flow_solves_;
   w_ = Eigen::VectorXd::Zero(n_);  // w = p + T_first, Pa; index 0 is `first`
   extra_.clear();
   supply_.clear();
@@ -79,9 +87,11 @@ void ViscousFlow::drainage(std::int64_t c, std::int64_t first, const std::vector
     if (supply_[j + 1] > 0) out.push_back({members_[extra_[j]], supply_[j + 1]});
 }
 
-// the pores of cluster c in breadth-first order from `first`
+// the pores of cluster c in breadth-first order from `first`, each with the resistance of
+// its path in the breadth-first tree
 void ViscousFlow::gather(std::int64_t c, std::int64_t first) {
   members_.assign(1, first);
+  path_resistance_.assign(1, 0.0);
   index_[first] = 0;
   for (std::size_t h = 0; h < members_.size(); ++h) {
     const std::int64_t x = members_[h];
@@ -90,10 +100,46 @@ void ViscousFlow::gather(std::int64_t c, std::int64_t first) {
       if (clusters_.label(y) == c && index_[y] < 0) {
         index_[y] = static_cast<std::int64_t>(members_.size());
         members_.push_back(y);
+        path_resistance_.push_back(path_resistance_[h] + 1.0 / links_.conductance[e]);
       }
     }
   }
   n_ = static_cast<std::int64_t>(members_.size());
+}
+
+// Whether the flow provably leaves every other meniscus of the cluster held with `first`
+// receding alone, without solving it. With first held, the drop below it at pore j is
+// sum_k G_jk e_k / rho, G the Green's function of the network held at first: G_jk <= G_jj,
+// the effective resistance between first and j (maximum principle), and that is at most the
+// resistance of any one path between them (Rayleigh: removing links only raises it). So
+// drop_j <= R_path,j sum_k max(e_k, 0) / rho, and a meniscus whose threshold exceeds first's
+// by more than that bound holds. The margin of 1e-9 of the thresholds keeps the round-off
+// of a solved field, which the solve's own test would see, away from the decision.
+bool ViscousFlow::held_alone(double base) const {
+  double sinks = 0;
+  for (std::int64_t k = 1; k < n_; ++k) {
+    const std::int64_t x = members_[k];
+    if (interface_.contains(x)) sinks += std::max(interface_.pore_rate(x), 0.0) / rho_;
+  }
+  for (std::int64_t k = 1; k < n_; ++k) {
+    const double t = clusters_.threshold(members_[k]);
+    if (!std::isfinite(t)) continue;  // never recedes
+    const double bound = path_resistance_[k] * sinks;
+    if (!(bound < (t - base) - 1e-9 * (std::abs(t) + std::abs(base)))) return false;
+  }
+  return true;
+}
+
+std::vector<double> ViscousFlow::current_levels(const std::vector<double>& rates) {
+  solve_always_ = true;
+  std::fill(level_.begin(), level_.end(), std::numeric_limits<double>::quiet_NaN());
+  std::vector<Drain> scratch;
+  for (std::int64_t c : clusters_.alive()) {
+    const std::int64_t e = clusters_.entry_pore(c);
+    if (e >= 0 && rates[c] > 0) drainage(c, e, rates, scratch);
+  }
+  solve_always_ = false;
+  return level_;
 }
 
 // The flow network held at `first` alone: unknowns 1..n-1 (member k is unknown k - 1), b the

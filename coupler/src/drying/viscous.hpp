@@ -20,19 +20,26 @@ class ViscousFlow {
     double rate;  // kg/s
   };
   ViscousFlow(const LiquidLinks& links, const Clusters& clusters, const Interface& interface, double rho,
-              std::int64_t n_pores)
-      : links_(links), clusters_(clusters), interface_(interface), rho_(rho),
+              std::int64_t n_pores, bool use_bound = true)
+      : links_(links), clusters_(clusters), interface_(interface), rho_(rho), use_bound_(use_bound),
         level_(n_pores, std::numeric_limits<double>::quiet_NaN()), index_(n_pores, -1) {}
 
   // Appends (pore, supply in kg/s) of the receding menisci of cluster c, starting from its
   // inviscid entry pore `first`; rates: the clusters' evaporation rates, kg/s.
   void drainage(std::int64_t c, std::int64_t first, const std::vector<double>& rates, std::vector<Drain>& out);
-  // each pore's piezometric liquid level in the last flow solve of its cluster, Pa (NaN: none)
-  const std::vector<double>& levels() const { return level_; }
+  // Each pore's piezometric liquid level in the flow of the current state, Pa (NaN: a pore
+  // of no cluster that drains): every live cluster's flow solved afresh (a drainage step
+  // skips the solve where it can prove the receding set without it)
+  std::vector<double> current_levels(const std::vector<double>& rates);
+  // drainage steps of a cluster solved, and decided by the bound alone (not counting
+  // current_levels)
+  std::int64_t flow_solves() const { return flow_solves_; }
+  std::int64_t bound_decisions() const { return bound_decisions_; }
 
  private:
   using Solver = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>;
   void gather(std::int64_t c, std::int64_t first);
+  bool held_alone(double base) const;
   void factorise(std::int64_t c, Eigen::VectorXd& b);
   Eigen::VectorXd solve(const Eigen::VectorXd& rhs) const;
   // the levels and supplies for the current receding set; which change it needs next
@@ -48,8 +55,12 @@ class ViscousFlow {
   const Clusters& clusters_;
   const Interface& interface_;
   const double rho_;
+  const bool use_bound_;
   std::vector<double> level_;
   std::vector<std::int64_t> members_, index_;  // the cluster's pores (first at 0), pore -> member
+  std::vector<double> path_resistance_;       // per member: its breadth-first path's, Pa s/m^3
+  bool solve_always_ = false;
+  std::int64_t flow_solves_ = 0, bound_decisions_ = 0;
   Solver ldlt_;
   std::int64_t n_ = 0;
   Eigen::VectorXd w0_, w_, lambda_;
