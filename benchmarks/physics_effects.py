@@ -21,6 +21,7 @@ Scenes where the term matters:
 """
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -94,6 +95,13 @@ def main():
     ap.add_argument("--network", help="a network file to use instead of the default scene's packing")
     ap.add_argument("--label", default="", help="prefix of the scene names (with --network)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "physics_effects.csv"))
+    ap.add_argument("--max-jumps", type=int, default=0,
+                    help="every run stops after this many jumps (0: whole dryings); the drying-time "
+                         "and curve columns are then those of the first jumps")
+    ap.add_argument("--baseline-bin", help="also run the term with this (older) build: its wall time beside "
+                                           "today's and whether both give the same drying")
+    ap.add_argument("--baseline-blas", help="a folder with the libblas.so.3 the baseline runs with "
+                                            "(e.g. /usr/lib/x86_64-linux-gnu/blas, the reference BLAS)")
     args = ap.parse_args()
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
@@ -111,12 +119,29 @@ def main():
         switch, scenes = EFFECTS[term]
         for k, (scene, scene_cfg) in enumerate(scenes):
             runs = {}
+            limit = ["--max-jumps", args.max_jumps] if args.max_jumps else []
             for on in (False, True):
                 cfg = work / f"{term}-{k}-{int(on)}.toml"
                 cfg.write_text(merge(scene_cfg, switch if on else ""))
                 out = work / f"{term}-{k}-{int(on)}"
-                run([args.bin, "dry", "--network", net, "--config", cfg, "--out", out, "--quiet"])
+                run([args.bin, "dry", "--network", net, "--config", cfg, "--out", out, "--quiet"] + limit)
                 runs[on] = poredry.load_run(out)
+            before = {}
+            if args.baseline_bin:
+                out = work / f"{term}-{k}-1-baseline"
+                env = dict(os.environ)
+                if args.baseline_blas:
+                    env["LD_LIBRARY_PATH"] = args.baseline_blas + ":" + env.get("LD_LIBRARY_PATH", "")
+                run([args.baseline_bin, "dry", "--network", net, "--config", work / f"{term}-{k}-1.toml", "--out", out,
+                     "--quiet"] + limit, env=env)
+                base = poredry.load_run(out)
+                ca, cb = runs[True]["curve"], base["curve"]
+                same = len(ca["time_s"]) == len(cb["time_s"]) and bool(np.all(ca["emptied_pore"] == cb["emptied_pore"]))
+                before = {"wall_with_before_s": round(base["summary"]["wall_time_s"], 2),
+                          "speedup": round(base["summary"]["wall_time_s"] / runs[True]["summary"]["wall_time_s"], 2),
+                          "same_pores_as_before": same,
+                          "max_rel_dt_before": f"{np.abs(ca['time_s'] / cb['time_s'] - 1).max():.2g}" if same else "",
+                          }
             ds, de = compare(runs[True], runs[False])
             t_on, t_off = (runs[x]["summary"]["total_drying_time_s"] for x in (True, False))
             w_on, w_off = (runs[x]["summary"]["wall_time_s"] for x in (True, False))
@@ -126,7 +151,8 @@ def main():
                          "rel_change_drying_time": f"{t_on / t_off - 1:.3g}",
                          "max_dS_equal_time": f"{ds:.3g}", "max_dE_equal_S": f"{de:.3g}",
                          "wall_without_s": round(w_off, 2), "wall_with_s": round(w_on, 2),
-                         "cost_factor": round(w_on / w_off, 2)})
+                         "cost_factor": round(w_on / w_off, 2), "jumps": runs[True]["summary"]["n_jumps"],
+                         **before})
             print_row(rows[-1])
             curves.append((term, args.label + scene, runs))
     # rows of the terms not run this time stay as they were

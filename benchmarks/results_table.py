@@ -14,14 +14,14 @@ PROVENANCE = ("commit", "date", "host", "threads")
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
 
 
-def run(cmd, ranks=1):
-    """Runs a command (under mpirun with ranks > 1); stops the benchmark with its output if it
-    fails. Returns the wall time in seconds."""
+def run(cmd, ranks=1, env=None):
+    """Runs a command (under mpirun with ranks > 1, in env or this process' environment);
+    stops the benchmark with its output if it fails. Returns the wall time in seconds."""
     cmd = [str(c) for c in cmd]
     if ranks > 1:
         cmd = ["mpirun", "-np", str(ranks), *cmd]
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, **MPI_ENV))
+    p = subprocess.run(cmd, capture_output=True, text=True, env=dict(env or os.environ, **MPI_ENV))
     if p.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed:\n{p.stdout}\n{p.stderr}")
     return time.perf_counter() - t0
