@@ -59,6 +59,7 @@ add_library(poredry_core
   coupler/src/drying/interface.cpp
   coupler/src/drying/drainage.cpp
   coupler/src/drying/viscous.cpp
+  coupler/src/drying/liquid_factor.cpp
   coupler/src/drying/vapour_field.cpp
   coupler/src/drying/options.cpp
   coupler/src/drying/scene.cpp

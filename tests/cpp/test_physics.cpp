@@ -274,8 +274,9 @@ TEST(Checkpoint, RestoredRunContinuesIdentically) {
   compensated.mode = SolverMode::compensated;
   for (const DryingOptions& o : {DryingOptions{}, batched, kelvin, local, viscous, throat, compensated}) {
     // the throat meniscus downdates the factor before every row-add: the restored run's
-    // fresh factor differs from the updated one by more round-off (1.01e-12 measured)
-    const double tol = o.meniscus == MeniscusPosition::throat ? 1e-11 : 1e-12;
+    // fresh factor differs from the updated one by more round-off (1.01e-12 measured); so do
+    // the kept flow factors of viscosity (1.8e-12)
+    const double tol = o.meniscus == MeniscusPosition::throat || o.viscosity ? 1e-11 : 1e-12;
     Drying full(net, o);
     std::vector<JumpRecord> ref;
     JumpRecord r;
@@ -481,9 +482,9 @@ TEST(Viscosity, VanishingFlowIsTheInviscidRunAndRealFlowReordersIt) {
 
 // The resistance bound (docs/theory.md §5.5) decides a cluster's step without its flow solve
 // only where the solve would find the entry pore alone: the run with it is the run that
-// solves every cluster at every jump, pore for pore and bit for bit. Water (the bound decides
-// most steps) and a liquid of 0.3 Pa s (Ca ~ 0.01: where the flow reorders some jumps, both
-// kinds of step occur).
+// solves every cluster at every jump, pore for pore, its times to round-off (1e-10: the kept
+// factors see other sequences of updates; 1.8e-12 seen). Water (the bound decides most steps) and a
+// liquid of 0.3 Pa s (Ca ~ 0.01: where the flow reorders some jumps, both kinds of step).
 TEST(Viscosity, ResistanceBoundDecidesAsTheFlowSolveWould) {
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
@@ -502,11 +503,42 @@ TEST(Viscosity, ResistanceBoundDecidesAsTheFlowSolveWould) {
     };
     SolverStats with, without;
     const auto a = run(true, with), b = run(false, without);
-    EXPECT_EQ(a, b) << "mu = " << mu;
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      ASSERT_EQ(a[k].first, b[k].first) << "mu = " << mu << ", jump " << k;
+      ASSERT_NEAR(a[k].second / b[k].second, 1.0, 1e-10) << "mu = " << mu << ", jump " << k;
+    }
     EXPECT_GT(with.viscous_bound_decisions, 0) << "mu = " << mu;
     EXPECT_GT(with.viscous_flow_solves, 0) << "mu = " << mu;
     EXPECT_EQ(without.viscous_bound_decisions, 0);
     EXPECT_EQ(without.viscous_flow_solves, with.viscous_flow_solves + with.viscous_bound_decisions) << "mu = " << mu;
+  }
+}
+
+// A large cluster's flow factor kept from step to step (row deletions, a row addition and a
+// downdate per step, LiquidFactors) solves what a new factor of each step solves: at 10 Pa s
+// (Ca ~ 0.2, the flow decides most steps and extra menisci recede) the same pores empty, the
+// times to 1e-10 (the round-off of up to 1,000 updates of one factor) and mass is conserved.
+TEST(Viscosity, KeptFlowFactorSolvesAsANewOne) {
+  ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  Network net = build_network(ps, {});
+  DryingOptions v;
+  v.viscosity = true;
+  v.liquid_viscosity_Pa_s = 10.0;
+  auto run = [&](bool keep) {
+    drying::testing::ScopedSwitches sw({.keep_liquid_factors = keep});
+    Drying d(net, v);
+    std::vector<std::pair<std::int64_t, double>> seq;
+    JumpRecord r;
+    while (d.step(r)) seq.emplace_back(r.emptied_pore, r.time_s);
+    EXPECT_LT(std::abs(d.mass_balance_error()), 1e-12);
+    return seq;
+  };
+  const auto kept = run(true), fresh = run(false);
+  ASSERT_EQ(kept.size(), fresh.size());
+  for (std::size_t k = 0; k < kept.size(); ++k) {
+    ASSERT_EQ(kept[k].first, fresh[k].first) << "jump " << k;
+    ASSERT_NEAR(kept[k].second / fresh[k].second, 1.0, 1e-10) << "jump " << k;
   }
 }
 

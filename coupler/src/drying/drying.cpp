@@ -76,7 +76,8 @@ Drying::Impl::Impl(const Network& network, DryingOptions& options)
   marks.lazy = incremental && sw.lazy_draining && !opt.viscosity;
   if (opt.viscosity)
     viscous = std::make_unique<drying::ViscousFlow>(links, clusters, interface, opt.liquid_density_kg_m3,
-                                                    static_cast<std::int64_t>(net.n_pores()), sw.viscous_bound);
+                                                    static_cast<std::int64_t>(net.n_pores()), sw.viscous_bound,
+                                                    sw.keep_liquid_factors);
   drainage = marks.lazy ? drying::make_lazy_drainage(clusters, interface, marks, opt.liquid_density_kg_m3)
                         : drying::make_every_cluster_drainage(clusters, interface, opt.liquid_density_kg_m3,
                                                               viscous.get());

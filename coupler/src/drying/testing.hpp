@@ -13,6 +13,9 @@ struct Switches {
   // viscosity: a cluster whose receding set a resistance bound proves is its entry pore alone
   // is not solved; false solves every cluster's flow at every jump
   bool viscous_bound = true;
+  // viscosity: a large cluster's flow factor kept and updated from step to step; false
+  // factorises afresh at every step
+  bool keep_liquid_factors = true;
 };
 Switches& switches();
 

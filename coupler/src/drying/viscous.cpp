@@ -20,7 +20,8 @@ namespace poredry::drying {
 // {first} (the inviscid choice, bit for bit); where two menisci cannot each carry the flow
 // alone they recede together.
 //
-// Numerics: one factor per cluster and step, of the network held at `first` alone; each
+// Numerics: one factor per cluster and step, of the network held at `first` alone (a large
+// cluster's kept from its last step and updated, LiquidFactors); each
 // further receding meniscus s is a unit inflow lambda_s (its supply / rho) whose response
 // A^-1 e_s comes from that factor, and the lambdas that put every s at its level solve a
 // small dense system. The unknowns are w = p + T_first, the drops themselves, so that
@@ -143,31 +144,18 @@ std::vector<double> ViscousFlow::current_levels(const std::vector<double>& rates
 }
 
 // The flow network held at `first` alone: unknowns 1..n-1 (member k is unknown k - 1), b the
-// evaporation of each pore.
+// evaporation of each pore; its factor is the cluster's last one, updated (LiquidFactors).
 void ViscousFlow::factorise(std::int64_t c, Eigen::VectorXd& b) {
-  std::vector<Eigen::Triplet<double>> t;
-  t.reserve(static_cast<std::size_t>(7 * n_));
   for (std::int64_t k = 1; k < n_; ++k) {
     const std::int64_t x = members_[k];
-    double diag = 0;
-    for (std::int64_t e = links_.start[x]; e < links_.start[x + 1]; ++e) {
-      const std::int64_t y = links_.adj[e];
-      if (clusters_.label(y) != c) continue;
-      diag += links_.conductance[e];
-      if (index_[y] > 0) t.emplace_back(k - 1, index_[y] - 1, -links_.conductance[e]);
-    }
-    t.emplace_back(k - 1, k - 1, diag);
     b[k - 1] = -(interface_.contains(x) ? interface_.pore_rate(x) : 0.0) / rho_;
   }
-  Eigen::SparseMatrix<double> a(n_ - 1, n_ - 1);
-  a.setFromTriplets(t.begin(), t.end());
-  ldlt_.compute(a);
+  factors_.prepare(c, members_, clusters_);
 }
 
-Eigen::VectorXd ViscousFlow::solve(const Eigen::VectorXd& rhs) const {
-  Eigen::VectorXd x;
-  if (ldlt_.info() == Eigen::Success) x = ldlt_.solve(rhs);
-  if (ldlt_.info() != Eigen::Success || !x.allFinite())
+Eigen::VectorXd ViscousFlow::solve(const Eigen::VectorXd& rhs) {
+  Eigen::VectorXd x = factors_.solve(rhs);
+  if (!x.allFinite())
     throw Error(fmt::format("the liquid flow in a cluster of {} pores could not be solved ([physics] viscosity)", n_));
   return x;
 }

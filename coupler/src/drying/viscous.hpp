@@ -6,10 +6,10 @@
 #include <vector>
 
 #include <Eigen/Dense>
-#include <Eigen/SparseCholesky>
 
 #include "clusters.hpp"
 #include "interface.hpp"
+#include "liquid_factor.hpp"
 
 namespace poredry::drying {
 
@@ -20,8 +20,9 @@ class ViscousFlow {
     double rate;  // kg/s
   };
   ViscousFlow(const LiquidLinks& links, const Clusters& clusters, const Interface& interface, double rho,
-              std::int64_t n_pores, bool use_bound = true)
+              std::int64_t n_pores, bool use_bound = true, bool keep_factors = true)
       : links_(links), clusters_(clusters), interface_(interface), rho_(rho), use_bound_(use_bound),
+        factors_(links, n_pores, keep_factors),
         level_(n_pores, std::numeric_limits<double>::quiet_NaN()), index_(n_pores, -1) {}
 
   // Appends (pore, supply in kg/s) of the receding menisci of cluster c, starting from its
@@ -37,11 +38,10 @@ class ViscousFlow {
   std::int64_t bound_decisions() const { return bound_decisions_; }
 
  private:
-  using Solver = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>;
   void gather(std::int64_t c, std::int64_t first);
   bool held_alone(double base) const;
   void factorise(std::int64_t c, Eigen::VectorXd& b);
-  Eigen::VectorXd solve(const Eigen::VectorXd& rhs) const;
+  Eigen::VectorXd solve(const Eigen::VectorXd& rhs);
   // the levels and supplies for the current receding set; which change it needs next
   struct Change {
     bool done = false, restart = false;
@@ -61,7 +61,7 @@ class ViscousFlow {
   std::vector<double> path_resistance_;       // per member: its breadth-first path's, Pa s/m^3
   bool solve_always_ = false;
   std::int64_t flow_solves_ = 0, bound_decisions_ = 0;
-  Solver ldlt_;
+  LiquidFactors factors_;
   std::int64_t n_ = 0;
   Eigen::VectorXd w0_, w_, lambda_;
   std::vector<Eigen::VectorXd> response_;  // A^-1 e_s per extra s
