@@ -12,8 +12,8 @@ benchmarks/results/physics_effects.csv and physics_effects.png (the drying curve
 Scenes where the term matters:
 - heat: the default scene is one (dry air at 20 C, heat only from the air: the wet surface
   cools to 277.9 K and evaporates at 0.365 of the isothermal rate). Its whole heat run takes
-  about 20 minutes here (one sparse LU of 2 x 11,960 unknowns per jump, 0.11 s): --max-jumps
-  bounds it.
+  about 40 minutes here (one sparse LU of 2 x 11,960 unknowns per jump, 0.11 s early on, more
+  as the gas region grows): --max-jumps bounds it.
 - viscosity: a model liquid with water's vapour properties and a viscosity of 1 Pa s
   (glycerol's is 1.4 Pa s at 20 C) under a 0.1 mm boundary layer (strong forced convection):
   Ca ~ 0.2. For water the capillary number does not depend on the particle size (rate ~ d^2,
