@@ -518,23 +518,30 @@ TEST(Viscosity, ResistanceBoundDecidesAsTheFlowSolveWould) {
 // A large cluster's flow factor kept from step to step (row deletions, a row addition and a
 // downdate per step, LiquidFactors) solves what a new factor of each step solves: at 10 Pa s
 // (Ca ~ 0.2, the flow decides most steps and extra menisci recede) the same pores empty, the
-// times to 1e-10 (the round-off of up to 1,000 updates of one factor) and mass is conserved.
+// times to 1e-10 (the round-off of up to 1,000 updates of one factor) and mass is conserved;
+// snapshots do not change the run.
 TEST(Viscosity, KeptFlowFactorSolvesAsANewOne) {
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
   DryingOptions v;
   v.viscosity = true;
   v.liquid_viscosity_Pa_s = 10.0;
-  auto run = [&](bool keep) {
+  auto run = [&](bool keep, bool snapshots) {
     drying::testing::ScopedSwitches sw({.keep_liquid_factors = keep});
     Drying d(net, v);
     std::vector<std::pair<std::int64_t, double>> seq;
     JumpRecord r;
-    while (d.step(r)) seq.emplace_back(r.emptied_pore, r.time_s);
+    while (d.step(r)) {
+      seq.emplace_back(r.emptied_pore, r.time_s);
+      if (snapshots && seq.size() % 50 == 0) EXPECT_EQ(d.pore_pressures().size(), net.n_pores());
+    }
     EXPECT_LT(std::abs(d.mass_balance_error()), 1e-12);
     return seq;
   };
-  const auto kept = run(true), fresh = run(false);
+  const auto kept = run(true, false), fresh = run(false, false);
+  // the pressures a snapshot asks for are solved beside the kept factors: the run goes on
+  // bit for bit as without snapshots
+  EXPECT_EQ(run(true, true), kept);
   ASSERT_EQ(kept.size(), fresh.size());
   for (std::size_t k = 0; k < kept.size(); ++k) {
     ASSERT_EQ(kept[k].first, fresh[k].first) << "jump " << k;

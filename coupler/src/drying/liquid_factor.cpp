@@ -42,10 +42,10 @@ void LiquidFactors::release(Entry& e) {
   if (e.factor) cholmod_free_factor(&e.factor, &cm_);
 }
 
-void LiquidFactors::prepare(std::int64_t c, const std::vector<std::int64_t>& members, const Clusters&) {
+void LiquidFactors::prepare(std::int64_t c, const std::vector<std::int64_t>& members, bool keep) {
   members_ = &members;
   ++clock_;
-  if (!keep_ || members.size() < kKeepFrom) {
+  if (!keep_ || !keep || members.size() < kKeepFrom) {
     make(scratch_, c, members);
     current_ = &scratch_;
     return;

@@ -23,8 +23,9 @@ class LiquidFactors {
   LiquidFactors& operator=(const LiquidFactors&) = delete;
 
   // The flow network of cluster c (the pores labelled c): members[0] held, the others
-  // unknown; every link to a member counts in a member's diagonal.
-  void prepare(std::int64_t c, const std::vector<std::int64_t>& members, const Clusters& clusters);
+  // unknown; every link to a member counts in a member's diagonal. keep = false: a new
+  // factor that leaves the kept ones as they are (a solve outside the drying's steps)
+  void prepare(std::int64_t c, const std::vector<std::int64_t>& members, bool keep = true);
   // x = A^-1 rhs, both over members 1..n-1 in the order of prepare's members
   Eigen::VectorXd solve(const Eigen::VectorXd& rhs);
   // factors made afresh, and steps that updated a kept one

@@ -150,7 +150,9 @@ void ViscousFlow::factorise(std::int64_t c, Eigen::VectorXd& b) {
     const std::int64_t x = members_[k];
     b[k - 1] = -(interface_.contains(x) ? interface_.pore_rate(x) : 0.0) / rho_;
   }
-  factors_.prepare(c, members_, clusters_);
+  // current_levels solves outside the steps: the kept factors stay as the steps left them,
+  // so that a snapshot does not change the run's round-off
+  factors_.prepare(c, members_, !solve_always_);
 }
 
 Eigen::VectorXd ViscousFlow::solve(const Eigen::VectorXd& rhs) {
