@@ -14,6 +14,9 @@ Scenes where the term matters:
   cools to 277.9 K and evaporates at 0.365 of the isothermal rate). Its whole heat run takes
   about 40 minutes here (one sparse LU of 2 x 11,960 unknowns per jump, 0.11 s early on, more
   as the gas region grows): --max-jumps bounds it.
+  The approximation of held temperatures (`[heat] held_temperature_tolerance`, and with it
+  the isothermal solver modes) against this exact heat run: --heat-held 0.003 0.01
+  0.01:compensated (a tolerance, optionally with a [solver] mode).
 - viscosity: a model liquid with water's vapour properties and a viscosity of 1 Pa s
   (glycerol's is 1.4 Pa s at 20 C) under a 0.1 mm boundary layer (strong forced convection):
   Ca ~ 0.2. For water the capillary number does not depend on the particle size (rate ~ d^2,
@@ -29,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from results_table import print_row, run, write_table
+from tradeoff import curve_errors
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
@@ -103,6 +107,9 @@ def main():
                                            "today's and whether both give the same drying")
     ap.add_argument("--baseline-blas", help="a folder with the libblas.so.3 the baseline runs with "
                                             "(e.g. /usr/lib/x86_64-linux-gnu/blas, the reference BLAS)")
+    ap.add_argument("--heat-held", nargs="*", default=[], metavar="TOL[:MODE]",
+                    help="heat with held temperatures at these tolerances (and [solver] modes), each against "
+                         "the exact heat run: cost, coupled solves, drying-time and curve errors")
     args = ap.parse_args()
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
@@ -156,6 +163,8 @@ def main():
                          **before})
             print_row(rows[-1])
             curves.append((term, args.label + scene, runs))
+            if term == "heat":
+                rows += held_temperature_rows(args, work, net, k, scene_cfg + switch, runs, limit)
     # rows of the terms not run this time stay as they were
     if Path(args.out).exists():
         import csv
@@ -165,6 +174,37 @@ def main():
     write_table(rows, args.out)
     tag = "_".join(args.terms) + ("_" + Path(args.network).stem if args.network else "")
     plot(curves, Path(args.out).with_suffix(f".{tag}.png"))
+
+
+def held_temperature_rows(args, work, net, k, cfg_text, runs, limit):
+    """Heat with the menisci's temperatures held between coupled solves, against the exact heat
+    run (runs[True]); its cost against the isothermal one (runs[False])."""
+    rows = []
+    exact, iso = runs[True], runs[False]
+    for spec in args.heat_held:
+        tol, _, mode = spec.partition(":")
+        extra = f"[heat]\nheld_temperature_tolerance = {float(tol)}\n" + (f'[solver]\nmode = "{mode}"\n' if mode else "")
+        name = f"held{tol}" + (f"-{mode}" if mode else "")
+        cfg = work / f"heat-{k}-{name}.toml"
+        cfg.write_text(merge(cfg_text, extra))
+        out = work / f"heat-{k}-{name}"
+        run([args.bin, "dry", "--network", net, "--config", cfg, "--out", out, "--quiet"] + limit)
+        r = poredry.load_run(out)
+        dt, ds, de = curve_errors(r, exact)
+        ca, ce = r["curve"], exact["curve"]
+        n = min(len(ca["time_s"]), len(ce["time_s"]))
+        dT = np.nanmax(np.abs(ca["meniscus_temperature_mean_K"][:n] - ce["meniscus_temperature_mean_K"][:n]))
+        w = r["summary"]["wall_time_s"]
+        rows.append({"term": "heat", "scene": f"{args.label}held temperatures {tol}" + (f", mode {mode}" if mode else ""),
+                     "pores": r["summary"]["n_pores"], "jumps": r["summary"]["n_jumps"],
+                     "drying_time_with_s": round(r["summary"]["total_drying_time_s"], 1),
+                     "wall_with_s": round(w, 2), "cost_factor": round(w / iso["summary"]["wall_time_s"], 2),
+                     "coupled_solves": r["summary"]["heat"]["coupled_solves"],
+                     "speedup_vs_exact_heat": round(exact["summary"]["wall_time_s"] / w, 1),
+                     "err_drying_time_vs_exact_heat": f"{dt:.3g}", "err_dS_vs_exact_heat": f"{ds:.3g}",
+                     "err_dE_vs_exact_heat": f"{de:.3g}", "max_dT_menisci_K_same_jump": f"{dT:.3g}"})
+        print_row(rows[-1])
+    return rows
 
 
 def plot(curves, path):

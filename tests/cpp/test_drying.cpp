@@ -1053,7 +1053,8 @@ namespace {
   X(vapour_pressure_Pa) X(diffusivity_m2_s) X(stefan) X(meniscus) X(molar_mass_kg_kmol) X(gas_constant_J_kmol_K) \
   X(boundary_layer) X(boundary_layer_thickness_m) X(boundary_layer_cell_size_m) X(mode) X(jumps_per_solve)       \
   X(local_hops) X(full_solve_every) X(held_flux_tolerance) X(full_solver) X(amg_flux_tolerance) X(amg_ranks)     \
-  X(solver_threads) X(lookahead) X(kelvin) X(gravity) X(gravity_m_s2) X(viscosity) X(heat) X(auto_physics)       \
+  X(solver_threads) X(lookahead) X(kelvin) X(gravity) X(gravity_m_s2) X(viscosity) X(heat) X(held_temperature_tolerance) \
+  X(auto_physics)                                                                                                 \
   X(air_conductivity_W_m_K) X(latent_heat_J_kg) X(solid_conductivity_W_m_K) X(liquid_conductivity_W_m_K)        \
   X(heat_bottom) X(bottom_temperature_K) X(bottom_heat_flux_W_m2) X(liquid_viscosity_Pa_s)
 #define POREDRY_NETWORK_FIELDS(X) X(entry_radius) X(top) X(surface_tension_N_m) X(min_cell_porosity) X(length_floor_fraction)
@@ -1062,7 +1063,7 @@ namespace {
   X(rebuild_displacement) X(one_way_force_range) X(force_ramp_steps) X(max_rebuilds_per_event) X(output_every)     \
   X(end_saturation) X(end_time_s) X(max_events) X(checkpoint_every)
 #define POREDRY_COUNT(f) +1
-static_assert((0 POREDRY_DRYING_FIELDS(POREDRY_COUNT)) == 38 && sizeof(DryingOptions) == 240,
+static_assert((0 POREDRY_DRYING_FIELDS(POREDRY_COUNT)) == 39 && sizeof(DryingOptions) == 256,
               "DryingOptions changed: list its fields in POREDRY_DRYING_FIELDS and update the count and size");
 static_assert((0 POREDRY_NETWORK_FIELDS(POREDRY_COUNT)) == 5 && sizeof(NetworkOptions) == 32,
               "NetworkOptions changed: list its fields in POREDRY_NETWORK_FIELDS and update the count and size");

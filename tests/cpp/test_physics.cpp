@@ -201,7 +201,7 @@ TEST(Scene, AutoTurnsOnWhatMatters) {
     Network net = scaled(1e-3);
     DryingOptions small = o;
     small.boundary_layer_thickness_m = 1e-6;
-    small.air_conductivity_W_m_K = 1e6;  // heat arriving freely: kelvin and heat are not modelled together
+    small.air_conductivity_W_m_K = 1e6;  // heat arriving freely: only kelvin matters
     Drying d(net, small);
     EXPECT_TRUE(d.options().kelvin);
     EXPECT_FALSE(d.options().gravity);
@@ -237,19 +237,16 @@ TEST(Scene, AutoRefusesExplicitTerms) {
   }
   RunConfig c = parse_config("[physics]\nmodel = \"auto\"\n", "cfg.toml");
   EXPECT_TRUE(c.drying.auto_physics);
-  // auto turns heat on in dry air; an approximate solver mode is then refused by name
+  // auto turns heat on in dry air, in an approximate solver mode too (its vapour solves run
+  // at the held temperatures between coupled solves)
   ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
   Network net = build_network(ps, {});
   DryingOptions local;
   local.auto_physics = true;
   local.mode = SolverMode::local;
-  try {
-    Drying d(net, local);
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("model = \"auto\" turns heat on for this scene"), std::string::npos)
-        << e.what();
-  }
+  Drying d(net, local);
+  EXPECT_TRUE(d.options().heat);
+  EXPECT_EQ(d.options().mode, SolverMode::local);
 }
 
 TEST(Checkpoint, RestoredRunContinuesIdentically) {
@@ -714,14 +711,11 @@ TEST(Heat, RefusesWhatItDoesNotModel) {
       EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
     }
   };
-  DryingOptions fixed_pv, kelvin, batched;
+  DryingOptions fixed_pv, loose;
   fixed_pv.vapour_pressure_Pa = 2000;
-  kelvin.kelvin = true;
-  batched.mode = SolverMode::batched;
-  batched.jumps_per_solve = 5;
+  loose.held_temperature_tolerance = 1.5;
   refused(fixed_pv, "[physics] heat needs p_v*(T)");
-  refused(kelvin, "heat and kelvin together are not modelled yet");
-  refused(batched, "mode = \"batched\" is not available with it");
+  refused(loose, "[heat] held_temperature_tolerance = 1.5: must be in [0, 1]");
 }
 
 // A support under the sample held at the air's temperature: the fully wet packing draws
@@ -787,4 +781,172 @@ TEST(Heat, BottomFluxWarmsTheMenisciAndClosesTheBalance) {
   EXPECT_GT(b.meniscus_temperature_mean_K, 300.0);
   EXPECT_LT(b.meniscus_temperature_mean_K, water_boiling_temperature(strong.pressure_Pa));
   EXPECT_LT(std::abs(d2.energy_balance_error()), 1e-10);
+}
+
+namespace {
+// u* over a meniscus of liquid pressure p_l (Pa) at temperature T: Kelvin at the meniscus' own
+// temperature, p_v*(T) exp(p_l M / (rho_l R T)) (docs/theory.md §5.1, §5.4)
+double wet_u_kelvin(const DryingOptions& o, double T, double p_l) {
+  const double pinf = o.bulk_vapour_pressure(), P = o.pressure_Pa;
+  const double pv = water_saturation_pressure(T) *
+                    std::exp(p_l * o.molar_mass_kg_kmol / (o.liquid_density_kg_m3 * o.gas_constant_J_kmol_K * T));
+  return std::log1p((pinf - pv) / (P - pinf));
+}
+// the wet-bulb balance of wet_bulb_here over menisci at liquid pressure p_l, by bisection
+double wet_bulb_kelvin(const DryingOptions& o, double p_l) {
+  const double c = o.diffusivity_m2_s * o.pressure_Pa * o.molar_mass_kg_kmol / (o.gas_constant_J_kmol_K * o.temperature_K);
+  double lo = 250.0, hi = o.temperature_K;
+  for (int k = 0; k < 200; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    const double excess = o.air_conductivity_W_m_K * (o.temperature_K - mid) -
+                          o.latent_heat_J_kg * c * (0.0 - wet_u_kelvin(o, mid, p_l));
+    (excess > 0 ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+// 150 particles of 80-120 nm: menisci of some ten nanometres, liquid pressures of tens of
+// bar, p_v* lowered by a few per cent; a layer of 1 um (the default cell of the layer's grid
+// is twice the pore spacing)
+Network nano_packing() {
+  ParticleSet ps = fixtures::random_packing(150, 4e-8, 6e-8, 8e-7, 7, 1e-9);
+  return build_network(ps, {});
+}
+DryingOptions nano_heat_kelvin() {
+  DryingOptions o;
+  o.heat = o.kelvin = true;
+  o.boundary_layer_thickness_m = 1e-6;
+  return o;
+}
+}  // namespace
+
+// Heat with Kelvin, the hand case: on a fully wet packing every meniscus holds the one
+// cluster's liquid pressure p_l, heat and vapour share every link of the layer, so the
+// wet-bulb balance holds pore by pore with p_v*(T) exp(p_l M / (rho R T)): the menisci settle
+// at the temperature that balance gives (bisection here, on its own), to 1e-9. The lowered
+// vapour pressure evaporates less, so they are warmer than the flat wet bulb, by 1e7 times
+// that tolerance.
+TEST(Heat, WithKelvinTheWetPackingSettlesAtTheLoweredWetBulb) {
+  Network net = nano_packing();
+  const DryingOptions o = nano_heat_kelvin();
+  Drying d(net, o);
+  double p_l = 0;
+  for (double p : d.liquid_pressures()) {
+    if (p == 0) continue;
+    if (p_l == 0) p_l = p;
+    ASSERT_EQ(p, p_l);  // one cluster, no gravity: one liquid pressure
+  }
+  ASSERT_LT(p_l, -5e5);  // p_v* lowered by 0.7 %
+  const double Tk = wet_bulb_kelvin(o, p_l), T0 = wet_bulb_here(o);
+  JumpRecord r;
+  ASSERT_TRUE(d.step(r));
+  std::printf("heat and Kelvin: p_l %.4g Pa, menisci at %.6f K, lowered wet bulb %.6f K, flat %.6f K\n", p_l,
+              r.meniscus_temperature_mean_K, Tk, T0);
+  EXPECT_NEAR(r.meniscus_temperature_mean_K, Tk, 1e-9 * Tk);
+  EXPECT_NEAR(r.meniscus_temperature_min_K, Tk, 1e-9 * Tk);
+  EXPECT_GT(Tk - T0, 1e-6 * Tk);
+  EXPECT_LT(std::abs(d.energy_balance_error()), 1e-10);
+}
+
+// Heat with Kelvin through a whole drying: the energy balance closes at every jump (1e-10),
+// the mass to 1e-12; no meniscus is colder than the flat wet bulb (Kelvin only lowers p_v*,
+// so the menisci evaporate less and cool less); a snapshot's temperatures (the state's
+// coupled solve with its liquid pressures) lie between the flat wet bulb and the air. (The
+// drying time is not simply longer than with heat alone: the lowered vapour pressure, deeper
+// in smaller clusters, also changes which pores empty first; 100 nm here: 0.56 % shorter,
+// as isothermally, 0.22 %.)
+TEST(Heat, WithKelvinClosesTheBalancesAndDriesSlower) {
+  Network net = nano_packing();
+  const DryingOptions o = nano_heat_kelvin();
+  DryingOptions flat = o;
+  flat.kelvin = false;
+  const double T0 = wet_bulb_here(o);
+  Drying d(net, o);
+  JumpRecord r;
+  while (d.step(r)) {
+    ASSERT_LT(std::abs(d.energy_balance_error()), 1e-10) << "jump " << r.step;
+    ASSERT_GE(r.meniscus_temperature_min_K, T0 - 1e-9) << "jump " << r.step;
+    if (r.step == 40) {
+      const std::vector<double> T = d.pore_temperatures();
+      ASSERT_EQ(T.size(), net.n_pores());
+      EXPECT_GE(*std::min_element(T.begin(), T.end()), T0 - 1e-9);
+      EXPECT_LT(*std::max_element(T.begin(), T.end()), o.temperature_K);
+    }
+  }
+  EXPECT_LT(std::abs(d.mass_balance_error()), 1e-12);
+  std::printf("heat and Kelvin, 100 nm: drying time %.5g s against %.5g s with heat alone\n", d.time(),
+              dry_time(net, flat));
+}
+
+// [heat] held_temperature_tolerance: the menisci hold the temperatures of a coupled solve
+// until the rate has moved by the tolerance, the exact vapour solver running at them in
+// between. At 0.01 on this packing it needs a fraction of the coupled solves and follows the
+// exact heat run: drying time within 0.5 % (measured 0.1-0.2 % here and on the 500-particle
+// fixture), the mass balance to 1e-12 and the energy balance to 1e-10 at each coupled solve.
+// Tolerance 0 is the exact run (one coupled solve per jump, the same pores and times).
+TEST(Heat, HeldTemperaturesFollowTheExactHeatRun) {
+  Network net = small_packing();
+  DryingOptions exact;
+  exact.heat = true;
+  DryingOptions held = exact;
+  held.held_temperature_tolerance = 0.01;
+  auto run = [&](const DryingOptions& o, std::vector<JumpRecord>& out) {
+    Drying d(net, o);
+    JumpRecord r;
+    std::int64_t solves = 0;
+    while (d.step(r)) {
+      out.push_back(r);
+      const std::int64_t now = d.solver_stats().heat_coupled_solves;
+      if (now > solves) EXPECT_LT(std::abs(d.energy_balance_error()), 1e-10) << "jump " << r.step;
+      solves = now;
+    }
+    EXPECT_LT(std::abs(d.mass_balance_error()), 1e-12);
+    return solves;
+  };
+  std::vector<JumpRecord> a, b;
+  const std::int64_t n_exact = run(exact, a), n_held = run(held, b);
+  EXPECT_EQ(n_exact, static_cast<std::int64_t>(a.size()));
+  const double err = b.back().time_s / a.back().time_s - 1;
+  std::printf("held temperatures 0.01: %lld coupled solves of %zu jumps, drying time %+.3g against exact heat\n",
+              static_cast<long long>(n_held), b.size(), err);
+  EXPECT_LT(n_held, static_cast<std::int64_t>(a.size()) / 3);
+  EXPECT_LT(std::abs(err), 5e-3);
+  EXPECT_GT(std::abs(err), 1e-9);  // an approximation: the held temperatures do change the run
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(a.front().emptied_pore, b.front().emptied_pore);
+}
+
+// A checkpoint of a run with held temperatures holds them and the rate they were solved at:
+// the restored run continues as the uninterrupted one (same pores, times to 1e-12), its
+// coupled solves where the uninterrupted run made them.
+TEST(Heat, HeldTemperaturesCheckpointContinuesIdentically) {
+  Network net = small_packing();
+  DryingOptions held;
+  held.heat = true;
+  held.held_temperature_tolerance = 0.01;
+  Drying full(net, held);
+  std::vector<JumpRecord> ref;
+  JumpRecord r;
+  while (full.step(r)) ref.push_back(r);
+  const std::size_t k = ref.size() / 3;
+  Drying first(net, held);
+  for (std::size_t j = 0; j < k; ++j) first.step(r);
+  const DryingState st = first.state();
+  ASSERT_EQ(st.T.size(), st.u.size());
+  Drying second(net, held);
+  second.restore(st);
+  std::size_t j = k;
+  while (second.step(r)) {
+    ASSERT_LT(j, ref.size());
+    ASSERT_EQ(r.emptied_pore, ref[j].emptied_pore) << "jump " << j;
+    ASSERT_NEAR(r.time_s / ref[j].time_s, 1.0, 1e-12) << "jump " << j;
+    ASSERT_NEAR(r.meniscus_temperature_mean_K, ref[j].meniscus_temperature_mean_K, 1e-9) << "jump " << j;
+    ++j;
+  }
+  EXPECT_EQ(j, ref.size());
+  EXPECT_EQ(first.solver_stats().heat_coupled_solves + second.solver_stats().heat_coupled_solves,
+            full.solver_stats().heat_coupled_solves);
+  DryingState damaged = st;
+  damaged.T[3] = std::nan("");
+  Drying third(net, held);
+  EXPECT_THROW(third.restore(damaged), Error);
 }

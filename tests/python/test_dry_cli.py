@@ -287,12 +287,14 @@ def test_forces_at_snapshots(tmp_path):
     assert p.returncode == 2 and "--forces needs the particles" in p.stderr
 
 
-def test_heat_writes_temperatures_and_resumes_as_the_uninterrupted_run(tmp_path):
+@pytest.mark.parametrize("held", [0.0, 0.01])
+def test_heat_writes_temperatures_and_resumes_as_the_uninterrupted_run(tmp_path, held):
     """[physics] heat: the menisci's mean and least temperature per jump in drying.csv,
     pore.temperature in the snapshots, the energy balance in the summary; a checkpoint
-    continues as the uninterrupted run (the temperatures are re-solved from the state)."""
+    continues as the uninterrupted run: exact heat (its temperatures solved again from the
+    state) and held temperatures (the checkpoint's heat.T and the rate they were solved at)."""
     cfg = tmp_path / "c.toml"
-    cfg.write_text("[physics]\nheat = true\n")
+    cfg.write_text(f"[physics]\nheat = true\n[heat]\nheld_temperature_tolerance = {held}\n")
     common = ["--config", cfg, "--snapshot-every", 20, "--quiet"]
     run(["dry", FIXTURE, "--out", tmp_path / "full", "--max-jumps", 60, *common])
     run(["dry", FIXTURE, "--out", tmp_path / "part", "--max-jumps", 30, "--checkpoint-every", 30, *common])
@@ -309,6 +311,11 @@ def test_heat_writes_temperatures_and_resumes_as_the_uninterrupted_run(tmp_path)
     assert all(float(x["meniscus_temperature_min_K"]) <= float(x["meniscus_temperature_mean_K"]) < 293.15 for x in b)
     s = json.loads((tmp_path / "full" / "summary.json").read_text())
     assert s["options"]["heat"] is True and s["energy_balance_error_max"] < 1e-10
+    # exact: a coupled solve per jump; held: fewer, and the resumed run made the rest of them
+    coupled = s["heat"]["coupled_solves"]
+    assert (coupled == 60) if held == 0 else (0 < coupled < 30), coupled
+    with h5py.File(tmp_path / "part" / "checkpoint.h5") as f:
+        assert f["heat.T"].shape == f["vapour.u"].shape and 277.9 < f["heat.T"][()].min()
     with h5py.File(tmp_path / "full" / "snapshots.h5") as f:
         t = f["step_000040"]["pore.temperature"][:]
         assert t.shape == f["step_000040"]["pore.liquid_volume"].shape
@@ -316,8 +323,7 @@ def test_heat_writes_temperatures_and_resumes_as_the_uninterrupted_run(tmp_path)
 
 
 @pytest.mark.parametrize("text, message", [
-    ("[physics]\nheat = true\nkelvin = true\n", "heat and kelvin together are not modelled yet"),
-    ('[physics]\nheat = true\n[solver]\nmode = "local"\n', 'mode = "local" is not available with it'),
+    ("[physics]\nheat = true\n[heat]\nheld_temperature_tolerance = 2\n", "held_temperature_tolerance"),
     ("[physics]\nheat = true\n[liquid]\nvapour_pressure_Pa = 2000\n", "[physics] heat needs p_v*(T)"),
     ("[physics]\nviscosity = true\n[liquid]\nviscosity_Pa_s = -1\n", "viscosity_Pa_s"),
 ])

@@ -141,6 +141,13 @@ CHECKPOINT_CASES = {
     "missing_time": (lambda f: f.attrs.__delitem__("time_s"), "attribute 'time_s' missing"),
     "negative_wall_time": (lambda f: f.attrs.__setitem__("wall_time_total_s", -3.0),
                            "attribute 'wall_time_total_s' = -3: must be >= 0"),
+    # heat's held temperatures: per vapour node, finite, > 0 K, and only in a heat run's checkpoint
+    "negative_temperature": (lambda f: f.__setitem__("heat.T", np.full(f["vapour.u"].shape, -1.0)),
+                             "heat.T[0] = -1: must be a finite temperature > 0 K"),
+    "temperatures_short": (lambda f: f.__setitem__("heat.T", np.full(f["vapour.u"].shape[0] - 1, 290.0)),
+                           "dataset 'heat.T' has"),
+    "temperatures_without_heat": (lambda f: f.__setitem__("heat.T", np.full(f["vapour.u"].shape, 290.0)),
+                                  "it holds temperatures (heat.T), but this run has [physics] heat off"),
     # a total 1 % off is not round-off: it belongs to another state
     "liquid_total_of_another_state": (lambda f: f.attrs.__setitem__("liquid_total_m3", f.attrs["liquid_total_m3"] * 1.01),
                                       "but the pores hold"),
@@ -295,7 +302,7 @@ def test_a_boundary_layer_grid_too_fine_is_refused_before_allocating(tmp_path):
 
 
 READER_CASES = {"changed_out_of_range", "nan_u", "gas_short", "negative_liquid", "negative_step", "huge_step",
-                "missing_time", "negative_wall_time"}  # the others are refused when the state meets the network (Drying::restore)
+                "missing_time", "negative_wall_time", "negative_temperature", "temperatures_short"}  # the others are refused when the state meets the network (Drying::restore)
 
 
 def test_sanitized_reader_reads_every_damaged_checkpoint(stopped_run, tmp_path):

@@ -61,6 +61,8 @@ struct SolverStats {
   // viscosity: the cluster steps whose liquid flow was solved, and those a resistance bound
   // decided without a solve (docs/theory.md §5.5)
   std::int64_t viscous_flow_solves = 0, viscous_bound_decisions = 0;
+  // heat: the coupled vapour-heat solves (one per jump at held_temperature_tolerance 0)
+  std::int64_t heat_coupled_solves = 0;
 };
 
 // Everything a drying run needs to continue (a checkpoint): the clusters, thresholds and
@@ -79,6 +81,10 @@ struct DryingState {
   // and how many full solves have measured that share
   double clock_s = -1, held_flux_kg_s = 0, far_field_share = 0, last_rate_kg_s = 0;
   std::int64_t far_field_measures = 0;
+  // heat: every vapour node's temperature, K (empty without heat), and the evaporation rate
+  // the held temperatures were solved at, kg/s (< 0: not yet measured; the next jump's)
+  std::vector<double> T;
+  double heat_rate_kg_s = -1;
 };
 
 class Drying {

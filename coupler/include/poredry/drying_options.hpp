@@ -111,6 +111,11 @@ struct DryingOptions {
   // p_v*(T) and taking the latent heat of its evaporation, heat from the air through the
   // boundary layer and by conduction through the aggregate
   bool heat = false;
+  // heat: the menisci hold the temperatures of one coupled vapour-heat solve until the
+  // evaporation rate has moved by this share of the rate it was solved at; in between the
+  // mode's own vapour solves run with every wet pore at u*(T) of its held temperature.
+  // 0: the coupled solve at every jump (the exact heat model).
+  double held_temperature_tolerance = 0.0;
   bool auto_physics = false;   // model = "auto": kelvin, gravity and viscosity as analyse_scene says
   // properties the scene analysis weighs heat and liquid flow with (docs/theory.md §9)
   double air_conductivity_W_m_K = 0.0257;  // lambda of the air in the boundary layer

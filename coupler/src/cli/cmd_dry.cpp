@@ -163,6 +163,9 @@ nlohmann::json dry_summary(const Drying& dry, std::int64_t jumps, std::int64_t p
                         {"lookahead_blocks", st.lookahead_blocks}, {"lookahead_hits", st.lookahead_hits}};
   if (dry.options().viscosity)
     j["viscous_flow"] = {{"cluster_solves", st.viscous_flow_solves}, {"bound_decisions", st.viscous_bound_decisions}};
+  if (dry.options().heat)
+    j["heat"] = {{"coupled_solves", st.heat_coupled_solves},
+                 {"held_temperature_tolerance", dry.options().held_temperature_tolerance}};
   return j;
 }
 
@@ -311,7 +314,12 @@ int dry_on_root(const DryArgs& a, RunConfig& cfg, MPI_Comm solver_comm) {
   if (heat) j["energy_balance_error_max"] = worst_energy;
   // on disk before anything is printed: a closed stdout (SIGPIPE) must not cost the summary
   io::write_json_atomic(a.out + "/summary.json", j);
-  if (heat) spdlog::info("heat: energy balance closes to {:.2e} at every jump (the largest relative error)", worst_energy);
+  if (heat)
+    spdlog::info("heat: energy balance closes to {:.2e} at every {} (the largest relative error)", worst_energy,
+                 dry.options().held_temperature_tolerance > 0
+                     ? fmt::format("coupled solve ({} of them; the menisci hold their temperatures in between)",
+                                   j["heat"]["coupled_solves"].get<std::int64_t>())
+                     : std::string("jump"));
   spdlog::info("{}: {} jumps, drying time {:.4g} s, saturation {:.4f}, peak {} clusters, mass balance error {:.2e}, "
                "wall {:.2f} s ({:.0f} jumps/s), CPU {:.2f} s",
                j["stop_reason"].get<std::string>(), rec.step, dry.time(), dry.saturation(), peak_clusters,

@@ -63,6 +63,8 @@ nlohmann::json drying_options_json(const RunConfig& cfg, const DryingOptions& o)
                                         o.liquid_conductivity_W_m_K};
     j["latent_heat_J_kg"] = o.latent_heat_J_kg;
     j["heat_bottom"] = to_string(o.heat_bottom);
+    // only when set: a checkpoint of the exact heat model from before the key still resumes
+    if (o.held_temperature_tolerance > 0) j["held_temperature_tolerance"] = o.held_temperature_tolerance;
     if (o.heat_bottom == HeatBottom::temperature) j["heat_bottom_value"] = o.bottom_temperature_K;
     if (o.heat_bottom == HeatBottom::flux) j["heat_bottom_value"] = o.bottom_heat_flux_W_m2;
   }

@@ -13,10 +13,15 @@ namespace poredry {
 DryingState Drying::state() const {
   const Impl& m = *impl_;
   const drying::VapourField& f = m.field;
-  return {drying_time_, m.ledger.evaporated.sum, m.ledger.evaporated.compensation, m.ledger.liquid_total.value(),
-          f.jumps_since_solve(), liquid_volume(), f.u, f.gas, f.changed(),
-          opt_.mode == SolverMode::compensated ? m.ledger.clock : -1.0, f.held_flux(), f.far_field_share(),
-          f.last_rate(), f.far_field_measures()};
+  DryingState st{drying_time_, m.ledger.evaporated.sum, m.ledger.evaporated.compensation,
+                 m.ledger.liquid_total.value(), f.jumps_since_solve(), liquid_volume(), f.u, f.gas, f.changed(),
+                 opt_.mode == SolverMode::compensated ? m.ledger.clock : -1.0, f.held_flux(), f.far_field_share(),
+                 f.last_rate(), f.far_field_measures()};
+  if (opt_.heat) {  // the held temperatures, and the rate they were solved at
+    st.T = f.T;
+    st.heat_rate_kg_s = f.heat_rate();
+  }
+  return st;
 }
 
 namespace {
@@ -73,19 +78,39 @@ void check_clock(const DryingState& st, double initial_mass) {
                             st.clock_s, st.held_flux_kg_s, st.far_field_share, st.far_field_measures,
                             st.last_rate_kg_s));
 }
+
+// Heat: a temperature per vapour node, finite and above 0 K (where the field was at boiling
+// the run had stopped), and a rate >= 0 or unset (< 0).
+void check_heat(const DryingState& st, bool heat, std::size_t nodes) {
+  if (!heat) {
+    if (!st.T.empty()) throw Error("checkpoint: it holds temperatures (heat.T), but this run has [physics] heat off");
+    return;
+  }
+  if (st.T.size() != nodes)
+    throw Error(fmt::format("checkpoint: {} temperatures (heat.T) for {} vapour nodes: a heat run's checkpoint holds "
+                            "one per node (one written without heat cannot continue with it)",
+                            st.T.size(), nodes));
+  for (std::size_t i = 0; i < nodes; ++i)
+    if (!(st.T[i] > 0 && std::isfinite(st.T[i])))
+      throw Error(fmt::format("checkpoint: heat.T[{}] = {} K: must be finite and > 0", i, st.T[i]));
+  if (!std::isfinite(st.heat_rate_kg_s))
+    throw Error(fmt::format("checkpoint: heat_rate_kg_s = {}: must be finite", st.heat_rate_kg_s));
+}
 }  // namespace
 
 void Drying::restore(const DryingState& st) {
   Impl& m = *impl_;
   const NeumaierSum total = check_pores(st, net_, m.field.u.size());
   check_clock(st, initial_mass_);
+  check_heat(st, opt_.heat, m.field.u.size());
   m.ledger.liquid = st.liquid_volume;
   m.field.u = st.u;
   m.field.gas = st.gas;
   drying_time_ = st.time_s;
   m.ledger.clock = st.clock_s >= 0 ? st.clock_s : st.time_s;
   m.field.restore(st.jumps_since_solve, st.changed, st.held_flux_kg_s, st.far_field_share, st.far_field_measures,
-                  st.last_rate_kg_s);
+                  st.last_rate_kg_s, opt_.heat ? st.heat_rate_kg_s : -1.0);
+  if (opt_.heat) m.field.T = st.T;
   m.ledger.evaporated = {st.evaporated_kg, st.evaporated_compensation_kg};
   m.ledger.liquid_total = total;
   stop_reason_.clear();

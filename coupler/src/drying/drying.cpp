@@ -31,14 +31,6 @@ void resolve_auto_physics(const Network& net, DryingOptions& opt) {
   opt.gravity = a.gravity_matters();
   opt.viscosity = a.viscosity_matters();
   opt.heat = a.heat_matters();
-  if (opt.heat && opt.kelvin)
-    throw Error("model = \"auto\": this scene needs both the Kelvin effect and evaporative cooling, which poredry "
-                "does not model together yet; choose one with model = \"paper\"");
-  if (opt.heat && opt.mode != SolverMode::exact && opt.mode != SolverMode::reference)
-    throw Error(fmt::format("model = \"auto\" turns heat on for this scene (it changes the rate by {:.3g}), and heat "
-                            "needs [solver] mode = \"exact\": use that, or model = \"paper\" to keep the isothermal "
-                            "mode = \"{}\"",
-                            1 - a.wet_bulb_rate_factor, to_string(opt.mode)));
   opt.validate();
 }
 
@@ -166,8 +158,18 @@ void Drying::Impl::set(std::vector<double>& u) {
   clusters.capillary_pressures(kelvin_pc);
   for (std::int64_t p : interface.pores()) {
     if (clusters.label(p) < 0) continue;
-    u[p] = wet_u(liquid_pressure(kelvin_pc[clusters.label(p)], net.pore_centre[p][2]));
+    const double p_liquid = liquid_pressure(kelvin_pc[clusters.label(p)], net.pore_centre[p][2]);
+    u[p] = opt.heat ? field.heat.wet_u(field.T[p], p_liquid) : wet_u(p_liquid);
   }
+}
+
+const std::vector<double>& Drying::Impl::liquid_pressures() {
+  clusters.capillary_pressures(kelvin_pc);
+  kelvin_pl.assign(field.graph.n, 0.0);
+  for (std::int64_t p : interface.pores())
+    if (clusters.label(p) >= 0)
+      kelvin_pl[p] = liquid_pressure(kelvin_pc[clusters.label(p)], net.pore_centre[p][2]);
+  return kelvin_pl;
 }
 
 double Drying::Impl::wet_u(double p_liquid) const {
@@ -277,6 +279,7 @@ SolverStats Drying::solver_stats() const {
     st.viscous_flow_solves = impl_->viscous->flow_solves();
     st.viscous_bound_decisions = impl_->viscous->bound_decisions();
   }
+  st.heat_coupled_solves = impl_->field.coupled_solves();
   return st;
 }
 
@@ -290,7 +293,8 @@ VapourProblem Drying::vapour_problem(std::vector<double>* temperatures) const {
   if (opt_.kelvin) m.set(u);
   if (opt_.heat) {
     std::vector<double> T = f.T;
-    drying::CoupledHeatSolver().solve(f.graph, f.heat_graph, f.heat, f.gas, u, T);
+    drying::CoupledHeatSolver().solve(f.graph, f.heat_graph, f.heat, f.gas, u, T,
+                                      opt_.kelvin ? &m.liquid_pressures() : nullptr);
     if (temperatures) temperatures->assign(T.begin(), T.begin() + static_cast<std::ptrdiff_t>(net_.n_pores()));
   } else {
     drying::make_reference_solver(f.graph, f.gas)->solve(f.gas, f.u_bulk, u);
@@ -318,7 +322,8 @@ std::vector<double> Drying::pore_temperatures() const {
   const drying::VapourField& f = impl_->field;
   if (!opt_.heat) return {};
   std::vector<double> u = f.u, T = f.T;  // the current state, on copies (as vapour_problem)
-  drying::CoupledHeatSolver().solve(f.graph, f.heat_graph, f.heat, f.gas, u, T);
+  drying::CoupledHeatSolver().solve(f.graph, f.heat_graph, f.heat, f.gas, u, T,
+                                    opt_.kelvin ? &impl_->liquid_pressures() : nullptr);
   T.resize(net_.n_pores());
   return T;
 }

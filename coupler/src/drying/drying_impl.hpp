@@ -23,8 +23,10 @@ struct Drying::Impl final : drying::ClusterEvents, drying::VapourField::KelvinVa
   void cluster_split(std::int64_t c, std::int64_t nc, const std::vector<std::int64_t>& members) override {
     interface.split(c, nc, members, clusters.ids());
   }
-  // KelvinValues: every interface pore at the vapour pressure of its own meniscus
+  // KelvinValues: every interface pore at the vapour pressure of its own meniscus (with heat
+  // at its own temperature), and the liquid pressure behind each for the coupled solve
   void set(std::vector<double>& u) override;
+  const std::vector<double>& liquid_pressures() override;
 
   // A cluster's liquid is at -P_c where its entry meniscus is; with gravity it is
   // hydrostatic: p_l(z) = -T* + rho g (z_top - z), T* the entry threshold (which includes
@@ -51,6 +53,7 @@ struct Drying::Impl final : drying::ClusterEvents, drying::VapourField::KelvinVa
   std::unique_ptr<drying::ViscousFlow> viscous;
   std::unique_ptr<drying::Drainage> drainage;
   std::vector<double> kelvin_pc;  // Kelvin: capillary pressure per cluster id (scratch)
+  std::vector<double> kelvin_pl;  // Kelvin with heat: liquid pressure per vapour node (scratch)
 };
 
 }  // namespace poredry

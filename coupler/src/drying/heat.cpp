@@ -35,8 +35,10 @@ namespace {
 class HeatProblem {
  public:
   HeatProblem(const VapourGraph& graph, const HeatGraph& heat, const HeatParameters& hp,
-              const std::vector<std::uint8_t>& gas, std::vector<double>& u, std::vector<double>& T)
-      : graph_(graph), heat_(heat), hp_(hp), gas_(gas), u_(u), T_(T), n_(graph.n), F(2 * graph.n) {
+              const std::vector<std::uint8_t>& gas, std::vector<double>& u, std::vector<double>& T,
+              const std::vector<double>* liquid_pressure)
+      : graph_(graph), heat_(heat), hp_(hp), gas_(gas), u_(u), T_(T), p_l_(liquid_pressure), n_(graph.n),
+        F(2 * graph.n) {
     find_reached();
     link_conductances();
   }
@@ -64,6 +66,7 @@ class HeatProblem {
                ? hp_.bottom_W_m2 * heat_.bottom_area[i]
                : 0.0;
   }
+  double wet_u(std::int64_t i, double T) const { return hp_.wet_u(T, p_l_ ? (*p_l_)[i] : 0.0); }
   void find_reached();
   void link_conductances();
   void wet_values();
@@ -77,6 +80,7 @@ class HeatProblem {
   const std::vector<std::uint8_t>& gas_;
   std::vector<double>& u_;
   std::vector<double>& T_;
+  const std::vector<double>* p_l_;  // Kelvin: per node, Pa (null: flat menisci)
   const std::int64_t n_;
   std::vector<std::uint8_t> reached_;
   std::vector<double> h_;             // W/K per directed link
@@ -119,9 +123,9 @@ void HeatProblem::wet_values() {
   const double dT = 1e-3;  // K: the central difference of u*(T) (Newton needs only its slope)
   for (std::int64_t i = 0; i < n_; ++i)
     if (!gas_[i]) {
-      us_[i] = hp_.wet_u(T_[i]);
+      us_[i] = wet_u(i, T_[i]);
       const double d = std::min(dT, 0.1 * (hp_.boiling_K - T_[i]));  // u* has no value past boiling
-      dus_[i] = (hp_.wet_u(T_[i] + d) - hp_.wet_u(T_[i] - d)) / (2 * d);
+      dus_[i] = (wet_u(i, T_[i] + d) - wet_u(i, T_[i] - d)) / (2 * d);
       if (!std::isfinite(us_[i]) || !std::isfinite(dus_[i]))
         throw Error(fmt::format("a meniscus (node {}) reached {:.2f} K, where water boils under the total pressure: "
                                 "the heat supplied ([heat] bottom_*) is more than evaporation can carry off",
@@ -227,7 +231,7 @@ bool HeatProblem::apply(const Eigen::VectorXd& dx, double step, double& worst_T,
 void HeatProblem::finish(HeatSolution& sol) const {
   const double L = hp_.latent_heat_J_kg, la = hp_.air_W_m_K;
   for (std::int64_t i = 0; i < n_; ++i)
-    if (!gas_[i]) u_[i] = hp_.wet_u(T_[i]);
+    if (!gas_[i]) u_[i] = wet_u(i, T_[i]);
   for (std::int64_t i = 0; i < n_; ++i) {
     sol.heat_in_W += la * heat_.bulk(i, gas_[i]) * (hp_.air_temperature_K - T_[i]) +
                      bottom_link(i) * (hp_.bottom_K - T_[i]) + bottom_flux(i);
@@ -242,8 +246,8 @@ void HeatProblem::finish(HeatSolution& sol) const {
 
 HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph& heat, const HeatParameters& hp,
                                       const std::vector<std::uint8_t>& gas, std::vector<double>& u,
-                                      std::vector<double>& T) {
-  HeatProblem problem(graph, heat, hp, gas, u, T);
+                                      std::vector<double>& T, const std::vector<double>* liquid_pressure) {
+  HeatProblem problem(graph, heat, hp, gas, u, T, liquid_pressure);
   const std::int64_t size = problem.size();
   HeatSolution sol;
   Eigen::SparseMatrix<double> Jnow(size, size);
@@ -299,8 +303,11 @@ HeatParameters heat_parameters(const DryingOptions& opt, double porosity, double
   const bool stefan = opt.stefan;
   hp.boiling_K = water_boiling_temperature(P);
   const double boiling = hp.boiling_K;
-  hp.wet_u = [pinf, P, stefan, boiling](double t) {
-    return t < boiling ? vapour_u(water_saturation_pressure(t), pinf, P, stefan) : std::nan("");
+  // Kelvin: p_l / (rho_l R T / M) at the meniscus' own temperature
+  const double kelvin = opt.kelvin ? opt.molar_mass_kg_kmol / (opt.liquid_density_kg_m3 * opt.gas_constant_J_kmol_K) : 0.0;
+  hp.wet_u = [pinf, P, stefan, boiling, kelvin](double t, double p_liquid) {
+    return t < boiling ? vapour_u(water_saturation_pressure(t) * std::exp(kelvin * p_liquid / t), pinf, P, stefan)
+                       : std::nan("");
   };
   hp.bottom = opt.heat_bottom;
   hp.bottom_K = opt.bottom_temperature_K;

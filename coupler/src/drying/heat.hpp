@@ -56,7 +56,9 @@ struct HeatParameters {
   double bottom_K = kUnset, bottom_W_m2 = kUnset;
   double vapour_factor = kUnset;  // c = delta P M / (R T_air), kg/(m s) per unit of u
   double bulk_u = kUnset;         // u of the bulk air
-  std::function<double(double)> wet_u;  // u*(T) at a meniscus of temperature T
+  // u* at a meniscus of temperature T (K) over liquid of pressure p_l (Pa, < 0 under suction;
+  // 0 for a flat meniscus and always without Kelvin): p_v*(T) exp(p_l M / (rho_l R T))
+  std::function<double(double T, double p_liquid)> wet_u;
   double boiling_K = kUnset;            // where p_v*(T) = P: no meniscus reaches it
 };
 // The run's heat parameters: porosity of the sample, c the vapour conductance factor, bulk_u
@@ -76,13 +78,15 @@ struct HeatSolution {
 };
 
 // Solves both balances for every node's u and T (both hold the start on entry: the previous
-// step's field), every wet node's u then u*(T). Newton to a relative update of 1e-12 in T
+// step's field), every wet node's u then u*(T) (Kelvin: u*(T, p_l) with liquid_pressure, per
+// node, Pa; null: flat menisci). Newton to a relative update of 1e-12 in T
 // and in u - u_bulk (residuals then at round-off), one sparse LU (UMFPACK) per jump and
 // chord steps with it; throws poredry::Error if 60 Newton steps do not converge.
 class CoupledHeatSolver {
  public:
   HeatSolution solve(const VapourGraph& graph, const HeatGraph& heat, const HeatParameters& hp,
-                     const std::vector<std::uint8_t>& gas, std::vector<double>& u, std::vector<double>& T);
+                     const std::vector<std::uint8_t>& gas, std::vector<double>& u, std::vector<double>& T,
+                     const std::vector<double>* liquid_pressure = nullptr);
 
  private:
   Eigen::SparseMatrix<double> J_;

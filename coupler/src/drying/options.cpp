@@ -64,11 +64,10 @@ void DryingOptions::validate_heat() const {
     throw Error(fmt::format("[physics] heat needs p_v*(T): [liquid] vapour_pressure_Pa = {} fixes it at one "
                             "value; leave it out (water, Buck 1996)",
                             vapour_pressure_Pa));
-  if (kelvin) throw Error("[physics] heat and kelvin together are not modelled yet: turn one of them off");
-  if (mode != SolverMode::exact && mode != SolverMode::reference)
-    throw Error(fmt::format("[physics] heat solves vapour and heat together at every jump: [solver] mode = \"{}\" "
-                            "is not available with it (use \"exact\")",
-                            to_string(mode)));
+  if (!(held_temperature_tolerance >= 0 && held_temperature_tolerance <= 1))
+    throw Error(fmt::format("[heat] held_temperature_tolerance = {}: must be in [0, 1] (a share of the evaporation "
+                            "rate; 0 solves vapour and heat together at every jump)",
+                            held_temperature_tolerance));
   positive(air_conductivity_W_m_K, "[heat] air_conductivity_W_m_K", "W/(m K)");
   positive(solid_conductivity_W_m_K, "[heat] solid_conductivity_W_m_K", "W/(m K)");
   positive(liquid_conductivity_W_m_K, "[heat] liquid_conductivity_W_m_K", "W/(m K)");

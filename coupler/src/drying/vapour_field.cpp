@@ -34,6 +34,7 @@ VapourField::VapourField(const Network& net, const LiquidLinks& links, DryingOpt
                                             : 1;
   local_hops_ = opt.local_hops;
   held_flux_tolerance_ = opt.held_flux_tolerance;
+  held_temperature_tolerance_ = opt.held_temperature_tolerance;
 }
 
 // The links of a meniscus in the throat: from the gas side's centre to the facet (a pore's
@@ -206,13 +207,14 @@ void VapourField::seal_gas_pockets() {
 }
 
 void VapourField::restore(std::int64_t jumps_since_solve, std::vector<std::int64_t> changed, double held_flux,
-                          double share, std::int64_t measures, double last_rate) {
+                          double share, std::int64_t measures, double last_rate, double heat_rate) {
   jumps_since_solve_ = jumps_since_solve;
   changed_ = std::move(changed);
   held_flux_ = held_flux;
   far_field_share_ = share;
   far_field_measures_ = measures;
   last_rate_ = last_rate;
+  heat_rate_ = heat_rate;
 }
 
 namespace {
@@ -222,15 +224,35 @@ double early_limit(std::int64_t measures) { return measures >= 3 ? 1.0 : 0.15 * 
 }  // namespace
 
 void VapourField::update(const Clusters& clusters, Interface& interface, KelvinValues* kelvin) {
-  if (heat_on_) {  // exact or reference mode (validate): the coupled solve at every jump
-    heat_solution = heat_solver_->solve(graph, heat_graph, heat, gas, u, T);
-    jumps_since_solve_ = 0;
-    interface.field_changed();
+  if (heat_on_ && temperatures_due()) {
+    coupled_solve(interface, kelvin);
     return;
   }
   bool full = jumps_since_solve_ >= batch_;
   if (local_ && !full && !changed_.empty()) full = local_resolve(clusters, interface, kelvin);
   if (full) full_solve(clusters, interface, kelvin);
+}
+
+// Heat: the temperatures the menisci hold are solved again once the evaporation rate has
+// moved by the tolerance since they were (the latent heat the menisci take then differs from
+// the heat the held field brings them by as much); always at the tolerance 0.
+bool VapourField::temperatures_due() const {
+  return held_temperature_tolerance_ == 0 || !(heat_rate_ > 0) ||
+         !(std::abs(last_rate_ - heat_rate_) <= held_temperature_tolerance_ * heat_rate_);
+}
+
+// The coupled vapour-heat solve: every node's u and T, each wet pore at u*(T). It is a full
+// solve of the vapour field as well: whatever the mode held or left stale starts afresh, and
+// the mode's own solver rebuilds its right-hand side from the new wet values.
+void VapourField::coupled_solve(Interface& interface, KelvinValues* kelvin) {
+  heat_solution = heat_solver_->solve(graph, heat_graph, heat, gas, u, T, kelvin ? &kelvin->liquid_pressures() : nullptr);
+  ++coupled_solves_;
+  heat_rate_ = -1;
+  changed_.clear();
+  held_flux_ = 0;
+  jumps_since_solve_ = 0;
+  solver_->invalidate_rhs();
+  interface.field_changed();
 }
 
 // The gas nodes near the pores emptied since the last solve, re-solved with the rest held.

@@ -50,13 +50,23 @@ class VapourField {
   struct KelvinValues {
     virtual ~KelvinValues() = default;
     virtual void set(std::vector<double>& u) = 0;
+    // per vapour node, Pa: the liquid pressure behind each interface pore's meniscus, 0
+    // elsewhere (heat: u*(T, p_l) in the coupled solve)
+    virtual const std::vector<double>& liquid_pressures() = 0;
   };
   void update(const Clusters& clusters, Interface& interface, KelvinValues* kelvin);
   void jumped() { ++jumps_since_solve_; }
 
   // compensated mode: the factor the far field the ring held would raise every rate by
   double compensation(double total_rate) const;
-  void set_last_rate(double r) { last_rate_ = r; }
+  void set_last_rate(double r) {
+    last_rate_ = r;
+    if (heat_rate_ < 0) heat_rate_ = r;
+  }
+  // heat: coupled vapour-heat solves so far, and the rate the held temperatures were solved
+  // at (< 0: the next jump's)
+  std::int64_t coupled_solves() const { return coupled_solves_; }
+  double heat_rate() const { return heat_rate_; }
 
   // checkpoint state
   std::int64_t jumps_since_solve() const { return jumps_since_solve_; }
@@ -66,7 +76,7 @@ class VapourField {
   double last_rate() const { return last_rate_; }
   std::int64_t far_field_measures() const { return far_field_measures_; }
   void restore(std::int64_t jumps_since_solve, std::vector<std::int64_t> changed, double held_flux, double share,
-               std::int64_t measures, double last_rate);
+               std::int64_t measures, double last_rate, double heat_rate);
   // gas pores that no vapour path joins to a meniscus or to the air get a tiny link to the bulk
   void seal_gas_pockets();
   bool local_solves() const { return local_; }
@@ -77,6 +87,8 @@ class VapourField {
   void build_heat_graph(const Network& net, const DryingOptions& opt);
   bool local_resolve(const Clusters& clusters, Interface& interface, KelvinValues* kelvin);
   void full_solve(const Clusters& clusters, Interface& interface, KelvinValues* kelvin);
+  bool temperatures_due() const;
+  void coupled_solve(Interface& interface, KelvinValues* kelvin);
 
   std::int64_t np_ = 0;
   double first_layer_ = 0;  // grid: the bottom layer's thickness, m
@@ -96,6 +108,10 @@ class VapourField {
   // took up at the last full solve, and the evaporation rate of the last jump (kg/s)
   double held_flux_ = 0, far_field_share_ = 0, last_rate_ = 0;
   std::int64_t far_field_measures_ = 0;  // full solves that measured the share
+  // heat: [heat] held_temperature_tolerance, the rate of the jump after the last coupled
+  // solve (kg/s; < 0 until that jump), and the coupled solves made
+  double held_temperature_tolerance_ = 0, heat_rate_ = -1;
+  std::int64_t coupled_solves_ = 0;
 };
 
 }  // namespace poredry::drying

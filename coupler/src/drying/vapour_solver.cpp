@@ -522,6 +522,7 @@ class RowAdd : public VapourSolver {
     const int* perm = static_cast<const int*>(l_->Perm);
     if (!rhs_ready_) {  // first solve: the right-hand side from scratch, then kept up to date
       u_star_ = wet_value(gas, u);
+      wet_u_ = u;  // each wet node's own value (Kelvin, heat): what its row-adds take out of b
       u_bulk_ = u_bulk;
       build_rhs(gr_, gas, u_bulk, u, b_.data(), nullptr);
       full_due_ = true;
@@ -828,7 +829,8 @@ class RowAdd : public VapourSolver {
     throw Error(fmt::format("internal: vapour graph node {} does not list its neighbour {}", j, k));
   }
   // node k turned to gas: its row of the right-hand side, and its gas neighbours lose it
-  // as a Dirichlet neighbour
+  // as a Dirichlet neighbour (at the wet values the right-hand side was built with: one u*,
+  // or each meniscus' own with Kelvin or held temperatures)
   void update_rhs(std::int64_t k) {
     if (!rhs_ready_) return;
     double* b = b_.data();
@@ -836,9 +838,9 @@ class RowAdd : public VapourSolver {
     for (std::int64_t e = gr_.start[k]; e < gr_.start[k + 1]; ++e) {
       std::int64_t j = gr_.adj[e];
       if (gas_[j])
-        b[j] -= (gr_.g_gas_wet.empty() ? gr_.g[e] : gr_.to_wet(edge(j, k))) * u_star_;
+        b[j] -= (gr_.g_gas_wet.empty() ? gr_.g[e] : gr_.to_wet(edge(j, k))) * wet_u_[k];
       else
-        bk += gr_.to_wet(e) * u_star_;
+        bk += gr_.to_wet(e) * wet_u_[j];
     }
     b[k] = bk;
   }
@@ -897,6 +899,7 @@ class RowAdd : public VapourSolver {
   std::vector<std::uint8_t> read_;                  // gas node in R1 or R2
   std::int64_t gas_count_at_full_ = 0;   // gas nodes at the last full solve
   double u_star_ = 0, u_bulk_ = 0;
+  std::vector<double> wet_u_;  // per node: the Dirichlet values b was built with
   std::vector<double> work_, b_, x_, y_;  // b, x in the graph's order; y in the factor's
   std::vector<std::int64_t> dirty_, rows_;
   std::vector<std::uint8_t> dirty_mark_;

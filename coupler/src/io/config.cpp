@@ -105,6 +105,10 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.bottom_temperature_K = positive_ranged(n, w, 100.0, 2000.0, "K"); }},
       {"heat", "bottom_heat_flux_W_m2", "0.0", "heat flux into the sample through its bottom face [W/m^2] (bottom = \"flux\")",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.bottom_heat_flux_W_m2 = ranged(n, w, 0.0, 1e7, "W/m^2"); }},
+      {"heat", "held_temperature_tolerance", "0.0", "the menisci hold the temperatures of a coupled vapour-heat solve "
+       "until the evaporation rate has moved by this share; in between the [solver] mode's vapour solves run at those "
+       "temperatures. 0: the coupled solve at every jump (exact); 0.01 costs a few hundredths of it (docs/tradeoffs.md)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.held_temperature_tolerance = ranged(n, w, 0.0, 1.0, "(a share of the evaporation rate)"); }},
       {"heat", "solid_conductivity_W_m_K", "1.0", "thermal conductivity of the particles [W/(m K)] (glass; [physics] heat)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.solid_conductivity_W_m_K = positive_ranged(n, w, 1e-6, 1e15, "W/(m K)"); }},
       {"heat", "liquid_conductivity_W_m_K", "0.598", "thermal conductivity of the liquid [W/(m K)] (water at 20 C; [physics] heat)",
@@ -277,6 +281,7 @@ static void note_unused_keys(RunConfig& cfg) {
       {"heat.solid_conductivity_W_m_K", !heat_possible, "only [physics] heat = true (or model = \"auto\") reads it"},
       {"heat.liquid_conductivity_W_m_K", !heat_possible, "only [physics] heat = true (or model = \"auto\") reads it"},
       {"heat.bottom", !heat_possible, "only [physics] heat = true (or model = \"auto\") reads it"},
+      {"heat.held_temperature_tolerance", !heat_possible, "only [physics] heat = true (or model = \"auto\") reads it"},
       {"boundary_layer.cell_size_m", d.boundary_layer != BoundaryLayerModel::grid,
        "only [boundary_layer] model = \"grid\" reads it"},
   };

@@ -539,9 +539,13 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
       write_attr(file, "clock_s", st.clock_s);
       write_attr(file, "held_flux_kg_s", st.held_flux_kg_s);
       write_attr(file, "far_field_share", st.far_field_share);
-      write_attr(file, "last_rate_kg_s", st.last_rate_kg_s);
       write_attr(file, "far_field_measures", st.far_field_measures);
     }
+    if (!st.T.empty()) {  // heat: the held temperatures and the rate they were solved at
+      write_dataset(file, path, "heat.T", H5T_NATIVE_DOUBLE, st.T.data(), {st.T.size()});
+      write_attr(file, "heat_rate_kg_s", st.heat_rate_kg_s);
+    }
+    if (st.clock_s >= 0 || !st.T.empty()) write_attr(file, "last_rate_kg_s", st.last_rate_kg_s);
     if (c.wall_time_total_s > 0) {
       write_attr(file, "wall_time_total_s", c.wall_time_total_s);
       write_attr(file, "cpu_time_total_s", c.cpu_time_total_s);
@@ -608,7 +612,6 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
     c.state.clock_s = amount("clock_s");
     c.state.held_flux_kg_s = need("held_flux_kg_s");
     c.state.far_field_share = need("far_field_share");
-    c.state.last_rate_kg_s = amount("last_rate_kg_s");
     if (!(c.state.far_field_share >= 0 && c.state.far_field_share <= 1))
       throw Error(fmt::format("{}: attribute 'far_field_share' = {}: must be in [0, 1]", path, c.state.far_field_share));
     // older checkpoints do not count the measures: a share there was measured often enough
@@ -616,6 +619,8 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
                                  : c.state.far_field_share > 0              ? 1 << 20
                                                                             : 0;
   }
+  if (H5Aexists(file, "last_rate_kg_s") > 0) c.state.last_rate_kg_s = amount("last_rate_kg_s");
+  if (H5Aexists(file, "heat_rate_kg_s") > 0) c.state.heat_rate_kg_s = need("heat_rate_kg_s");
   c.options_json = read_text_attr(file, path, "options", true);
   if (H5Aexists(file, "wall_time_total_s") > 0) {
     c.wall_time_total_s = amount("wall_time_total_s");
@@ -638,6 +643,13 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
     if (c.state.changed[k] < 0 || static_cast<std::size_t>(c.state.changed[k]) >= nodes)
       throw Error(fmt::format("{}: local.changed[{}] = {} names no node of vapour.u ({} nodes)", path, k,
                               c.state.changed[k], nodes));
+  if (rd.has("heat.T")) {
+    c.state.T = rd.read<double>("heat.T", 1, &rows);
+    rd.expect_rows("heat.T", rows, nodes);
+    for (std::size_t i = 0; i < rows; ++i)
+      if (!(c.state.T[i] > 0 && std::isfinite(c.state.T[i])))
+        throw Error(fmt::format("{}: heat.T[{}] = {}: must be a finite temperature > 0 K", path, i, c.state.T[i]));
+  }
   if (H5Aexists(file, "event") > 0) {
     c.event = count("event");
     c.dem_step = count("dem_step");
