@@ -677,28 +677,43 @@ TEST(Heat, MenisciInTheThroatsAreNotColderThanTheWetBulb) {
   EXPECT_LT(std::abs(dh.mass_balance_error()), 1e-12);
 }
 
+// A checkpoint continues as the uninterrupted run (same pores, times to 1e-12): exact heat,
+// its temperatures solved again from the state, and held temperatures, which the checkpoint
+// holds with the rate they were solved at (the coupled solves then come where the
+// uninterrupted run made them). A damaged temperature is refused.
 TEST(Heat, CheckpointContinuesIdentically) {
   Network net = small_packing();
-  DryingOptions heat;
-  heat.heat = true;
-  Drying full(net, heat);
-  std::vector<JumpRecord> ref;
-  JumpRecord r;
-  while (full.step(r)) ref.push_back(r);
-  const std::size_t k = ref.size() / 3;
-  Drying first(net, heat);
-  for (std::size_t j = 0; j < k; ++j) first.step(r);
-  Drying second(net, heat);
-  second.restore(first.state());  // the temperatures are re-solved from the state
-  std::size_t j = k;
-  while (second.step(r)) {
-    ASSERT_LT(j, ref.size());
-    ASSERT_EQ(r.emptied_pore, ref[j].emptied_pore) << "jump " << j;
-    ASSERT_NEAR(r.time_s / ref[j].time_s, 1.0, 1e-12) << "jump " << j;
-    ASSERT_NEAR(r.meniscus_temperature_mean_K, ref[j].meniscus_temperature_mean_K, 1e-9);
-    ++j;
+  for (double held : {0.0, 0.01}) {
+    DryingOptions heat;
+    heat.heat = true;
+    heat.held_temperature_tolerance = held;
+    Drying full(net, heat);
+    std::vector<JumpRecord> ref;
+    JumpRecord r;
+    while (full.step(r)) ref.push_back(r);
+    const std::size_t k = ref.size() / 3;
+    Drying first(net, heat);
+    for (std::size_t j = 0; j < k; ++j) first.step(r);
+    const DryingState st = first.state();
+    ASSERT_EQ(st.T.size(), st.u.size());
+    Drying second(net, heat);
+    second.restore(st);
+    std::size_t j = k;
+    while (second.step(r)) {
+      ASSERT_LT(j, ref.size());
+      ASSERT_EQ(r.emptied_pore, ref[j].emptied_pore) << "jump " << j << ", held " << held;
+      ASSERT_NEAR(r.time_s / ref[j].time_s, 1.0, 1e-12) << "jump " << j << ", held " << held;
+      ASSERT_NEAR(r.meniscus_temperature_mean_K, ref[j].meniscus_temperature_mean_K, 1e-9) << "jump " << j;
+      ++j;
+    }
+    EXPECT_EQ(j, ref.size());
+    EXPECT_EQ(first.solver_stats().heat_coupled_solves + second.solver_stats().heat_coupled_solves,
+              full.solver_stats().heat_coupled_solves);
+    DryingState damaged = st;
+    damaged.T[3] = std::nan("");
+    Drying third(net, heat);
+    EXPECT_THROW(third.restore(damaged), Error);
   }
-  EXPECT_EQ(j, ref.size());
 }
 
 TEST(Heat, RefusesWhatItDoesNotModel) {
@@ -913,40 +928,4 @@ TEST(Heat, HeldTemperaturesFollowTheExactHeatRun) {
   EXPECT_GT(std::abs(err), 1e-9);  // an approximation: the held temperatures do change the run
   ASSERT_EQ(a.size(), b.size());
   EXPECT_EQ(a.front().emptied_pore, b.front().emptied_pore);
-}
-
-// A checkpoint of a run with held temperatures holds them and the rate they were solved at:
-// the restored run continues as the uninterrupted one (same pores, times to 1e-12), its
-// coupled solves where the uninterrupted run made them.
-TEST(Heat, HeldTemperaturesCheckpointContinuesIdentically) {
-  Network net = small_packing();
-  DryingOptions held;
-  held.heat = true;
-  held.held_temperature_tolerance = 0.01;
-  Drying full(net, held);
-  std::vector<JumpRecord> ref;
-  JumpRecord r;
-  while (full.step(r)) ref.push_back(r);
-  const std::size_t k = ref.size() / 3;
-  Drying first(net, held);
-  for (std::size_t j = 0; j < k; ++j) first.step(r);
-  const DryingState st = first.state();
-  ASSERT_EQ(st.T.size(), st.u.size());
-  Drying second(net, held);
-  second.restore(st);
-  std::size_t j = k;
-  while (second.step(r)) {
-    ASSERT_LT(j, ref.size());
-    ASSERT_EQ(r.emptied_pore, ref[j].emptied_pore) << "jump " << j;
-    ASSERT_NEAR(r.time_s / ref[j].time_s, 1.0, 1e-12) << "jump " << j;
-    ASSERT_NEAR(r.meniscus_temperature_mean_K, ref[j].meniscus_temperature_mean_K, 1e-9) << "jump " << j;
-    ++j;
-  }
-  EXPECT_EQ(j, ref.size());
-  EXPECT_EQ(first.solver_stats().heat_coupled_solves + second.solver_stats().heat_coupled_solves,
-            full.solver_stats().heat_coupled_solves);
-  DryingState damaged = st;
-  damaged.T[3] = std::nan("");
-  Drying third(net, held);
-  EXPECT_THROW(third.restore(damaged), Error);
 }
