@@ -146,10 +146,8 @@ class ShrinkingDem : public DemBackend {
   }
   double kinetic_energy() override { return 0.0; }
   long timestep() const override { return steps_; }
-  void set_local_damping(double alpha) override { local_damping_ = alpha; }
 
   ParticleSet ps_;
-  double local_damping_ = 0;
   double strain_;
   long runs_ = 0, steps_ = 0;
   std::vector<std::int64_t> ids_;

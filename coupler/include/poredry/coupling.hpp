@@ -52,11 +52,6 @@ class DemBackend {
   // Rank 0's forces (see ForceField); they act during the following runs.
   virtual void set_forces(const ForceField& field) = 0;
   virtual void run(long steps) = 0;
-  // Cundall's local non-viscous damping from now on: on every particle and component a force
-  // -alpha |F| sign(v) (F the unbalanced force, the capillary one included) and a torque
-  // -alpha |M| sign(omega), in place of the script's viscous damping (its `fix viscous`
-  // removed). alpha in (0, 1). Collective.
-  virtual void set_local_damping(double alpha) = 0;
   // Translational kinetic energy of all particles, J, on every rank (a rattler may spin
   // forever: fix viscous damps no rotation, and the packing's threshold is translational).
   virtual double kinetic_energy() = 0;
@@ -74,11 +69,6 @@ struct CouplingOptions {
   long relax_chunk_steps = 200;
   long relax_max_steps = 200000;
   double relax_kinetic_energy_J = 0.0;
-  // Cundall's local damping coefficient alpha for the relaxations (0: the script's viscous
-  // damping, as before; YADE's default 0.2, the quasi-static literature 0.7): a force
-  // -alpha |F| sign(v) per particle and component damps what is unbalanced, not the motion
-  // itself, so a packing settles into static equilibrium in fewer steps
-  double local_damping = 0.0;
   // two-way: rebuild the network when a particle that carries a capillary force has moved
   // more than this fraction of the smallest radius since the last build
   double rebuild_displacement = 0.05;

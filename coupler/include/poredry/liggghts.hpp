@@ -94,7 +94,6 @@ class LiggghtsSession : public DemBackend {
   // The same, acting at once and everywhere (ids[i] -> force[i]).
   void set_forces(const std::vector<std::int64_t>& ids, const std::vector<Vec3>& force);
   void run(long steps) override;
-  void set_local_damping(double alpha) override;
   double kinetic_energy() override;
   // The kinetic energy below which `poredry pack` calls a packing at rest, for these
   // particles: 0.5 N m_mean v^2 with v 1e-5 smallest radii per Rayleigh time of the smallest

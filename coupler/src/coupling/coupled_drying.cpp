@@ -188,7 +188,6 @@ void CoupledDrying::finish_start(const ParticleSet& gathered) {
 }
 
 void CoupledDrying::set_up() {
-  if (opt_.local_damping > 0) dem_.set_local_damping(opt_.local_damping);
   dem_.set_forces(ForceField{});
   const ParticleSet before = dem_.gather();
   double ke = 0;
@@ -216,7 +215,6 @@ void CoupledDrying::set_up() {
 }
 
 void CoupledDrying::resume(const CouplingState& st) {
-  if (opt_.local_damping > 0) dem_.set_local_damping(opt_.local_damping);
   const ParticleSet now = dem_.gather();
   dem_.on_root([&] {
     initial_ = st.initial;

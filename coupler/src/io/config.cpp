@@ -195,10 +195,6 @@ const std::vector<Key>& schema() {
        }},
       {"coupling", "relax_chunk_steps", "200", "quasi-static events: DEM steps between two kinetic-energy checks",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_chunk_steps = whole_int(n, w, 1); }},
-      {"coupling", "local_damping", "0.0", "Cundall's local damping coefficient alpha of the relaxations: a force -alpha |F| sign(v) "
-       "per particle and component (F the unbalanced force) and the same on the torques, in place of the script's fix viscous; "
-       "0: the script's viscous damping",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.local_damping = ranged(n, w, 0.0, 0.99, "(Cundall's alpha; 0: off)"); }},
       {"coupling", "relax_max_steps", "200000", "quasi-static events: the most DEM steps one relaxation may take (reported when hit)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.relax_max_steps = whole_int(n, w, 1); }},
       {"coupling", "relax_kinetic_energy_J", "0.0", "an event's relaxation ends when the kinetic energy [J] is below this at two checks in a row (0: the packing's threshold, the script's variable ke_threshold)",

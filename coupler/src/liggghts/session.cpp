@@ -8,7 +8,6 @@
 #include <numeric>
 
 #include <fmt/format.h>
-#include <spdlog/spdlog.h>
 #include <liggghts/atom.h>
 #include <liggghts/domain.h>
 #include <liggghts/fix.h>
@@ -38,7 +37,6 @@ struct LiggghtsSession::Impl {
   std::vector<double> ref_by_tag;  // empty: forces act anywhere
   double valid_r2 = 0;
   long ramp_start = 0, ramp_steps = 0;
-  double local_damping = 0;  // Cundall's alpha (0: none)
 
   double fraction(long step) const {
     if (ramp_steps <= 0) return 1.0;
@@ -65,21 +63,6 @@ struct LiggghtsSession::Impl {
       }
       for (int d = 0; d < 3; ++d) fext[i][d] = on ? m->acting(t, d, frac) : 0.0;
     }
-    if (m->local_damping > 0) m->damp_locally(nlocal, fext);
-  }
-  // The external fix's post_force runs after the pair, wall, gravity and any other force
-  // fixes of the script (couple.in defines it last): f holds every force but the capillary
-  // one, and the torques are complete. The damping opposes each component's velocity with
-  // alpha times that component's unbalanced force, so it vanishes at static equilibrium.
-  void damp_locally(int nlocal, double** fext) const {
-    LAMMPS_NS::Atom* atom = lmp->atom;
-    const double a = local_damping;
-    auto sign = [](double v) { return static_cast<double>((v > 0) - (v < 0)); };
-    for (int i = 0; i < nlocal; ++i)
-      for (int d = 0; d < 3; ++d) {
-        fext[i][d] -= a * std::abs(atom->f[i][d] + fext[i][d]) * sign(atom->v[i][d]);
-        if (atom->torque) atom->torque[i][d] -= a * std::abs(atom->torque[i][d]) * sign(atom->omega[i][d]);
-      }
   }
 };
 
@@ -316,22 +299,6 @@ void LiggghtsSession::set_forces(const ForceField& root) {
 }
 
 void LiggghtsSession::run(long steps) { command(fmt::format("run {} post no", steps)); }
-
-// The script's viscous damping would go on damping the motion itself beside the local
-// damping: every `fix viscous` is removed (the log names them).
-void LiggghtsSession::set_local_damping(double alpha) {
-  if (!(alpha > 0 && alpha < 1))
-    throw Error(fmt::format("[coupling] local_damping = {}: Cundall's coefficient must be in (0, 1)", alpha));
-  std::vector<std::string> viscous;
-  LAMMPS_NS::Modify* modify = impl_->lmp->modify;
-  for (int i = 0; i < modify->nfix; ++i)
-    if (std::strcmp(modify->fix[i]->style, "viscous") == 0) viscous.emplace_back(modify->fix[i]->id);
-  for (const auto& id : viscous) {
-    command("unfix " + id);
-    if (is_root()) spdlog::info("local damping {:.3g}: the script's fix {} (viscous) removed", alpha, id);
-  }
-  impl_->local_damping = alpha;
-}
 
 void LiggghtsSession::command(const std::string& cmd) {
   std::string c = cmd;
