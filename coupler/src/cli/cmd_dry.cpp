@@ -459,7 +459,9 @@ int run_scene(const SceneArgs& a, MPI_Comm comm) {
                "evaporates at {:.3f} of the isothermal rate; {}\n",
                s.wet_bulb_temperature_K, o.temperature_K - s.wet_bulb_temperature_K, s.wet_bulb_rate_factor,
                s.heat_matters() ? "the isothermal model (the paper's) holds only where heat reaches the menisci "
-                                  "otherwise (a heated support, radiation, a warm gas stream); turn heat on"
+                                  "otherwise (a heated support, radiation, a warm gas stream); turn heat on (exact: "
+                                  "hundreds of times the isothermal cost; [heat] held_temperature_tolerance = 0.01: "
+                                  "some 20 times, within 0.2 % in drying time, docs/tradeoffs.md)"
                                 : "evaporative cooling changes the rate by less than 1 %; heat can stay off");
   else
     fmt::print("  heat: p_v* is given as a number ([liquid] vapour_pressure_Pa), so its fall with temperature is "

@@ -52,7 +52,7 @@ class HeatProblem {
   // the converged state: wet nodes at u*(T), and the two sides of the energy balance
   void finish(HeatSolution& sol) const;
 
-  std::vector<Eigen::Triplet<double>> trip;
+  std::vector<Eigen::Triplet<double, SuiteSparse_long>> trip;
   Eigen::VectorXd F;
 
  private:
@@ -250,7 +250,7 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
   HeatProblem problem(graph, heat, hp, gas, u, T, liquid_pressure);
   const std::int64_t size = problem.size();
   HeatSolution sol;
-  Eigen::SparseMatrix<double> Jnow(size, size);
+  HeatMatrix Jnow(size, size);
   bool refactor = true;
   double last_update = std::numeric_limits<double>::infinity();
   for (int it = 1;; ++it) {
@@ -268,7 +268,10 @@ HeatSolution CoupledHeatSolver::solve(const VapourGraph& graph, const HeatGraph&
       lu_.umfpackControl()(UMFPACK_IRSTEP) = 0;
       lu_.compute(J_);
       if (lu_.info() != Eigen::Success)
-        throw Error(fmt::format("the coupled vapour and heat balance could not be factorised ({} unknowns)", size));
+        throw Error(fmt::format("the coupled vapour and heat balance could not be factorised ({} unknowns, UMFPACK "
+                                "status {}{})",
+                                size, lu_.umfpackFactorizeReturncode(),
+                                lu_.umfpackFactorizeReturncode() == UMFPACK_ERROR_out_of_memory ? ": out of memory" : ""));
       ++sol.factorisations;
     }
     const Eigen::VectorXd dx = lu_.solve(rhs);
