@@ -104,7 +104,6 @@ void Drying::Impl::rebuild_clusters() {
   // may recede together, and each step decides afresh)
   const bool inviscid = !opt.viscosity;
   clusters.rebuild(field.gas, [&](std::int64_t x) { return inviscid && ledger.liquid[x] < net.pore_volume[x]; });
-  if (viscous) viscous->clear();
   drainage->reset(clusters.ids());
   interface.rebuild(clusters);
 }

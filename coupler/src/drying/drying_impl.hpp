@@ -19,10 +19,7 @@ struct Drying::Impl final : drying::ClusterEvents, drying::VapourField::KelvinVa
 
   // ClusterEvents: lazy draining restarts the drains of clusters that changed; a split
   // carries the interface pores' rates along
-  void cluster_changed(std::int64_t c) override {
-    drainage->changed(c, clusters.ids());
-    if (viscous) viscous->cluster_changed(c);
-  }
+  void cluster_changed(std::int64_t c) override { drainage->changed(c, clusters.ids()); }
   void cluster_split(std::int64_t c, std::int64_t nc, const std::vector<std::int64_t>& members) override {
     interface.split(c, nc, members, clusters.ids());
   }

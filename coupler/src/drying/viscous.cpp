@@ -29,18 +29,15 @@ namespace poredry::drying {
 void ViscousFlow::drainage(std::int64_t c, std::int64_t first, const std::vector<double>& rates,
                            std::vector<Drain>& out) {
   const std::size_t out_begin = out.size();
+  gather(c, first);
   const double base = clusters_.threshold(first);
-  bool gathered = false;
-  if (use_bound_ && !solve_always_ && held_alone(bound_of(c, first, gathered), base)) {
-    // the receding set is {first} (the inviscid choice, bit for bit); no field is solved (the
-    // levels are current_levels' alone, which solves every cluster)
-    if (gathered)
-      for (std::int64_t x : members_) index_[x] = -1;
+  if (use_bound_ && !solve_always_ && held_alone(base)) {
+    // the receding set is {first} (the inviscid choice, bit for bit); no field is solved
+    for (std::int64_t x : members_) level_[x] = std::numeric_limits<double>::quiet_NaN(), index_[x] = -1;
     out.push_back({first, rates[c]});
     ++bound_decisions_;
     return;
   }
-  if (!gathered) gather(c, first);
   if (!solve_always_) ++flow_solves_;
   w_ = Eigen::VectorXd::Zero(n_);  // w = p + T_first, Pa; index 0 is `first`
   extra_.clear();
@@ -119,38 +116,19 @@ void ViscousFlow::gather(std::int64_t c, std::int64_t first) {
 // drop_j <= R_path,j sum_k max(e_k, 0) / rho, and a meniscus whose threshold exceeds first's
 // by more than that bound holds. The margin of 1e-9 of the thresholds keeps the round-off
 // of a solved field, which the solve's own test would see, away from the decision.
-bool ViscousFlow::held_alone(const Bound& b, double base) const {
+bool ViscousFlow::held_alone(double base) const {
   double sinks = 0;
-  for (std::int64_t x : b.pores)
+  for (std::int64_t k = 1; k < n_; ++k) {
+    const std::int64_t x = members_[k];
     if (interface_.contains(x)) sinks += std::max(interface_.pore_rate(x), 0.0) / rho_;
-  for (std::size_t k = 0; k < b.pores.size(); ++k) {
-    const double t = clusters_.threshold(b.pores[k]);
+  }
+  for (std::int64_t k = 1; k < n_; ++k) {
+    const double t = clusters_.threshold(members_[k]);
     if (!std::isfinite(t)) continue;  // never recedes
-    const double bound = b.resistance[k] * sinks;
+    const double bound = path_resistance_[k] * sinks;
     if (!(bound < (t - base) - 1e-9 * (std::abs(t) + std::abs(base)))) return false;
   }
   return true;
-}
-
-// A pore gains a meniscus or a lower threshold only when a neighbour empties, and that
-// neighbour was of its cluster (the liquid's links are the vapour's): the cluster changed.
-const ViscousFlow::Bound& ViscousFlow::bound_of(std::int64_t c, std::int64_t first, bool& gathered) {
-  if (c >= static_cast<std::int64_t>(bounds_.size())) bounds_.resize(clusters_.ids());
-  Bound& b = bounds_[c];
-  if (b.valid && b.first == first) return b;
-  gather(c, first);
-  gathered = true;
-  b.pores.clear();
-  b.resistance.clear();
-  for (std::int64_t k = 1; k < n_; ++k) {
-    const std::int64_t x = members_[k];
-    if (!interface_.contains(x) && !std::isfinite(clusters_.threshold(x))) continue;
-    b.pores.push_back(x);
-    b.resistance.push_back(path_resistance_[k]);
-  }
-  b.valid = true;
-  b.first = first;
-  return b;
 }
 
 std::vector<double> ViscousFlow::current_levels(const std::vector<double>& rates) {

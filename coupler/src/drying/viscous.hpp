@@ -36,29 +36,10 @@ class ViscousFlow {
   // current_levels)
   std::int64_t flow_solves() const { return flow_solves_; }
   std::int64_t bound_decisions() const { return bound_decisions_; }
-  // cluster c's pores, entry pore or thresholds changed (ClusterEvents): its bound is gathered
-  // again at its next step; clear(): every cluster's (the clusters were rebuilt)
-  void cluster_changed(std::int64_t c) {
-    if (c < static_cast<std::int64_t>(bounds_.size())) bounds_[c].valid = false;
-  }
-  void clear() { bounds_.clear(); }
 
  private:
-  // What the resistance bound reads of a cluster: its pores other than the entry pore that
-  // have a meniscus or a threshold, in breadth-first order, with their paths' resistances.
-  // Kept while the cluster is unchanged: most clusters keep their pores, thresholds and
-  // entry pore from one jump to the next, and their breadth-first pass cost more than the
-  // rest of a step.
-  struct Bound {
-    bool valid = false;
-    std::int64_t first = -1;
-    std::vector<std::int64_t> pores;
-    std::vector<double> resistance;
-  };
   void gather(std::int64_t c, std::int64_t first);
-  // the cluster's bound, gathered now (gathered = true: members_ and index_ hold it) or kept
-  const Bound& bound_of(std::int64_t c, std::int64_t first, bool& gathered);
-  bool held_alone(const Bound& b, double base) const;
+  bool held_alone(double base) const;
   void factorise(std::int64_t c, Eigen::VectorXd& b);
   Eigen::VectorXd solve(const Eigen::VectorXd& rhs);
   // the levels and supplies for the current receding set; which change it needs next
@@ -78,7 +59,6 @@ class ViscousFlow {
   std::vector<double> level_;
   std::vector<std::int64_t> members_, index_;  // the cluster's pores (first at 0), pore -> member
   std::vector<double> path_resistance_;       // per member: its breadth-first path's, Pa s/m^3
-  std::vector<Bound> bounds_;                 // per cluster id
   bool solve_always_ = false;
   std::int64_t flow_solves_ = 0, bound_decisions_ = 0;
   LiquidFactors factors_;
