@@ -322,6 +322,31 @@ def test_heat_writes_temperatures_and_resumes_as_the_uninterrupted_run(tmp_path,
         assert 277.9 < t.min() <= t.max() < 293.15
 
 
+def test_a_step_that_fails_keeps_the_curve_so_far(tmp_path):
+    """A heated bottom of 8.5 kW/m^2 under the 500-particle fixture: the wet packing carries it
+    off, but as the front recedes towards the plate a meniscus reaches boiling at jump 156 and
+    the run must stop (the model has no boiling). What it did stays: drying.csv with the 155
+    jumps before, summary.json saying why, the last checkpoint (jump 150) for --resume, and no
+    temporary file; the message names all three."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[physics]\nheat = true\n[heat]\nheld_temperature_tolerance = 0.03\nbottom = "flux"\n'
+                   'bottom_heat_flux_W_m2 = 8.5e3\n')
+    out = tmp_path / "o"
+    poly = ROOT / "tests" / "fixtures" / "poly500.dump"
+    p = run(["dry", poly, "--config", cfg, "--out", out, "--checkpoint-every", 50, "--quiet"], check=False)
+    assert p.returncode == 2 and "where water boils" in p.stderr, p.stderr
+    curve = rows(out / "drying.csv")
+    assert len(curve) > 50, len(curve)  # mid-run, not at the start
+    assert f"(jump {len(curve) + 1}; the {len(curve)} jumps before it are in" in p.stderr
+    assert "checkpoint.h5" in p.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["stop_reason"].startswith(f"failed at jump {len(curve) + 1}: a meniscus")
+    assert s["n_jumps"] == len(curve)
+    with h5py.File(out / "checkpoint.h5") as f:
+        assert f.attrs["step"] == 50 * (len(curve) // 50)
+    assert not list(out.glob("*.tmp"))
+
+
 @pytest.mark.parametrize("text, message", [
     ("[physics]\nheat = true\n[heat]\nheld_temperature_tolerance = 2\n", "held_temperature_tolerance"),
     ("[physics]\nheat = true\n[liquid]\nvapour_pressure_Pa = 2000\n", "[physics] heat needs p_v*(T)"),

@@ -265,6 +265,10 @@ int dry_on_root(const DryArgs& a, RunConfig& cfg, MPI_Comm solver_comm) {
   // of a resumed run, which would make its first estimates far too long)
   const double loop_start = elapsed();
   bool stop_file = false;
+  // a step that fails (a solver, a meniscus at boiling) ends the run with what it has done:
+  // the curve so far under its name and the summary saying why, the last checkpoint kept
+  std::string failure;
+  try {
   while (!stop_signal() && !stop_file && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
     peak_clusters = std::max(peak_clusters, rec.n_clusters);
     csv.write(fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{}", rec.step, rec.time_s, rec.saturation,
@@ -292,16 +296,24 @@ int dry_on_root(const DryArgs& a, RunConfig& cfg, MPI_Comm solver_comm) {
                    done > 0 ? (now - loop_start) * rec.saturation / done : 0.0);
     }
   }
+  } catch (const Error& e) {
+    failure = e.what();
+  }
   restore_stop_signals();
   const int signal = stop_signal() ? stop_signal() : stop_file ? SIGINT : 0;
   const bool interrupted = signal != 0;
-  if (interrupted || a.checkpoint_every > 0) checkpoint();  // --resume continues from here
+  // --resume continues from here (after a failed step from the last checkpoint before it: the
+  // failed step may have left its field half solved)
+  if (failure.empty() && (interrupted || a.checkpoint_every > 0)) checkpoint();
   csv.close();
   rename_file(csv_tmp, csv_path);
   snaps.finish(rec.step);
   const double cpu_s = cpu_seconds() - cpu0;
   nlohmann::json j = dry_summary(dry, rec.step, peak_clusters, e0, elapsed(), cpu_s,
-                                 interrupted ? "interrupted" : dry.done() ? dry.stop_reason() : "max_jumps reached");
+                                 !failure.empty() ? fmt::format("failed at jump {}: {}", rec.step + 1, failure)
+                                 : interrupted    ? "interrupted"
+                                 : dry.done()     ? dry.stop_reason()
+                                                  : "max_jumps reached");
   j["options"] = options;
   if (a.resume) j["resumed"] = true;
   // a drying run in parts: the time of all of them together (up to the checkpoints resumed
@@ -314,6 +326,11 @@ int dry_on_root(const DryArgs& a, RunConfig& cfg, MPI_Comm solver_comm) {
   if (heat) j["energy_balance_error_max"] = worst_energy;
   // on disk before anything is printed: a closed stdout (SIGPIPE) must not cost the summary
   io::write_json_atomic(a.out + "/summary.json", j);
+  if (!failure.empty())
+    throw Error(fmt::format("{} (jump {}; the {} jumps before it are in {} and {}/summary.json{})", failure,
+                            rec.step + 1, rec.step, csv_path, a.out,
+                            std::filesystem::exists(ckpt_path) ? fmt::format(", the last checkpoint in {}", ckpt_path)
+                                                               : std::string()));
   if (heat)
     spdlog::info("heat: energy balance closes to {:.2e} at every {} (the largest relative error)", worst_energy,
                  dry.options().held_temperature_tolerance > 0
