@@ -107,7 +107,7 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.bottom_heat_flux_W_m2 = ranged(n, w, 0.0, 1e7, "W/m^2"); }},
       {"heat", "held_temperature_tolerance", "0.0", "the menisci hold the temperatures of a coupled vapour-heat solve "
        "until the evaporation rate has moved by this share; in between the [solver] mode's vapour solves run at those "
-       "temperatures. 0: the coupled solve at every jump (exact); 0.01 costs a few hundredths of it (docs/tradeoffs.md)",
+       "temperatures. 0: the coupled solve at every jump (exact); 0.01: a thirtieth of its cost, +0.15 % in drying time on the default scene (docs/tradeoffs.md)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.held_temperature_tolerance = ranged(n, w, 0.0, 1.0, "(a share of the evaporation rate)"); }},
       {"heat", "solid_conductivity_W_m_K", "1.0", "thermal conductivity of the particles [W/(m K)] (glass; [physics] heat)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.solid_conductivity_W_m_K = positive_ranged(n, w, 1e-6, 1e15, "W/(m K)"); }},
