@@ -63,10 +63,6 @@ struct CouplingOptions {
   std::string fix_id = "capillary";  // the script's `fix ID all external pf/callback 1 1`
   bool two_way = true;               // mode = "two-way" (default) or "one-way" (the paper)
   int jumps_per_event = 10;          // Haines jumps between force updates
-  // events sized by the load: an event ends as soon as the pore pressures (docs/theory.md §7)
-  // differ from the event's start by this relative RMS, ||p - p0|| / ||p0||, or after
-  // jumps_per_event jumps (then a cap); 0: jumps_per_event jumps always
-  double event_pressure_change = 0.0;
   // quasi-static relaxation of every event: chunks of relax_chunk_steps until the kinetic
   // energy is below relax_kinetic_energy_J (0: the packing's threshold, the script's
   // variable ke_threshold), at most relax_max_steps (a cap that is reported when hit)

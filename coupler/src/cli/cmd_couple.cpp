@@ -171,7 +171,6 @@ nlohmann::json couple_options(const RunConfig& cfg, const CoupledDrying& run) {
   nlohmann::json options = drying_options_json(cfg, run.drying().options());
   options["coupling"] = co.two_way ? "two-way" : "one-way";
   options["jumps_per_event"] = co.jumps_per_event;
-  if (co.event_pressure_change > 0) options["event_pressure_change"] = co.event_pressure_change;
   options["relax_chunk_steps"] = co.relax_chunk_steps;
   options["relax_max_steps"] = co.relax_max_steps;
   options["relax_kinetic_energy_J"] = run.relax_threshold_J();

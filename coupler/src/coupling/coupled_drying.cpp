@@ -2,7 +2,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <limits>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -29,12 +28,6 @@ double max_displacement(const ParticleSet& a, const ParticleSet& b, const std::v
   return std::sqrt(m);
 }
 
-// ||b - a|| / ||a|| (infinite where a is zero and b is not)
-double relative_change(const std::vector<double>& a, const std::vector<double>& b) {
-  double d = 0, n = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) d += (b[i] - a[i]) * (b[i] - a[i]), n += a[i] * a[i];
-  return d == 0 ? 0.0 : n > 0 ? std::sqrt(d / n) : std::numeric_limits<double>::infinity();
-}
 }  // namespace
 
 CoupledDrying::CoupledDrying(DemBackend& dem, const CouplingOptions& opt, const NetworkOptions& network,
@@ -266,12 +259,7 @@ bool CoupledDrying::advance(EventRecord& rec) {
   dem_.on_root([&] {
     const double t = now_s();
     JumpRecord jr;
-    const bool sized = opt_.event_pressure_change > 0;
-    const std::vector<double> start = sized ? dry_->pore_pressures() : std::vector<double>{};
-    for (int k = 0; k < opt_.jumps_per_event && dry_->step(jr); ++k) {
-      ++jumps_;
-      if (sized && relative_change(start, dry_->pore_pressures()) > opt_.event_pressure_change) break;
-    }
+    for (int k = 0; k < opt_.jumps_per_event && dry_->step(jr); ++k) ++jumps_;
     timing_.drying += now_s() - t;
     if (dry_->done()) stop_reason_ = dry_->stop_reason();
     else if (dry_->saturation() <= opt_.end_saturation) stop_reason_ = "end_saturation reached";

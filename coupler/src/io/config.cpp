@@ -185,10 +185,8 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.drying.gravity_m_s2 = ranged(n, w, 0.0, 1e4, "m/s^2"); }},
       {"coupling", "fix_id", "\"capillary\"", "ID of the script's `fix ID all external pf/callback 1 1`",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.fix_id = as_string(n, w); }},
-      {"coupling", "jumps_per_event", "10", "Haines jumps between two force updates (coupling events); with event_pressure_change, the most",
+      {"coupling", "jumps_per_event", "10", "Haines jumps between two force updates (coupling events)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.jumps_per_event = whole_int(n, w, 1); }},
-      {"coupling", "event_pressure_change", "0.0", "events sized by the load: an event ends once the pore pressures differ from its start by this relative RMS (or after jumps_per_event jumps); 0: jumps_per_event jumps always",
-       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.event_pressure_change = ranged(n, w, 0.0, 10.0, "(a relative RMS change)"); }},
       {"coupling", "mode", "\"two-way\"", "\"two-way\": the network is rebuilt from the moving particles and the liquid carried over; \"one-way\": the network of the start throughout (the paper's scheme)",
        [](const toml::node& n, RunConfig& c, const std::string& w) {
          const std::string m = as_string(n, w);
