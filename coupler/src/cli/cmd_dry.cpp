@@ -269,33 +269,33 @@ int dry_on_root(const DryArgs& a, RunConfig& cfg, MPI_Comm solver_comm) {
   // the curve so far under its name and the summary saying why, the last checkpoint kept
   std::string failure;
   try {
-  while (!stop_signal() && !stop_file && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
-    peak_clusters = std::max(peak_clusters, rec.n_clusters);
-    csv.write(fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{}", rec.step, rec.time_s, rec.saturation,
-                          rec.evaporation_rate_kg_s, rec.evaporation_rate_kg_s / e0, rec.n_clusters, rec.emptied_pore,
-                          rec.n_emptied));
-    if (heat) {
-      csv.write(fmt::format(",{:.17g},{:.17g}", rec.meniscus_temperature_mean_K, rec.meniscus_temperature_min_K));
-      worst_energy = std::max(worst_energy, std::abs(dry.energy_balance_error()));
+    while (!stop_signal() && !stop_file && (a.max_jumps <= 0 || rec.step < a.max_jumps) && dry.step(rec)) {
+      peak_clusters = std::max(peak_clusters, rec.n_clusters);
+      csv.write(fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{}", rec.step, rec.time_s, rec.saturation,
+                            rec.evaporation_rate_kg_s, rec.evaporation_rate_kg_s / e0, rec.n_clusters, rec.emptied_pore,
+                            rec.n_emptied));
+      if (heat) {
+        csv.write(fmt::format(",{:.17g},{:.17g}", rec.meniscus_temperature_mean_K, rec.meniscus_temperature_min_K));
+        worst_energy = std::max(worst_energy, std::abs(dry.energy_balance_error()));
+      }
+      csv.write("\n");
+      if (snaps.due(rec.step)) snaps.take(rec.step);
+      if (a.checkpoint_every > 0 && rec.step % a.checkpoint_every == 0) {
+        snaps.save();  // the states so far are on disk with the checkpoint
+        checkpoint();
+      }
+      double now = elapsed();
+      if (rec.step % 100 == 0) stop_file = stop_file_seen(a.out);
+      if (!a.quiet && now - last_report > 2.0) {
+        last_report = now;
+        // the saturation this process has dried so far, at the pace it has kept (a resumed run
+        // counts from where it resumed; late jumps cost more, so it is a lower bound)
+        const double done = start_saturation - rec.saturation;
+        spdlog::info("step {} saturation {:.4f} drying time {:.4g} s, {} clusters, wall {:.1f} s, about {:.0f} s left",
+                     rec.step, rec.saturation, rec.time_s, rec.n_clusters, now,
+                     done > 0 ? (now - loop_start) * rec.saturation / done : 0.0);
+      }
     }
-    csv.write("\n");
-    if (snaps.due(rec.step)) snaps.take(rec.step);
-    if (a.checkpoint_every > 0 && rec.step % a.checkpoint_every == 0) {
-      snaps.save();  // the states so far are on disk with the checkpoint
-      checkpoint();
-    }
-    double now = elapsed();
-    if (rec.step % 100 == 0) stop_file = stop_file_seen(a.out);
-    if (!a.quiet && now - last_report > 2.0) {
-      last_report = now;
-      // the saturation this process has dried so far, at the pace it has kept (a resumed run
-      // counts from where it resumed; late jumps cost more, so it is a lower bound)
-      const double done = start_saturation - rec.saturation;
-      spdlog::info("step {} saturation {:.4f} drying time {:.4g} s, {} clusters, wall {:.1f} s, about {:.0f} s left",
-                   rec.step, rec.saturation, rec.time_s, rec.n_clusters, now,
-                   done > 0 ? (now - loop_start) * rec.saturation / done : 0.0);
-    }
-  }
   } catch (const Error& e) {
     failure = e.what();
   }

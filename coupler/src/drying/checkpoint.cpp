@@ -80,7 +80,8 @@ void check_clock(const DryingState& st, double initial_mass) {
 }
 
 // Heat: a temperature per vapour node, finite and above 0 K (where the field was at boiling
-// the run had stopped), and a rate >= 0 or unset (< 0).
+// the run had stopped), and a finite rate the held temperatures were solved at (< 0: not yet
+// measured).
 void check_heat(const DryingState& st, bool heat, std::size_t nodes) {
   if (!heat) {
     if (!st.T.empty()) throw Error("checkpoint: it holds temperatures (heat.T), but this run has [physics] heat off");

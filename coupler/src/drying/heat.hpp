@@ -70,6 +70,10 @@ HeatParameters heat_parameters(const DryingOptions& opt, double porosity, double
 // between a wet and an emptied pore is half of each in series.
 double link_conductivity(const HeatParameters& hp, bool wet_a, bool wet_b);
 
+// 64-bit indices (UMFPACK's dl routines): late in a drying of 20,000 particles the LU of
+// 240,000 unknowns outgrew the int routines' workspace ("out of memory" with 20 GiB free)
+using HeatMatrix = Eigen::SparseMatrix<double, Eigen::ColMajor, SuiteSparse_long>;
+
 struct HeatSolution {
   int newton_iterations = 0;
   int factorisations = 0;
@@ -82,10 +86,6 @@ struct HeatSolution {
 // node, Pa; null: flat menisci). Newton to a relative update of 1e-12 in T
 // and in u - u_bulk (residuals then at round-off), one sparse LU (UMFPACK) per jump and
 // chord steps with it; throws poredry::Error if 60 Newton steps do not converge.
-// 64-bit indices (UMFPACK's dl routines): late in a drying of 20,000 particles the LU of
-// 240,000 unknowns outgrew the int routines' workspace ("out of memory" with 20 GiB free)
-using HeatMatrix = Eigen::SparseMatrix<double, Eigen::ColMajor, SuiteSparse_long>;
-
 class CoupledHeatSolver {
  public:
   HeatSolution solve(const VapourGraph& graph, const HeatGraph& heat, const HeatParameters& hp,
