@@ -225,3 +225,119 @@ TEST(CoupledDrying, ExportedStateResumes) {
     EXPECT_NEAR(ra.volumetric_strain, rb.volumetric_strain, 1e-12);
   }
 }
+
+namespace {
+
+// A DEM that settles: a change of the capillary load gives the packing kinetic energy (in
+// proportion to the change of the total force), which halves every `half_life` steps while the
+// packing creeps towards its bottom in proportion to it. Copying it copies its whole state
+// (positions, energy, the forces acting): what a LIGGGHTS restart with the forces set again is.
+class SettlingDem : public DemBackend {
+ public:
+  SettlingDem(ParticleSet ps, double strain, double half_life) : ps_(std::move(ps)), strain_(strain), half_(half_life) {}
+  bool is_root() const override { return true; }
+  void on_root(const std::function<void()>& f) override { f(); }
+  std::int64_t broadcast(std::int64_t v) override { return v; }
+  ParticleSet gather() override { return ps_; }
+  void set_forces(const ForceField& f) override {
+    double total = 0;
+    for (const auto& v : f.force) total += std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    energy_ += std::abs(total - total_);  // J per N of load change: the double's own units
+    total_ = total;
+  }
+  void run(long steps) override {
+    const double creep = strain_ * energy_ / (energy_ + 1e-6);
+    for (auto& c : ps_.centre) c[2] = ps_.box_lo[2] + (1.0 - creep) * (c[2] - ps_.box_lo[2]);
+    energy_ *= std::exp2(-static_cast<double>(steps) / half_);
+    steps_ += steps;
+  }
+  double kinetic_energy() override { return energy_; }
+  long timestep() const override { return steps_; }
+
+  ParticleSet ps_;
+  double strain_, half_, energy_ = 0, total_ = 0;
+  long steps_ = 0;
+};
+
+}  // namespace
+
+// A stop asked for inside an event's relaxation is taken at the next chunk once the forces are
+// ramped in; the exported state (the event in progress with it) continues exactly as the
+// uninterrupted run: same events, steps, rebuilds, times, forces and strains, bit for bit
+// (the double is deterministic, and so must the loop be).
+TEST(CoupledDrying, StopInsideAnEventResumesAsTheUninterruptedRun) {
+  CouplingOptions opt;
+  opt.jumps_per_event = 100;
+  opt.relax_chunk_steps = 50;
+  opt.force_ramp_steps = 120;  // not a multiple of the chunk: the stop waits for the ramp's end
+  DemParameters par;
+  par.kinetic_energy_threshold_J = 1e-9;
+  const ParticleSet start = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  const int events = 6, stopped = 3;
+  SettlingDem dem_c(start, 4e-4, 60);
+  CoupledDrying c(dem_c, opt, NetworkOptions{}, DryingOptions{}, par);
+  c.set_up();
+  std::vector<EventRecord> full(events);
+  for (auto& r : full) ASSERT_TRUE(c.advance(r));
+  // the double relaxes each event over many chunks and rebuilds the network inside it
+  ASSERT_GT(full[stopped].relax_steps, 6 * opt.relax_chunk_steps);
+  ASSERT_GT(full[stopped].rebuilds_in_event, 0);
+
+  SettlingDem dem_a(start, 4e-4, 60);
+  CoupledDrying a(dem_a, opt, NetworkOptions{}, DryingOptions{}, par);
+  a.set_up();
+  // asked 70 steps after the relaxation's first rebuild-free chunks began: inside the ramp of
+  // the event's forces or of a rebuild's
+  const long ask_at = full[stopped - 1].dem_step + 3 * opt.relax_chunk_steps + 20;
+  long asked_at = -1;
+  a.set_stop_request([&] {
+    if (dem_a.steps_ < ask_at) return false;
+    asked_at = dem_a.steps_;
+    return true;
+  });
+  EventRecord ra;
+  int done = 0;
+  while (a.advance(ra)) {
+    ASSERT_LT(done, events);
+    EXPECT_EQ(ra.dem_step, full[done].dem_step);
+    ++done;
+  }
+  EXPECT_EQ(done, stopped);
+  EXPECT_EQ(a.events_done(), stopped);
+  EXPECT_TRUE(a.event_interrupted());
+  EXPECT_EQ(a.stop_reason(), "interrupted");
+  EXPECT_EQ(ra.event, stopped - 1);  // the unfinished event left no record
+  // taken at the first chunk after the request that has the forces fully ramped in
+  EXPECT_GE(dem_a.steps_, asked_at);
+  EXPECT_LE(dem_a.steps_, asked_at + opt.force_ramp_steps + opt.relax_chunk_steps);
+  EXPECT_LT(dem_a.steps_, full[stopped].dem_step);  // well before the event's end
+  const CouplingState st = a.state();
+  ASSERT_TRUE(st.in_event.active);
+  EXPECT_EQ(st.event, stopped - 1);
+  EXPECT_EQ(st.in_event.relax_steps, dem_a.steps_ - full[stopped - 1].dem_step);
+  EXPECT_EQ(st.in_event.saturation, full[stopped].saturation);
+
+  SettlingDem dem_b = dem_a;
+  CoupledDrying b(dem_b, opt, NetworkOptions{}, DryingOptions{}, par);
+  b.resume(st);
+  for (int k = stopped; k < events; ++k) {
+    EventRecord rb;
+    ASSERT_TRUE(b.advance(rb));
+    const EventRecord& rc = full[k];
+    EXPECT_EQ(rb.event, rc.event);
+    EXPECT_EQ(rb.n_jumps, rc.n_jumps);
+    EXPECT_EQ(rb.dem_step, rc.dem_step) << "event " << k;
+    EXPECT_EQ(rb.relax_steps, rc.relax_steps) << "event " << k;
+    EXPECT_EQ(rb.rebuilds_in_event, rc.rebuilds_in_event) << "event " << k;
+    EXPECT_EQ(rb.n_rebuilds, rc.n_rebuilds);
+    EXPECT_EQ(rb.n_pores, rc.n_pores);
+    EXPECT_EQ(rb.time_s, rc.time_s);
+    EXPECT_EQ(rb.saturation, rc.saturation);
+    EXPECT_EQ(rb.max_force_N, rc.max_force_N);
+    EXPECT_EQ(rb.max_displacement_m, rc.max_displacement_m);
+    EXPECT_EQ(rb.volumetric_strain, rc.volumetric_strain);
+    EXPECT_EQ(rb.kinetic_energy_J, rc.kinetic_energy_J);
+    EXPECT_EQ(rb.evaporated_kg, rc.evaporated_kg);
+  }
+  EXPECT_EQ(b.liquid_mass_balance_error(), c.liquid_mass_balance_error());
+}

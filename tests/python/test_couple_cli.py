@@ -344,19 +344,86 @@ def test_coupled_resume_from_an_event_checkpoint(packed, one_way, tmp_path, rank
     cfg = tmp_path / "c.toml"
     cfg.write_text(ONE_WAY + f"max_events = {ONE_WAY_EVENTS}\n")
     run(["couple", *args, "--config", cfg, "--out", tmp_path / "part", "--resume"], ranks=mpi)
-    full = one_way[ranks]
-    a = list(csv.DictReader(open(tmp_path / "part" / "coupling.csv")))
+    assert_same_drying(tmp_path / "part", one_way[ranks])
+
+
+def assert_same_drying(part, full):
+    """The resumed one-way run `part` has the drying of the uninterrupted `full`: the same
+    events, jumps and clusters, times to 1e-11 (the drying is rank 0's, restored from its
+    state) and forces to 1e-8 (their sums run in the order of a rebuilt network's arrays)."""
+    a = list(csv.DictReader(open(part / "coupling.csv")))
     b = list(csv.DictReader(open(full / "coupling.csv")))
     assert len(a) == len(b) == ONE_WAY_EVENTS and [r["event"] for r in a] == [r["event"] for r in b]
     for x, y in zip(a, b):
         assert x["n_jumps"] == y["n_jumps"] and x["n_clusters"] == y["n_clusters"]
         assert float(x["time_s"]) == pytest.approx(float(y["time_s"]), rel=1e-11)
         assert float(x["max_force_N"]) == pytest.approx(float(y["max_force_N"]), rel=1e-9)
-    with h5py.File(tmp_path / "part" / "events.h5") as fa, h5py.File(full / "events.h5") as fb:
+    with h5py.File(part / "events.h5") as fa, h5py.File(full / "events.h5") as fb:
         assert sorted(fa) == sorted(fb)
         for g in fa:
             np.testing.assert_allclose(fa[g]["particle.capillary_force"][:], fb[g]["particle.capillary_force"][:],
                                        rtol=1e-8, atol=1e-12 * np.abs(fb[g]["particle.capillary_force"][:]).max())
+
+
+def test_a_stop_inside_an_event_checkpoints_there_and_resumes(packed, one_way, tmp_path):
+    """A STOP file during an event's relaxation stops the run inside that event (at the next
+    chunk once the forces are ramped in), not at its end: the checkpoint's DEM step lies
+    between the uninterrupted run's steps at the ends of the event before and of this one, the
+    unfinished event has no row, and the resumed run finishes it and continues as the
+    uninterrupted run (serially, one-way: the drying does not depend on the DEM's round-off)."""
+    import subprocess
+    import time
+
+    from conftest import BIN
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(ONE_WAY)
+    out = tmp_path / "part"
+    args = ["couple", "--in", SCRIPT, "--var", "pack", packed, "--out", out]  # (not --quiet: its lines are checked)
+    proc = subprocess.Popen([str(BIN), *map(str, args), "--config", str(cfg)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, errors="backslashreplace")
+    # a row is written after the event's own stop check: a STOP seen right after the third
+    # row falls into the fourth event (its 100 jumps take milliseconds, its relaxation seconds)
+    deadline = time.time() + 600
+    while not (out / "coupling.csv.tmp").exists() or len((out / "coupling.csv.tmp").read_text().splitlines()) < 4:
+        assert time.time() < deadline and proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    (out / "STOP").touch()
+    log, err = proc.communicate(timeout=600)
+    log += err
+    assert proc.returncode == 130, log[-3000:]
+    assert "interrupted inside event 3 (it continues on --resume)" in log, log[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["stop_reason"] == "interrupted" and s["events"] == 3
+    assert len(list(csv.DictReader(open(out / "coupling.csv")))) == 3
+    full = list(csv.DictReader(open(one_way[1] / "coupling.csv")))
+    with h5py.File(out / "checkpoint.h5") as f:
+        assert f.attrs["event"] == 2 and f.attrs["in_event.n_jumps"] == f.attrs["step"] == int(full[3]["n_jumps"])
+        step, relaxed = int(f.attrs["dem_step"]), int(f.attrs["in_event.relax_steps"])
+        assert f.attrs["in_event.saturation"] == float(full[3]["saturation"])
+    assert int(full[2]["dem_step"]) < step < int(full[3]["dem_step"])
+    assert step == int(full[2]["dem_step"]) + relaxed
+    cfg.write_text(ONE_WAY + f"max_events = {ONE_WAY_EVENTS}\n")
+    # the event in progress is read like every other checkpoint field (before LIGGGHTS starts)
+    import shutil
+    bad = tmp_path / "bad"
+    shutil.copytree(out, bad)
+    for name, value, says in [("in_event.quiet_checks", 2, "must be 0 or 1"),
+                              ("in_event.n_jumps", 399, "an event's relaxation makes no jumps"),
+                              ("in_event.saturation", float("nan"), "must be finite")]:
+        with h5py.File(out / "checkpoint.h5") as f, h5py.File(bad / "checkpoint.h5", "r+") as g:
+            for k in ("in_event.quiet_checks", "in_event.n_jumps", "in_event.saturation"):
+                g.attrs[k] = f.attrs[k]
+            g.attrs[name] = value
+        p = run(["couple", "--in", SCRIPT, "--var", "pack", packed, "--out", bad, "--config", cfg, "--resume"],
+                check=False)
+        assert p.returncode == 2 and f"checkpoint.h5: attribute '{name}'" in p.stderr and says in p.stderr, p.stderr
+    p = run([*args, "--config", cfg, "--resume"])
+    assert f"resuming inside event 3, {relaxed} steps into its relaxation" in p.stdout + p.stderr
+    assert_same_drying(out, one_way[1])
+    rows = list(csv.DictReader(open(out / "coupling.csv")))
+    # the finished event relaxed as long as the uninterrupted one (serially the DEM continues
+    # from its restart at round-off only: the steps agree to a few chunks)
+    assert abs(int(rows[3]["relax_steps"]) - int(full[3]["relax_steps"])) <= 5 * 200
 
 
 # SIGTERM to every rank directly (what a batch scheduler may send) takes the SIGUSR1 path

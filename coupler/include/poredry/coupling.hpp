@@ -141,14 +141,30 @@ struct EventRecord {
   double mass_balance_error = 0;    // |initial - liquid - evaporated - expelled| / initial
 };
 
+// An event stopped inside its relaxation (a stop asked for while the DEM relaxed): where the
+// relaxation stood, and what the event's record took at its start (the drying's jumps and the
+// forces they gave). The relaxation stops only once the last change of the forces has been
+// ramped in, so the forces acting then are those of the current network and drying state.
+struct EventInProgress {
+  bool active = false;
+  long relax_steps = 0;         // DEM steps of the relaxation so far
+  int quiet_checks = 0;         // chunks in a row at rest under the full forces so far (0 or 1)
+  std::int64_t rebuilds = 0;    // network rebuilds of the relaxation so far
+  std::int64_t n_jumps = 0, n_clusters = 0;
+  double time_s = 0, saturation = 0, max_force_N = 0, net_force_N = 0;
+  ParticleSet start;            // the particles at the event's start (its largest displacement)
+  std::string stop_reason;      // the run's end its jumps reached (empty: none; the event's last)
+};
+
 // What a coupled run needs to continue (rank 0): the drying state on the current network and
 // the particles that network was built from, plus the run's own counters.
 struct CouplingState {
-  std::int64_t event = -1, jumps = 0, rebuilds = 0;
+  std::int64_t event = -1, jumps = 0, rebuilds = 0;  // event: the last event done
   double initial_mass_kg = 0, expelled_kg = 0, initial_bulk_volume_m3 = 0;
   ParticleSet network_particles;  // every particle the current network's sample was cut from
   ParticleSet initial;            // the packing at the start (displacements, strain)
   DryingState drying;
+  EventInProgress in_event;       // active: event + 1 was stopped inside its relaxation
   // the boundary-layer grid's cell size of the whole run (from its first network when the
   // config leaves it to poredry; 0: not known, take it from the network built)
   double boundary_layer_cell_size_m = 0;
@@ -182,6 +198,13 @@ class CoupledDrying {
   void stop_now(const std::string& reason) {
     if (stop_reason_.empty()) stop_reason_ = reason;
   }
+  // Asked on rank 0 after every chunk of an event's relaxation (set on every rank): once it has
+  // said true, the relaxation stops as soon as the forces' last change is ramped in (at most
+  // force_ramp_steps later), advance() returns false with stop_reason "interrupted" and without
+  // a record, and state() holds the event in progress, which resume() continues. Without it,
+  // a stop waits for the end of the event (minutes of DEM in a large packing).
+  void set_stop_request(std::function<bool()> asked) { stop_asked_ = std::move(asked); }
+  bool event_interrupted() const { return in_event_.active && interrupted_; }  // on every rank
   const std::string& stop_reason() const { return stop_reason_; }  // rank 0
   std::int64_t events_done() const { return event_; }  // on every rank
 
@@ -225,6 +248,9 @@ class CoupledDrying {
   std::vector<std::uint8_t> forced_;  // per particle of built_all_: carries a capillary force
   bool warned_one_way_ = false;
   std::string stop_reason_;
+  std::function<bool()> stop_asked_;
+  bool stop_seen_ = false, interrupted_ = false;
+  EventInProgress in_event_;  // the event being relaxed (rank 0's record fields)
   Timing timing_;
 
   void build(const ParticleSet& gathered);  // rank 0: network, drying and force model from scratch
@@ -233,7 +259,12 @@ class CoupledDrying {
   // chunk, and when a particle has moved more than the tolerance since the last build the
   // network is rebuilt and the forces recomputed on it before the relaxation goes on, so that
   // no force outlives the geometry it was computed on.
-  long relax(double& ke, bool& capped, std::int64_t& rebuilds);
+  // Counts into `progress` (steps, quiet checks, rebuilds), so that a relaxation stopped by
+  // a stop request (returns false) continues where it stood. The set-up's relaxation is not
+  // stoppable (there is no network to checkpoint yet).
+  bool relax(EventInProgress& progress, double& ke, bool& capped, bool stoppable);
+  bool stop_requested();  // collective: a stop was asked for during this run
+  void check_stop_conditions();  // rank 0: the drying's and the run's own ends, after the jumps
   // collective: the forces of the current state on the current network, ramped in over ramp_steps
   void apply_forces(long ramp_steps);
   void finish_start(const ParticleSet& gathered);  // rank 0: tolerances and references

@@ -120,6 +120,15 @@ struct DryingCheckpoint {
   double expelled_kg = 0, initial_mass_kg = 0, initial_bulk_volume_m3 = 0;
   ParticleSet initial, network_particles;
   std::string dem_restart_fingerprint;  // of the LIGGGHTS restart written with it (file_fingerprint)
+  // a coupled run stopped inside event + 1's relaxation (attributes in_event.*, particles
+  // in_event.start.*): what CouplingState::in_event holds, field for field
+  struct InEvent {
+    bool active = false;
+    std::int64_t relax_steps = 0, quiet_checks = 0, rebuilds = 0, n_jumps = 0, n_clusters = 0;
+    double time_s = 0, saturation = 0, max_force_N = 0, net_force_N = 0;
+    ParticleSet start;
+    std::string stop_reason;
+  } in_event;
 };
 void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c);
 DryingCheckpoint read_checkpoint_h5(const std::string& path);

@@ -63,6 +63,9 @@ io::DryingCheckpoint checkpoint(const CouplingState& st) {
   ck.initial_bulk_volume_m3 = st.initial_bulk_volume_m3;
   ck.initial = st.initial;
   ck.network_particles = st.network_particles;
+  const EventInProgress& e = st.in_event;
+  ck.in_event = {e.active, e.relax_steps, e.quiet_checks, e.rebuilds, e.n_jumps, e.n_clusters, e.time_s,
+                 e.saturation, e.max_force_N, e.net_force_N, e.start, e.stop_reason};
   return ck;
 }
 CouplingState coupling_state(const io::DryingCheckpoint& ck) {
@@ -76,6 +79,9 @@ CouplingState coupling_state(const io::DryingCheckpoint& ck) {
   st.initial_bulk_volume_m3 = ck.initial_bulk_volume_m3;
   st.initial = ck.initial;
   st.network_particles = ck.network_particles;
+  const auto& e = ck.in_event;
+  st.in_event = {e.active, e.relax_steps, static_cast<int>(e.quiet_checks), e.rebuilds, e.n_jumps, e.n_clusters,
+                 e.time_s, e.saturation, e.max_force_N, e.net_force_N, e.start, e.stop_reason};
   // recorded with the options (the value every network of the run used)
   const auto options = nlohmann::json::parse(ck.options_json, nullptr, false);
   if (options.is_object() && options.contains("boundary_layer_cell_size_m") &&
@@ -255,12 +261,13 @@ void hint_how_to_stop(const std::string& out) {
                  out);
 }
 
-nlohmann::json couple_summary(const CoupledDrying& run, const EventRecord& rec, long capped, double wall_s,
+// rec: the last event finished in this process, or null (a stop inside its first event)
+nlohmann::json couple_summary(const CoupledDrying& run, const EventRecord* rec, long capped, double wall_s,
                               long dem_steps, MPI_Comm comm) {
   const auto& t = run.timing();
   const Drying& d = run.drying();
   nlohmann::json j;
-  j["events"] = rec.event + 1;
+  j["events"] = run.events_done();
   j["n_jumps"] = run.jumps();
   j["total_drying_time_s"] = d.time();
   j["final_saturation"] = d.saturation();
@@ -278,8 +285,8 @@ nlohmann::json couple_summary(const CoupledDrying& run, const EventRecord& rec, 
   j["network_rebuilds"] = run.rebuilds();
   j["relaxations_capped"] = capped;
   j["start_displacement_m"] = run.set_up_displacement_m();
-  j["final_volumetric_strain"] = rec.volumetric_strain;
-  j["final_height_m"] = rec.mechanics.height_m;
+  j["final_volumetric_strain"] = rec ? nlohmann::json(rec->volumetric_strain) : nlohmann::json();
+  j["final_height_m"] = rec ? nlohmann::json(rec->mechanics.height_m) : nlohmann::json();
   int ranks = 1;
   MPI_Comm_size(comm, &ranks);
   j["mpi_ranks"] = ranks;
@@ -366,7 +373,12 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   dem.on_root([&] {
     options = couple_options(cfg, run);
     output.open(a.resume, ck.event);
-    if (a.resume)
+    if (a.resume && ck.in_event.active)
+      spdlog::info("resuming inside event {}, {} steps into its relaxation (DEM step {}, drying time {:.4g} s, "
+                   "saturation {:.4f})",
+                   ck.event + 1, ck.in_event.relax_steps, dem.timestep(), run.drying().time(),
+                   run.drying().saturation());
+    else if (a.resume)
       spdlog::info("resuming after event {} (DEM step {}, drying time {:.4g} s, saturation {:.4f})", ck.event,
                    dem.timestep(), run.drying().time(), run.drying().saturation());
     spdlog::info("{} coupling of {} particles, {} pores: {} jumps per event, quasi-static DEM (kinetic energy below "
@@ -379,25 +391,33 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   });
 
   catch_stop_signals();
+  // a stop asked for while the DEM relaxes is taken at its next chunk (once the forces' last
+  // change is ramped in), one asked for after the relaxation at the event's end
+  run.set_stop_request([&] { return stop_signal() || stop_file_seen(a.out); });
   EventRecord rec;
   long capped = 0;
   const double loop_start = elapsed();
   double start_saturation = 1.0;  // the drying lives on rank 0 alone
   dem.on_root([&] { start_saturation = run.drying().saturation(); });
+  bool have_record = false;  // an event finished in this process (a stop may come inside the first)
   for (bool more = true; more;) {
     more = run.advance(rec);
-    // a stop asked for during the event ends the run at its boundary (rank 0 decides)
-    const bool stop_asked = dem.broadcast(root && (stop_signal() || stop_file_seen(a.out)) ? 1 : 0) != 0;
-    const bool interrupted = more && stop_asked;
+    const bool inside = run.event_interrupted();  // no record: the event continues on --resume
+    // a stop asked for after the relaxation ends the run at this event's end (rank 0 decides)
+    const bool stop_asked = !inside && dem.broadcast(root && (stop_signal() || stop_file_seen(a.out)) ? 1 : 0) != 0;
+    const bool interrupted = inside || (more && stop_asked);
     if (interrupted) {
       dem.on_root([&] { run.stop_now("interrupted"); });
       more = false;
     }
-    dem.on_root([&] {
-      capped += rec.relax_capped;
-      output.record(rec, rec.event % co.output_every == 0 || !more);
-      if (!a.quiet) report_event(rec, elapsed(), loop_start, start_saturation);
-    });
+    if (!inside) {
+      have_record = true;
+      dem.on_root([&] {
+        capped += rec.relax_capped;
+        output.record(rec, rec.event % co.output_every == 0 || !more);
+        if (!a.quiet) report_event(rec, elapsed(), loop_start, start_saturation);
+      });
+    }
     if (interrupted || (more && co.checkpoint_every > 0 && run.events_done() % co.checkpoint_every == 0)) {
       // at an event boundary: the DEM state by LIGGGHTS itself (collective), then the drying
       dem.command(fmt::format("write_restart {}.tmp", ckpt_restart));
@@ -418,20 +438,24 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   const bool interrupted = dem.broadcast(root && run.stop_reason() == "interrupted" ? 1 : 0) != 0;
   dem.on_root([&] {
     output.close();
-    nlohmann::json j = couple_summary(run, rec, capped, elapsed(), dem.timestep(), comm);
+    nlohmann::json j = couple_summary(run, have_record ? &rec : nullptr, capped, elapsed(), dem.timestep(), comm);
     j["options"] = options;
     j["options"]["fix_id"] = co.fix_id;
     io::write_json_atomic(a.out + "/summary.json", j);
     const auto& t = run.timing();
-    spdlog::info("{}: {} events, {} jumps, drying time {:.4g} s, saturation {:.4f}, {} network rebuilds, volumetric "
-                 "strain {:.3g}, mass balance {:.2g}, wall {:.1f} s",
-                 run.stop_reason(), rec.event + 1, run.jumps(), run.drying().time(), run.drying().saturation(),
-                 run.rebuilds(), rec.volumetric_strain, run.liquid_mass_balance_error(), elapsed());
+    spdlog::info("{}{}: {} events, {} jumps, drying time {:.4g} s, saturation {:.4f}, {} network rebuilds, "
+                 "volumetric strain {}, mass balance {:.2g}, wall {:.1f} s",
+                 run.stop_reason(),
+                 run.event_interrupted() ? fmt::format(" inside event {} (it continues on --resume)", run.events_done())
+                                         : "",
+                 run.events_done(), run.jumps(), run.drying().time(), run.drying().saturation(), run.rebuilds(),
+                 have_record ? fmt::format("{:.3g}", rec.volumetric_strain) : "-", run.liquid_mass_balance_error(),
+                 elapsed());
     spdlog::info("time: DEM {:.2f} s; coupling {:.2f} s (drying {:.2f}, forces {:.2f}, rebuilds {:.2f}, gather {:.3f})",
                  t.dem, t.drying + t.forces + t.gather + t.rebuild, t.drying, t.forces, t.rebuild, t.gather);
     if (capped)
       spdlog::warn("{} of {} relaxations hit relax_max_steps = {} before the kinetic energy fell below {:.3g} J",
-                   capped, rec.event + 1, co.relax_max_steps, run.relax_threshold_J());
+                   capped, run.events_done(), co.relax_max_steps, run.relax_threshold_J());
     spdlog::info("wrote {0}/coupling.csv, {0}/events.h5 (state and forces), {0}/vtk/particles_*.vtp (series: "
                  "{0}/vtk/particles.pvd)",
                  a.out);

@@ -46,25 +46,25 @@ CoupledDrying::CoupledDrying(DemBackend& dem, const CouplingOptions& opt, const 
 CoupledDrying::~CoupledDrying() = default;
 
 // Chunks of DEM steps until the kinetic energy is below the threshold at two checks in a row
-// (one low value can be the turning point of an oscillation), at most relax_max_steps.
-long CoupledDrying::relax(double& ke, bool& capped, std::int64_t& rebuilds) {
-  long steps = 0;
-  int quiet = 0;
+// (one low value can be the turning point of an oscillation), at most relax_max_steps. A stop
+// is taken at the top of a chunk (after the last one's rebuild check), where a resumed run
+// enters again with the same counters.
+bool CoupledDrying::relax(EventInProgress& p, double& ke, bool& capped, bool stoppable) {
   capped = false;
-  rebuilds = 0;
   for (;;) {
-    if (steps >= opt_.relax_max_steps) {
+    if (stoppable && stop_requested() && ramp_left_ <= 0) return false;
+    if (p.relax_steps >= opt_.relax_max_steps) {
       capped = true;
       break;
     }
-    const long chunk = std::min(opt_.relax_chunk_steps, opt_.relax_max_steps - steps);
+    const long chunk = std::min(opt_.relax_chunk_steps, opt_.relax_max_steps - p.relax_steps);
     double t = now_s();
     dem_.run(chunk);
-    steps += chunk;
+    p.relax_steps += chunk;
     ramp_left_ -= chunk;
     ke = dem_.kinetic_energy();
     timing_.dem += now_s() - t;
-    if (opt_.two_way && rebuilds < opt_.max_rebuilds_per_event) {
+    if (opt_.two_way && p.rebuilds < opt_.max_rebuilds_per_event) {
       t = now_s();
       ParticleSet now = dem_.gather();
       timing_.gather += now_s() - t;
@@ -75,15 +75,28 @@ long CoupledDrying::relax(double& ke, bool& capped, std::int64_t& rebuilds) {
       if (dem_.broadcast(moved)) {
         dem_.on_root([&] { rebuild(now); });
         apply_forces(opt_.force_ramp_steps);
-        ++rebuilds;
-        quiet = 0;
+        ++p.rebuilds;
+        p.quiet_checks = 0;
         continue;
       }
     }
-    quiet = ke < ke_threshold_ && ramp_left_ <= 0 ? quiet + 1 : 0;  // at rest under the full forces
-    if (quiet >= 2) break;
+    p.quiet_checks = ke < ke_threshold_ && ramp_left_ <= 0 ? p.quiet_checks + 1 : 0;  // at rest under the full forces
+    if (p.quiet_checks >= 2) break;
   }
-  return steps;
+  return true;
+}
+
+bool CoupledDrying::stop_requested() {
+  if (!stop_seen_ && stop_asked_)  // the request may be seen once only (a STOP file is removed)
+    stop_seen_ = dem_.broadcast(dem_.is_root() && stop_asked_() ? 1 : 0) != 0;
+  return stop_seen_;
+}
+
+void CoupledDrying::check_stop_conditions() {
+  if (dry_->done()) stop_reason_ = dry_->stop_reason();
+  else if (dry_->saturation() <= opt_.end_saturation) stop_reason_ = "end_saturation reached";
+  else if (opt_.end_time_s > 0 && dry_->time() >= opt_.end_time_s) stop_reason_ = "end_time_s reached";
+  else if (opt_.max_events > 0 && event_ + 1 >= opt_.max_events) stop_reason_ = "max_events reached";
 }
 
 void CoupledDrying::apply_forces(long ramp_steps) {
@@ -192,10 +205,10 @@ void CoupledDrying::set_up() {
   const ParticleSet before = dem_.gather();
   double ke = 0;
   bool capped = false;
-  std::int64_t rebuilds = 0;
+  EventInProgress relaxation;
   const bool two_way = opt_.two_way;
   opt_.two_way = false;  // no network yet: nothing to rebuild
-  relax(ke, capped, rebuilds);
+  relax(relaxation, ke, capped, false);
   opt_.two_way = two_way;
   const ParticleSet after = dem_.gather();
   dem_.on_root([&] {
@@ -228,9 +241,24 @@ void CoupledDrying::resume(const CouplingState& st) {
     expelled_kg_ = st.expelled_kg;
     finish_start(now);
     initial_bulk_ = st.initial_bulk_volume_m3;
+    in_event_ = st.in_event;
+    if (in_event_.active) {
+      const auto& p = in_event_;
+      if (p.start.id != now.id)
+        throw Error("the checkpoint's particles at the start of the event in progress are not the DEM's");
+      if (p.n_jumps != jumps_ || p.relax_steps < 0 || p.relax_steps > opt_.relax_max_steps || p.quiet_checks < 0 ||
+          p.quiet_checks > 1 || p.rebuilds < 0 || p.rebuilds > opt_.max_rebuilds_per_event)
+        throw Error(fmt::format("the checkpoint's event in progress does not fit the run (its jumps {} against {}, "
+                                "relaxation steps {}, quiet checks {}, rebuilds {})",
+                                p.n_jumps, jumps_, p.relax_steps, p.quiet_checks, p.rebuilds));
+      current_ = p.start;  // the event's largest displacement counts from its start
+      stop_reason_ = p.stop_reason;  // as its jumps left it (the rebuilds since change the saturation)
+    }
   });
   event_ = dem_.broadcast(event_);
-  apply_forces(0);  // what acted at the checkpoint: the next event ramps from there
+  // (an event in progress continues its relaxation: every rank must know it)
+  in_event_.active = dem_.broadcast(in_event_.active ? 1 : 0) != 0;
+  apply_forces(0);  // what acted at the checkpoint (fully ramped in): the next change ramps from there
 }
 
 double CoupledDrying::liquid_mass_balance_error() const {
@@ -252,41 +280,62 @@ CouplingState CoupledDrying::state() const {
   s.boundary_layer_cell_size_m = dry_opt_.boundary_layer_cell_size_m;
   s.initial = initial_;
   s.drying = dry_->state();
+  s.in_event = in_event_;
+  if (!interrupted_) s.in_event.active = false;  // a finished event's record is in the output
   return s;
 }
 
 bool CoupledDrying::advance(EventRecord& rec) {
-  dem_.on_root([&] {
-    const double t = now_s();
-    JumpRecord jr;
-    for (int k = 0; k < opt_.jumps_per_event && dry_->step(jr); ++k) ++jumps_;
-    timing_.drying += now_s() - t;
-    if (dry_->done()) stop_reason_ = dry_->stop_reason();
-    else if (dry_->saturation() <= opt_.end_saturation) stop_reason_ = "end_saturation reached";
-    else if (opt_.end_time_s > 0 && dry_->time() >= opt_.end_time_s) stop_reason_ = "end_time_s reached";
-    else if (opt_.max_events > 0 && event_ + 1 >= opt_.max_events) stop_reason_ = "max_events reached";
-  });
-  apply_forces(opt_.force_ramp_steps);
-  dem_.on_root([&] {
-    rec = EventRecord{};
-    rec.event = event_;
-    rec.time_s = dry_->time();
-    rec.saturation = dry_->saturation();
-    rec.n_jumps = jumps_;
-    rec.n_clusters = dry_->n_clusters();
-    Vec3 total{0, 0, 0};
-    for (const auto& v : forces_.particle) {
-      rec.max_force_N = std::max(rec.max_force_N, std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
-      for (int d = 0; d < 3; ++d) total[d] += v[d];
-    }
-    for (const auto& v : forces_.wall)
-      for (int d = 0; d < 3; ++d) total[d] += v[d];
-    rec.net_force_N = std::sqrt(total[0] * total[0] + total[1] * total[1] + total[2] * total[2]);
-  });
+  if (!in_event_.active) {  // (a resumed event in progress has had its jumps and its forces)
+    dem_.on_root([&] {
+      const double t = now_s();
+      JumpRecord jr;
+      for (int k = 0; k < opt_.jumps_per_event && dry_->step(jr); ++k) ++jumps_;
+      timing_.drying += now_s() - t;
+      check_stop_conditions();
+    });
+    apply_forces(opt_.force_ramp_steps);
+    in_event_ = EventInProgress{};
+    in_event_.active = true;
+    dem_.on_root([&] {
+      auto& p = in_event_;
+      p.time_s = dry_->time();
+      p.saturation = dry_->saturation();
+      p.n_jumps = jumps_;
+      p.n_clusters = dry_->n_clusters();
+      Vec3 total{0, 0, 0};
+      for (const auto& v : forces_.particle) {
+        p.max_force_N = std::max(p.max_force_N, std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+        for (int d = 0; d < 3; ++d) total[d] += v[d];
+      }
+      for (const auto& v : forces_.wall)
+        for (int d = 0; d < 3; ++d) total[d] += v[d];
+      p.net_force_N = std::sqrt(total[0] * total[0] + total[1] * total[1] + total[2] * total[2]);
+      p.start = current_;
+      p.stop_reason = stop_reason_;
+    });
+  }
   double ke = 0;
   bool capped = false;
-  std::int64_t rebuilds = 0;
-  const long steps = relax(ke, capped, rebuilds);
+  if (!relax(in_event_, ke, capped, true)) {
+    interrupted_ = true;
+    dem_.on_root([&] { stop_reason_ = "interrupted"; });  // also over a drying that ended in this event
+    return false;
+  }
+  dem_.on_root([&] {
+    const auto& p = in_event_;
+    rec = EventRecord{};
+    rec.event = event_;
+    rec.time_s = p.time_s;
+    rec.saturation = p.saturation;
+    rec.n_jumps = p.n_jumps;
+    rec.n_clusters = p.n_clusters;
+    rec.max_force_N = p.max_force_N;
+    rec.net_force_N = p.net_force_N;
+  });
+  const long steps = in_event_.relax_steps;
+  const std::int64_t rebuilds = in_event_.rebuilds;
+  in_event_.active = false;
   const double t = now_s();
   ParticleSet now = dem_.gather();
   timing_.gather += now_s() - t;

@@ -569,6 +569,20 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
       particles("initial.", c.initial);
       particles("network.", c.network_particles);
       if (!c.dem_restart_fingerprint.empty()) write_attr(file, "dem_restart_fingerprint", c.dem_restart_fingerprint);
+      if (c.in_event.active) {
+        const auto& e = c.in_event;
+        write_attr(file, "in_event.relax_steps", e.relax_steps);
+        write_attr(file, "in_event.quiet_checks", e.quiet_checks);
+        write_attr(file, "in_event.rebuilds", e.rebuilds);
+        write_attr(file, "in_event.n_jumps", e.n_jumps);
+        write_attr(file, "in_event.n_clusters", e.n_clusters);
+        write_attr(file, "in_event.time_s", e.time_s);
+        write_attr(file, "in_event.saturation", e.saturation);
+        write_attr(file, "in_event.max_force_N", e.max_force_N);
+        write_attr(file, "in_event.net_force_N", e.net_force_N);
+        write_attr(file, "in_event.stop_reason", e.stop_reason);
+        particles("in_event.start.", e.start);
+      }
     }
     finish_file(file, path, tmp);
   });
@@ -685,6 +699,32 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
     particles("initial.", c.initial);
     particles("network.", c.network_particles);
     c.dem_restart_fingerprint = read_text_attr(file, path, "dem_restart_fingerprint", false);
+    if (H5Aexists(file, "in_event.relax_steps") > 0) {  // stopped inside an event's relaxation
+      auto& e = c.in_event;
+      e.active = true;
+      e.relax_steps = count("in_event.relax_steps");
+      e.quiet_checks = count("in_event.quiet_checks");
+      if (e.quiet_checks > 1)
+        throw Error(fmt::format("{}: attribute 'in_event.quiet_checks' = {}: must be 0 or 1 (two end the relaxation)",
+                                path, e.quiet_checks));
+      e.rebuilds = count("in_event.rebuilds");
+      e.n_jumps = count("in_event.n_jumps");
+      if (e.n_jumps != c.step)
+        throw Error(fmt::format("{}: attribute 'in_event.n_jumps' = {} but 'step' = {}: an event's relaxation makes "
+                                "no jumps",
+                                path, e.n_jumps, c.step));
+      e.n_clusters = count("in_event.n_clusters");
+      e.time_s = amount("in_event.time_s");
+      e.saturation = amount("in_event.saturation");
+      if (e.saturation > 1)
+        throw Error(fmt::format("{}: attribute 'in_event.saturation' = {}: must be in [0, 1]", path, e.saturation));
+      e.max_force_N = amount("in_event.max_force_N");
+      e.net_force_N = amount("in_event.net_force_N");
+      e.stop_reason = read_text_attr(file, path, "in_event.stop_reason", true);
+      particles("in_event.start.", e.start);
+      if (e.start.id != c.initial.id)
+        throw Error(fmt::format("{}: the particles in_event.start.id are not those of initial.id", path));
+    }
   }
   return c;
 }
