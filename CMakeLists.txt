@@ -68,9 +68,11 @@ add_library(poredry_core
   coupler/src/drying/water.cpp
   coupler/src/drying/heat.cpp
   coupler/src/forces/capillary.cpp
+  coupler/src/forces/top_pressure.cpp
   coupler/src/coupling/coupled_drying.cpp
   coupler/src/coupling/liquid_transfer.cpp
   coupler/src/coupling/mechanics.cpp
+  coupler/src/coupling/top_load.cpp
   coupler/src/io/atomic_file.cpp
   coupler/src/io/config.cpp
   coupler/src/io/network_h5.cpp
@@ -96,6 +98,8 @@ add_executable(poredry
   coupler/src/cli/cmd_network.cpp
   coupler/src/cli/cmd_dry.cpp
   coupler/src/cli/cmd_couple.cpp
+  coupler/src/cli/cmd_load.cpp
+  coupler/src/cli/dem_session.cpp
   coupler/src/cli/run_state.cpp
 )
 target_include_directories(poredry PRIVATE ${CLI11_INCLUDE_DIR} coupler/src/cli)

@@ -173,12 +173,24 @@ TEST(CoupledDrying, EventLoopKeepsTheMassAndForcesOnlyWetParticles) {
   EventRecord rec;
   std::int64_t events = 0;
   double last_height = HUGE_VAL;
+  int one_body_events = 0;
   while (run.advance(rec)) {
     ++events;
     EXPECT_LE(rec.mass_balance_error, 1e-12) << "event " << rec.event;
     EXPECT_LT(rec.mechanics.height_m, last_height);  // the double shrinks at every run
     last_height = rec.mechanics.height_m;
     EXPECT_TRUE(dem.limited_);
+    // one liquid body, no gravity: its P_c is every wet pore's suction on the network at the
+    // event's end, and a capillary (not hydrostatic) pressure of the order of 2 gamma / r
+    if (rec.n_clusters == 1 && run.drying().n_clusters() == 1) {
+      const auto p_l = run.drying().liquid_pressures();
+      const auto& v = run.drying().liquid_volume();
+      for (std::size_t p = 0; p < p_l.size(); ++p)
+        if (v[p] > 0) EXPECT_NEAR(rec.capillary_pressure_end_Pa, -p_l[p], 1e-9 * rec.capillary_pressure_end_Pa);
+      EXPECT_GT(rec.capillary_pressure_Pa, 100.0);
+      EXPECT_LT(rec.capillary_pressure_Pa, 1e5);
+      ++one_body_events;
+    }
     // particles with a force are vertices of a wet pore of the network they were computed on
     const Network& net = run.network();
     const auto& liquid = run.drying().liquid_volume();
@@ -194,6 +206,7 @@ TEST(CoupledDrying, EventLoopKeepsTheMassAndForcesOnlyWetParticles) {
   }
   EXPECT_GT(run.rebuilds(), 0);
   EXPECT_GT(events, 5);
+  EXPECT_GT(one_body_events, 0);
   EXPECT_LE(run.liquid_mass_balance_error(), 1e-12);
   EXPECT_NEAR(run.evaporated_kg() + run.expelled_kg() + run.drying().liquid_mass(), run.initial_liquid_mass_kg(),
               1e-12 * run.initial_liquid_mass_kg());
@@ -334,6 +347,8 @@ TEST(CoupledDrying, StopInsideAnEventResumesAsTheUninterruptedRun) {
     EXPECT_EQ(rb.time_s, rc.time_s);
     EXPECT_EQ(rb.saturation, rc.saturation);
     EXPECT_EQ(rb.max_force_N, rc.max_force_N);
+    EXPECT_EQ(rb.capillary_pressure_Pa, rc.capillary_pressure_Pa);
+    EXPECT_EQ(rb.capillary_pressure_end_Pa, rc.capillary_pressure_end_Pa);
     EXPECT_EQ(rb.max_displacement_m, rc.max_displacement_m);
     EXPECT_EQ(rb.volumetric_strain, rc.volumetric_strain);
     EXPECT_EQ(rb.kinetic_energy_J, rc.kinetic_energy_J);

@@ -154,3 +154,90 @@ TEST(Forces, IndependentOfParticleOrder) {
   for (std::size_t i = 0; i < perm.size(); ++i)
     for (int d = 0; d < 3; ++d) ASSERT_NEAR(fb.particle[i][d], fa.particle[perm[i]][d], 1e-10 * scale);
 }
+
+// The top load of the oedometer comparison (top_pressure_forces).
+namespace {
+ParticleSet spheres(const std::vector<Vec3>& c, const std::vector<double>& r, double box) {
+  ParticleSet ps;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    ps.id.push_back(static_cast<std::int64_t>(i) + 1);
+    ps.type.push_back(1);
+    ps.centre.push_back(c[i]);
+    ps.radius.push_back(r[i]);
+  }
+  ps.box_lo = {0, 0, 0};
+  ps.box_hi = {box, box, box};
+  return ps;
+}
+}  // namespace
+
+// One sphere alone: it carries the pressure on its projected disc, pi R^2, to the cells'
+// resolution (cells of R/40: the rim's cells, 2 pi R x dx / 2 on average either way, make a
+// relative error of at most about 2 dx / R = 5 %; the lattice count is much closer, 0.3 %).
+// A sphere right under another gets nothing; the side of a smaller one that sticks out does.
+TEST(TopPressure, OneSphereCarriesItsProjectedDisc) {
+  const double R = 1e-4, L = 1e-3, p = 2000.0, dx = R / 40;
+  auto one = top_pressure_forces(spheres({{L / 2, L / 2, 2 * R}}, {R}, L), p, dx, 0.0);
+  EXPECT_NEAR(one.force[0][2], -p * M_PI * R * R, 0.003 * p * M_PI * R * R);
+  EXPECT_EQ(one.force[0][0], 0.0);
+  EXPECT_EQ(one.force[0][1], 0.0);
+  EXPECT_NEAR(one.loaded_area_fraction, M_PI * R * R / (L * L), 0.003 * M_PI * R * R / (L * L));
+  auto stacked = top_pressure_forces(spheres({{L / 2, L / 2, 2 * R}, {L / 2, L / 2, 4 * R}}, {R, R}, L), p, dx, 0.0);
+  EXPECT_EQ(stacked.force[0][2], 0.0);
+  EXPECT_DOUBLE_EQ(stacked.force[1][2], one.force[0][2]);
+  // a sphere of R/2 under the same one, shifted by 1.2 R: its disc outside the big one's is
+  // loaded (its own disc 0.25 pi R^2, partly hidden), the big one keeps its whole disc
+  auto shifted = top_pressure_forces(spheres({{L / 2, L / 2, 4 * R}, {L / 2 + 1.2 * R, L / 2, 2 * R}}, {R, R / 2}, L),
+                                     p, dx, 0.0);
+  EXPECT_DOUBLE_EQ(shifted.force[0][2], one.force[0][2]);
+  EXPECT_LT(shifted.force[1][2], -0.1 * p * 0.25 * M_PI * R * R);
+  EXPECT_GT(shifted.force[1][2], -0.9 * p * 0.25 * M_PI * R * R);
+  // a probe of radius R touches the lone sphere wherever its centre passes within 2 R: the
+  // membrane draped over it carries pi (2 R)^2 (to the same cell resolution)
+  auto probed = top_pressure_forces(spheres({{L / 2, L / 2, 2 * R}}, {R}, L), p, dx, R);
+  EXPECT_NEAR(probed.force[0][2], -p * 4 * M_PI * R * R, 0.003 * p * 4 * M_PI * R * R);
+}
+
+// A packing (the fixture's top is flat: it was pressed by a lid): the load sums to -p x the
+// loaded area exactly (each cell's area once), nearly all the section is loaded, and with the
+// probe of a mean radius only particles at the top carry it (within a largest diameter of
+// the highest top); vertical lines alone (probe 0) reach through the gaps of the top layer
+// to particles many radii deep.
+TEST(TopPressure, APackingCarriesTheWholeLoadOnItsSurface) {
+  const ParticleSet ps = read_dump(std::string(POREDRY_TEST_FIXTURES) + "/poly500.dump");
+  const double p = 1500.0;
+  double rmin = HUGE_VAL, rmax = 0, top = -HUGE_VAL;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    rmin = std::min(rmin, ps.radius[i]);
+    rmax = std::max(rmax, ps.radius[i]);
+    top = std::max(top, ps.centre[i][2] + ps.radius[i]);
+  }
+  double rmean = 0;
+  for (double r : ps.radius) rmean += r / static_cast<double>(ps.size());
+  const auto l = top_pressure_forces(ps, p, rmin / 4, rmean);
+  const double area = (ps.box_hi[0] - ps.box_lo[0]) * (ps.box_hi[1] - ps.box_lo[1]);
+  double fz = 0;
+  int loaded = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    EXPECT_EQ(l.force[i][0], 0.0);
+    EXPECT_EQ(l.force[i][1], 0.0);
+    fz += l.force[i][2];
+    if (l.force[i][2] != 0) {
+      ++loaded;
+      EXPECT_GT(ps.centre[i][2] + ps.radius[i], top - 2 * rmax) << "particle " << ps.id[i];
+    }
+  }
+  EXPECT_NEAR(fz, -p * area * l.loaded_area_fraction, 1e-12 * p * area);
+  EXPECT_GT(l.loaded_area_fraction, 0.98);
+  EXPECT_LE(l.loaded_area_fraction, 1.0);
+  EXPECT_GT(loaded, 20);
+  EXPECT_LT(loaded, static_cast<int>(ps.size()) / 2);
+  const auto lines = top_pressure_forces(ps, p, rmin / 4, 0.0);
+  double deepest = HUGE_VAL;
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    if (lines.force[i][2] != 0) deepest = std::min(deepest, ps.centre[i][2] + ps.radius[i]);
+  EXPECT_LT(deepest, top - 4 * rmax);
+  EXPECT_THROW(top_pressure_forces(ps, std::nan(""), rmin / 4, rmean), Error);
+  EXPECT_THROW(top_pressure_forces(ps, p, 0.0, rmean), Error);
+  EXPECT_THROW(top_pressure_forces(ps, p, rmin / 4, -1.0), Error);
+}

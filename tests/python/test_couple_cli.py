@@ -228,8 +228,17 @@ def test_event_outputs(two_way):
     assert (two_way / "dem.dump").stat().st_size > 0  # the script's own LIGGGHTS dump
     header = open(two_way / "coupling.csv").readline().strip().split(",")
     for col in ("relax_steps", "kinetic_energy_J", "max_displacement_m", "height_m", "bulk_volume_m3",
-                "volumetric_strain", "coordination", "mean_contact_force_N", "mass_balance_error"):
+                "volumetric_strain", "coordination", "mean_contact_force_N", "mass_balance_error",
+                "capillary_pressure_Pa", "capillary_pressure_end_Pa"):
         assert col in header
+    # the liquid body's P_c while it is one: the entry pressures of this network's pores and
+    # throats (surface pores ~1 kPa up to 2 gamma / r_min = 2.9 kPa and throats above), never
+    # hydrostatic (rho g h = 14 Pa) nor molecular
+    rows = [r for r in csv.DictReader(open(two_way / "coupling.csv")) if r["n_clusters"] == "1"]
+    assert rows
+    for r in rows:
+        for col in ("capillary_pressure_Pa", "capillary_pressure_end_Pa"):
+            assert 300 < float(r[col]) < 3e4, (r["event"], col, r[col])
 
 
 def test_removed_key_is_explained(packed, tmp_path):
@@ -554,3 +563,34 @@ def test_a_script_without_ke_threshold_gets_the_packs_rest_threshold(packed, tmp
     expected = json.loads((packed / "summary.json").read_text())["kinetic_energy_threshold_J"]
     assert float(m.group(1)) == pytest.approx(expected, rel=0.05)
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["events"] == 2
+
+
+def test_a_top_load_compacts_the_packing_and_unloading_keeps_part(packed, tmp_path):
+    """`poredry load`, the dry oedometer comparison of a coupled run (benchmarks/oedometer.py):
+    no pressure leaves the relaxed packing where it is (strain below 1e-4), 1 and 3 kPa on the
+    top compact it by 0.1-3 % (the coupled runs' range at these capillary pressures, the
+    skeleton's stiffness being that of the contacts), more under more, the probe membrane
+    covers the whole section, and unloading keeps part of the compaction (friction)."""
+    history = tmp_path / "p.csv"
+    history.write_text("stage,top_pressure_Pa\n0,0\n1,1000\n2,3000\n3,0\n")
+    out = tmp_path / "o"
+    run(["load", "--in", SCRIPT, "--pressures", history, "--out", out, "--var", "pack", packed, "--quiet"])
+    rows = list(csv.DictReader(open(out / "load.csv")))
+    e = [float(r["volumetric_strain"]) for r in rows]
+    assert [float(r["top_pressure_Pa"]) for r in rows] == [0, 1000, 3000, 0]
+    assert abs(e[0]) < 1e-4, e
+    assert -0.03 < e[2] < e[1] < -0.001, e
+    assert e[2] < e[3] < 0, e
+    assert all(float(r["loaded_area_fraction"]) > 0.99 for r in rows[1:3])
+    assert all(r["relax_capped"] == "0" for r in rows)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["stages"] == 4 and s["stop_reason"] == "all stages done" and s["final_volumetric_strain"] == pytest.approx(e[3], rel=1e-8)
+    # bad histories are refused before LIGGGHTS starts, naming the file and line
+    for text, says in [("stage,pressure\n0,1\n", "p.csv:1: no column top_pressure_Pa"),
+                       ("top_pressure_Pa\n100\nnan\n", "p.csv:3: top_pressure_Pa 'nan' is not a finite number"),
+                       ("top_pressure_Pa\n-5\n", "p.csv:2: top_pressure_Pa = -5 < 0"),
+                       ("top_pressure_Pa\n", "no stages"), ("", "empty")]:
+        history.write_text(text)
+        p = run(["load", "--in", SCRIPT, "--pressures", history, "--out", tmp_path / "bad", "--var", "pack", packed],
+                check=False)
+        assert p.returncode == 2 and says in p.stderr, (text, p.stderr)

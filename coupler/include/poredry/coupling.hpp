@@ -127,6 +127,10 @@ struct EventRecord {
   std::int64_t event = 0, dem_step = 0, n_jumps = 0, n_clusters = 0;
   double time_s = 0, saturation = 0;
   double max_force_N = 0, net_force_N = 0;
+  // P_c of the largest liquid body (by liquid volume; with gravity its volume-weighted mean),
+  // Pa: after the event's jumps (the load its relaxation starts under) and at its end, on the
+  // network its rebuilds left (the load it came to rest under); 0 when no liquid is left
+  double capillary_pressure_Pa = 0, capillary_pressure_end_Pa = 0;
   long relax_steps = 0;             // DEM steps of this event's relaxation
   bool relax_capped = false;        // relax_max_steps hit before the kinetic energy fell
   double kinetic_energy_J = 0;      // at the end of the relaxation
@@ -151,7 +155,7 @@ struct EventInProgress {
   int quiet_checks = 0;         // chunks in a row at rest under the full forces so far (0 or 1)
   std::int64_t rebuilds = 0;    // network rebuilds of the relaxation so far
   std::int64_t n_jumps = 0, n_clusters = 0;
-  double time_s = 0, saturation = 0, max_force_N = 0, net_force_N = 0;
+  double time_s = 0, saturation = 0, max_force_N = 0, net_force_N = 0, capillary_pressure_Pa = 0;
   ParticleSet start;            // the particles at the event's start (its largest displacement)
   std::string stop_reason;      // the run's end its jumps reached (empty: none; the event's last)
 };
@@ -174,6 +178,54 @@ struct CouplingState {
 struct DemParameters {
   DemMaterial material;  // contact model (for the mean contact force)
   double kinetic_energy_threshold_J = 0;  // quasi-static: an event's relaxation ends below this
+};
+
+// The dry comparison of a coupled run, an oedometer: the same packing between the same side
+// walls and bottom, loaded on its upper surface by a pressure (top_pressure_forces) instead
+// of capillary forces. Terzaghi/Bishop: while the liquid is one body at -P_c with its menisci
+// at the open top, the skeleton carries what a top pressure P_c would give it. Each stage
+// ramps the pressure from the last stage's over ramp_steps and relaxes the DEM as a coupled
+// event does (chunks until the kinetic energy is below the threshold twice in a row), the
+// membrane following the surface chunk by chunk.
+struct TopLoadOptions {
+  long relax_chunk_steps = 200;
+  long relax_max_steps = 200000;
+  double relax_kinetic_energy_J = 0.0;  // 0: the packing's threshold
+  long ramp_steps = 400;
+  double cell_m = 0.0;    // the membrane's cells; 0: a quarter of the smallest radius
+  double probe_m = -1.0;  // the membrane's probe (top_pressure_forces); < 0: the mean radius
+};
+struct TopLoadRecord {
+  std::int64_t stage = 0, dem_step = 0;
+  double pressure_Pa = 0;
+  long relax_steps = 0;
+  bool relax_capped = false;
+  double kinetic_energy_J = 0;
+  double loaded_area_fraction = 0;  // of the box section, at the end of the stage
+  double max_displacement_m = 0;    // during the stage
+  PackingMechanics mechanics;
+  double volumetric_strain = 0;     // bulk volume / the unloaded start's - 1
+};
+class TopLoad {
+ public:
+  TopLoad(DemBackend& dem, const TopLoadOptions& opt, const DemParameters& dem_parameters);
+  // Relaxes the packing without load: the reference of the strains, as CoupledDrying::set_up.
+  void set_up();
+  TopLoadRecord apply(double pressure_Pa);  // one stage (collective; the record on rank 0)
+  double relax_threshold_J() const { return ke_threshold_; }
+  double set_up_displacement_m() const { return set_up_displacement_; }
+  const ParticleSet& particles() const { return current_; }  // rank 0
+
+ private:
+  DemBackend& dem_;
+  TopLoadOptions opt_;
+  DemParameters par_;
+  double ke_threshold_ = 0, cell_m_ = 0, probe_m_ = 0, pressure_ = 0, initial_bulk_ = 0, set_up_displacement_ = 0;
+  std::int64_t stage_ = 0;
+  ParticleSet current_;
+  // collective: forces of `pressure` on the surface now, reached linearly over `steps`
+  double load(double pressure, long steps);
+  long relax(double from, double to, double& ke, bool& capped, double& loaded);
 };
 
 class CoupledDrying {
@@ -265,6 +317,7 @@ class CoupledDrying {
   bool relax(EventInProgress& progress, double& ke, bool& capped, bool stoppable);
   bool stop_requested();  // collective: a stop was asked for during this run
   void check_stop_conditions();  // rank 0: the drying's and the run's own ends, after the jumps
+  void start_event();  // collective: the event's jumps, its forces, the record fields they give
   // collective: the forces of the current state on the current network, ramped in over ramp_steps
   void apply_forces(long ramp_steps);
   void finish_start(const ParticleSet& gathered);  // rank 0: tolerances and references

@@ -39,4 +39,20 @@ class CapillaryForceModel {
 // (pore.spheres holds their ids, pore.walls the box faces).
 CapillaryForces capillary_forces(const Network& net, const ParticleSet& particles, const std::vector<double>& pore_pressure);
 
+// A uniform pressure on the upper surface of a packing, as a frictionless flexible membrane
+// laid over it passes it on (the load of an oedometer's top, the dry comparison of a coupled
+// run: docs/couple.md): the box section is cut into cells of side about cell_m, and each
+// cell's area presses, vertically, on the particle that a probe sphere of radius probe_m,
+// lowered on the cell's centre, touches first. The probe is the membrane's stiffness: it
+// bridges the hollows of the surface narrower than itself (probe 0: every vertical line
+// loads the first particle it meets, and in a random packing some reach many layers deep
+// through the gaps). Vertical only: over the surface the membrane's horizontal pushes cancel,
+// and the box's side walls carry what they would not. The forces sum to -pressure x the
+// loaded area; a cell above no particle (the probe would reach the bottom) carries none.
+struct TopPressureLoad {
+  std::vector<Vec3> force;            // N, in the order of the ParticleSet
+  double loaded_area_fraction = 0;    // of the box section: 1 unless the packing has holes
+};
+TopPressureLoad top_pressure_forces(const ParticleSet& ps, double pressure_Pa, double cell_m, double probe_m);
+
 }  // namespace poredry

@@ -125,7 +125,7 @@ struct DryingCheckpoint {
   struct InEvent {
     bool active = false;
     std::int64_t relax_steps = 0, quiet_checks = 0, rebuilds = 0, n_jumps = 0, n_clusters = 0;
-    double time_s = 0, saturation = 0, max_force_N = 0, net_force_N = 0;
+    double time_s = 0, saturation = 0, max_force_N = 0, net_force_N = 0, capillary_pressure_Pa = 0;
     ParticleSet start;
     std::string stop_reason;
   } in_event;

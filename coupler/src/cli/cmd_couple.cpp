@@ -37,17 +37,18 @@ struct CoupleArgs {
 const char* kCsvHeader =
     "event,dem_step,time_s,saturation,n_jumps,n_clusters,max_force_N,net_force_N,relax_steps,relax_capped,"
     "kinetic_energy_J,max_displacement_m,displacement_since_build_m,rebuilds_in_event,n_rebuilds,n_pores,height_m,"
-    "bulk_volume_m3,volumetric_strain,coordination,mean_contact_force_N,evaporated_kg,expelled_kg,mass_balance_error\n";
+    "bulk_volume_m3,volumetric_strain,coordination,mean_contact_force_N,evaporated_kg,expelled_kg,mass_balance_error,"
+    "capillary_pressure_Pa,capillary_pressure_end_Pa\n";
 
 void write_row(CheckedFile& csv, const EventRecord& r) {
   const auto& m = r.mechanics;
   csv.write(fmt::format("{},{},{:.17g},{:.17g},{},{},{:.9g},{:.3g},{},{},{:.6g},{:.9g},{:.9g},{},{},{},{:.12g},{:.12g},"
-                        "{:.9g},{:.6g},{:.6g},{:.9g},{:.9g},{:.3g}\n",
+                        "{:.9g},{:.6g},{:.6g},{:.9g},{:.9g},{:.3g},{:.9g},{:.9g}\n",
                         r.event, r.dem_step, r.time_s, r.saturation, r.n_jumps, r.n_clusters, r.max_force_N,
                         r.net_force_N, r.relax_steps, r.relax_capped ? 1 : 0, r.kinetic_energy_J, r.max_displacement_m,
                         r.displacement_since_build_m, r.rebuilds_in_event, r.n_rebuilds, r.n_pores, m.height_m,
                         m.bulk_volume_m3, r.volumetric_strain, m.coordination, m.mean_contact_force_N, r.evaporated_kg,
-                        r.expelled_kg, r.mass_balance_error));
+                        r.expelled_kg, r.mass_balance_error, r.capillary_pressure_Pa, r.capillary_pressure_end_Pa));
   csv.flush();  // a run that stops keeps every event it finished
 }
 
@@ -65,7 +66,7 @@ io::DryingCheckpoint checkpoint(const CouplingState& st) {
   ck.network_particles = st.network_particles;
   const EventInProgress& e = st.in_event;
   ck.in_event = {e.active, e.relax_steps, e.quiet_checks, e.rebuilds, e.n_jumps, e.n_clusters, e.time_s,
-                 e.saturation, e.max_force_N, e.net_force_N, e.start, e.stop_reason};
+                 e.saturation, e.max_force_N, e.net_force_N, e.capillary_pressure_Pa, e.start, e.stop_reason};
   return ck;
 }
 CouplingState coupling_state(const io::DryingCheckpoint& ck) {
@@ -81,7 +82,7 @@ CouplingState coupling_state(const io::DryingCheckpoint& ck) {
   st.network_particles = ck.network_particles;
   const auto& e = ck.in_event;
   st.in_event = {e.active, e.relax_steps, static_cast<int>(e.quiet_checks), e.rebuilds, e.n_jumps, e.n_clusters,
-                 e.time_s, e.saturation, e.max_force_N, e.net_force_N, e.start, e.stop_reason};
+                 e.time_s, e.saturation, e.max_force_N, e.net_force_N, e.capillary_pressure_Pa, e.start, e.stop_reason};
   // recorded with the options (the value every network of the run used)
   const auto options = nlohmann::json::parse(ck.options_json, nullptr, false);
   if (options.is_object() && options.contains("boundary_layer_cell_size_m") &&
@@ -144,31 +145,6 @@ io::DryingCheckpoint prepare_output(const CoupleArgs& a, std::unique_ptr<OutputF
   std::filesystem::create_directories(a.out + "/vtk", ec);
   if (ec) throw Error(fmt::format("{}/vtk: cannot create the folder: {}", a.out, ec.message()));
   return ck;
-}
-
-// The DEM's material and relaxation threshold, from the script (dem_settings.in of the pack).
-DemParameters dem_parameters(LiggghtsSession& dem) {
-  DemParameters par;
-  const double youngs = dem.variable("youngs"), poisson = dem.variable("poisson"), ke = dem.variable("ke_threshold");
-  if (std::isfinite(youngs)) par.material.youngs_Pa = youngs;
-  if (std::isfinite(poisson)) par.material.poisson = poisson;
-  // a script of one's own: what was not defined is said, and the rest threshold derived as
-  // `poredry pack` derives it (collective: every rank computes it)
-  par.kinetic_energy_threshold_J = std::isfinite(ke) ? ke : dem.quiet_kinetic_energy(par.material);
-  dem.on_root([&] {
-    if (!std::isfinite(youngs) || !std::isfinite(poisson))
-      spdlog::warn("the script defines no variable {}: the contact statistics (mean contact force) take {} "
-                   "(define `variable youngs` and `variable poisson` as its fix property/global use)",
-                   !std::isfinite(youngs) && !std::isfinite(poisson) ? "youngs nor poisson"
-                   : !std::isfinite(youngs)                          ? "youngs"
-                                                                     : "poisson",
-                   fmt::format("E = {:.3g} Pa, nu = {}", par.material.youngs_Pa, par.material.poisson));
-    if (!std::isfinite(ke))
-      spdlog::info("the script defines no variable ke_threshold: the relaxation ends below {:.3g} J, the rest "
-                   "threshold of `poredry pack` for these particles ([coupling] relax_kinetic_energy_J sets another)",
-                   par.kinetic_energy_threshold_J);
-  });
-  return par;
 }
 
 // What summary.json records of the options and a resume must match.
@@ -294,19 +270,6 @@ nlohmann::json couple_summary(const CoupledDrying& run, const EventRecord* rec, 
   j["timing_s"] = {{"drying", t.drying}, {"forces", t.forces}, {"gather", t.gather}, {"rebuild", t.rebuild},
                    {"dem", t.dem}, {"coupling_over_dem", t.dem > 0 ? coupling / t.dem : 0.0}};
   return j;
-}
-
-// A text handed to LIGGGHTS' command parser: it ends a command at '#' (a comment), substitutes
-// '$', splits at white space and quotes, and joins lines at a trailing '&'. A path with any of
-// them would name another file (`--out 'res#2'` wrote `res`), so it is refused.
-void check_liggghts_text(const std::string& what, const std::string& text) {
-  for (unsigned char c : text)
-    if (c == '#' || c == '$' || c == '"' || c == '\'' || c == '&' || c == '\\' || std::isspace(c) || c < 0x20 ||
-        c == 0x7f)
-      throw Error(fmt::format("{} '{}': LIGGGHTS would read the character '{}' in it as part of its command syntax "
-                              "(comment, variable, quote, continuation or separator): choose a name without # $ \" ' & \\ "
-                              "or white space",
-                              what, text, c < 0x20 || c == 0x7f ? fmt::format("\\x{:02x}", c) : std::string(1, static_cast<char>(c))));
 }
 
 int run_couple(const CoupleArgs& a, MPI_Comm comm) {

@@ -15,6 +15,11 @@
 #include "poredry/network.hpp"
 #include "poredry/particles.hpp"
 
+namespace poredry {
+class LiggghtsSession;
+struct DemParameters;
+}  // namespace poredry
+
 namespace poredry::cli {
 
 using Command = std::function<int(MPI_Comm)>;
@@ -25,6 +30,7 @@ Command add_dry(CLI::App& app);
 Command add_config(CLI::App& app);
 Command add_couple(CLI::App& app);
 Command add_scene(CLI::App& app);
+Command add_load(CLI::App& app);
 
 // Prints on rank 0 only.
 bool is_root(MPI_Comm comm);
@@ -92,5 +98,11 @@ int stop_signal();
 // A file named STOP in the output folder asks the same (removed when seen): the way to stop a
 // run under mpirun, whose Ctrl-C ends the job before the ranks can save.
 bool stop_file_seen(const std::string& out);
+
+// dem_session.cpp: what `couple` and `load` share.
+// The DEM's material and relaxation threshold, from the script's variables (collective).
+DemParameters dem_parameters(LiggghtsSession& dem);
+// Refuses a path or name that LIGGGHTS' command parser would read as its own syntax.
+void check_liggghts_text(const std::string& what, const std::string& text);
 
 }  // namespace poredry::cli

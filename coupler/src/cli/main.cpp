@@ -68,6 +68,7 @@ int main(int argc, char** argv) {
   register_cmd(poredry::cli::add_dry);
   register_cmd(poredry::cli::add_config);
   register_cmd(poredry::cli::add_couple);
+  register_cmd(poredry::cli::add_load);
   register_cmd(poredry::cli::add_scene);
 
   int rc = 0;

@@ -28,6 +28,29 @@ double max_displacement(const ParticleSet& a, const ParticleSet& b, const std::v
   return std::sqrt(m);
 }
 
+// P_c of the largest liquid body (by liquid volume), its liquid-volume-weighted mean (one value
+// without gravity), Pa; 0 when no liquid is left.
+double largest_body_capillary_pressure(const Drying& dry) {
+  const auto labels = dry.cluster_labels();
+  const auto& liquid = dry.liquid_volume();
+  std::vector<double> volume;
+  for (std::size_t p = 0; p < labels.size(); ++p)
+    if (labels[p] >= 0) {
+      if (static_cast<std::size_t>(labels[p]) >= volume.size()) volume.resize(labels[p] + 1, 0.0);
+      volume[labels[p]] += liquid[p];
+    }
+  if (volume.empty()) return 0.0;
+  const auto largest = std::max_element(volume.begin(), volume.end()) - volume.begin();
+  const auto p_l = dry.liquid_pressures();
+  double sum = 0, weight = 0;
+  for (std::size_t p = 0; p < labels.size(); ++p)
+    if (labels[p] == largest) {
+      sum -= p_l[p] * liquid[p];
+      weight += liquid[p];
+    }
+  return weight > 0 ? sum / weight : 0.0;
+}
+
 }  // namespace
 
 CoupledDrying::CoupledDrying(DemBackend& dem, const CouplingOptions& opt, const NetworkOptions& network,
@@ -285,36 +308,39 @@ CouplingState CoupledDrying::state() const {
   return s;
 }
 
+void CoupledDrying::start_event() {
+  dem_.on_root([&] {
+    const double t = now_s();
+    JumpRecord jr;
+    for (int k = 0; k < opt_.jumps_per_event && dry_->step(jr); ++k) ++jumps_;
+    timing_.drying += now_s() - t;
+    check_stop_conditions();
+  });
+  apply_forces(opt_.force_ramp_steps);
+  in_event_ = EventInProgress{};
+  in_event_.active = true;
+  dem_.on_root([&] {
+    auto& p = in_event_;
+    p.time_s = dry_->time();
+    p.saturation = dry_->saturation();
+    p.n_jumps = jumps_;
+    p.n_clusters = dry_->n_clusters();
+    Vec3 total{0, 0, 0};
+    for (const auto& v : forces_.particle) {
+      p.max_force_N = std::max(p.max_force_N, std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+      for (int d = 0; d < 3; ++d) total[d] += v[d];
+    }
+    for (const auto& v : forces_.wall)
+      for (int d = 0; d < 3; ++d) total[d] += v[d];
+    p.net_force_N = std::sqrt(total[0] * total[0] + total[1] * total[1] + total[2] * total[2]);
+    p.capillary_pressure_Pa = largest_body_capillary_pressure(*dry_);
+    p.start = current_;
+    p.stop_reason = stop_reason_;
+  });
+}
+
 bool CoupledDrying::advance(EventRecord& rec) {
-  if (!in_event_.active) {  // (a resumed event in progress has had its jumps and its forces)
-    dem_.on_root([&] {
-      const double t = now_s();
-      JumpRecord jr;
-      for (int k = 0; k < opt_.jumps_per_event && dry_->step(jr); ++k) ++jumps_;
-      timing_.drying += now_s() - t;
-      check_stop_conditions();
-    });
-    apply_forces(opt_.force_ramp_steps);
-    in_event_ = EventInProgress{};
-    in_event_.active = true;
-    dem_.on_root([&] {
-      auto& p = in_event_;
-      p.time_s = dry_->time();
-      p.saturation = dry_->saturation();
-      p.n_jumps = jumps_;
-      p.n_clusters = dry_->n_clusters();
-      Vec3 total{0, 0, 0};
-      for (const auto& v : forces_.particle) {
-        p.max_force_N = std::max(p.max_force_N, std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
-        for (int d = 0; d < 3; ++d) total[d] += v[d];
-      }
-      for (const auto& v : forces_.wall)
-        for (int d = 0; d < 3; ++d) total[d] += v[d];
-      p.net_force_N = std::sqrt(total[0] * total[0] + total[1] * total[1] + total[2] * total[2]);
-      p.start = current_;
-      p.stop_reason = stop_reason_;
-    });
-  }
+  if (!in_event_.active) start_event();  // (a resumed event in progress has had its jumps and forces)
   double ke = 0;
   bool capped = false;
   if (!relax(in_event_, ke, capped, true)) {
@@ -332,6 +358,7 @@ bool CoupledDrying::advance(EventRecord& rec) {
     rec.n_clusters = p.n_clusters;
     rec.max_force_N = p.max_force_N;
     rec.net_force_N = p.net_force_N;
+    rec.capillary_pressure_Pa = p.capillary_pressure_Pa;
   });
   const long steps = in_event_.relax_steps;
   const std::int64_t rebuilds = in_event_.rebuilds;
@@ -359,6 +386,7 @@ bool CoupledDrying::advance(EventRecord& rec) {
                    rec.displacement_since_build_m / rebuild_tolerance_m_ * opt_.rebuild_displacement);
     }
     rec.n_rebuilds = rebuilds_;
+    rec.capillary_pressure_end_Pa = largest_body_capillary_pressure(*dry_);
     rec.n_pores = static_cast<std::int64_t>(net_->n_pores());
     rec.expelled_kg = expelled_kg_;
     rec.evaporated_kg = dry_->evaporated_mass();

@@ -580,6 +580,7 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
         write_attr(file, "in_event.saturation", e.saturation);
         write_attr(file, "in_event.max_force_N", e.max_force_N);
         write_attr(file, "in_event.net_force_N", e.net_force_N);
+        write_attr(file, "in_event.capillary_pressure_Pa", e.capillary_pressure_Pa);
         write_attr(file, "in_event.stop_reason", e.stop_reason);
         particles("in_event.start.", e.start);
       }
@@ -720,6 +721,7 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
         throw Error(fmt::format("{}: attribute 'in_event.saturation' = {}: must be in [0, 1]", path, e.saturation));
       e.max_force_N = amount("in_event.max_force_N");
       e.net_force_N = amount("in_event.net_force_N");
+      e.capillary_pressure_Pa = need("in_event.capillary_pressure_Pa");  // (< 0 where the liquid is pressed)
       e.stop_reason = read_text_attr(file, path, "in_event.stop_reason", true);
       particles("in_event.start.", e.start);
       if (e.start.id != c.initial.id)
