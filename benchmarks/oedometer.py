@@ -1,0 +1,140 @@
+"""The coupled run's mechanics checked from outside, as an oedometer (Terzaghi/Bishop): while
+the liquid is one body at p_l = -P_c with its menisci at the open top, the skeleton between
+the rigid side walls and bottom carries what a top pressure P_c would give it. Packs N `poly`
+particles (or reuses --work), runs `poredry couple` two-way with
+liggghts_inputs/couple_default.toml (jumps per event scaled to N as in coupling.py) down to
+--end-saturation, then `poredry load` on the same packing in the same script with the coupled
+run's P_c history as the top pressure, and compares the volumetric strains event by event.
+Two load paths: the coupled run's own (each event's P_c after its jumps, then at its end,
+after its rebuilds: the load it relaxed under first and the one it came to rest under), and
+each event's end value alone (a load without the overshoot of events that run their jumps
+on the last rebuild's network). Writes benchmarks/results/oedometer.csv (one row per event
+and path) and oedometer.png. Not a test.
+
+    .venv/bin/python benchmarks/oedometer.py [--particles 600] [--end-saturation 0.4]
+
+An event counts as "one body" while the largest liquid body holds the sample's liquid (one
+cluster, or a second one of a few pores at the top that comes and goes: --max-clusters).
+"""
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from results_table import print_row, run, write_table
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "liggghts_inputs" / "couple.in"
+
+
+def read_csv(path):
+    rows = np.genfromtxt(path, delimiter=",", names=True)
+    return {k: np.atleast_1d(rows[k]) for k in rows.dtype.names}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--particles", type=int, default=600)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--end-saturation", type=float, default=0.4)
+    ap.add_argument("--jumps-per-event", type=int, default=0, help="0: 50 N / 2000, as coupling.py")
+    ap.add_argument("--max-clusters", type=int, default=2, help="events with at most this many liquid bodies compared")
+    ap.add_argument("--work", default="/tmp/poredry-bench-oedometer")
+    ap.add_argument("--reuse", action="store_true", help="keep the pack and the coupled run already in --work")
+    ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "oedometer.csv"))
+    args = ap.parse_args()
+    n = args.particles
+    work = Path(args.work) / f"poly{n}-seed{args.seed}"
+    work.mkdir(parents=True, exist_ok=True)
+    pack = work / "pack"
+    if not (args.reuse and (pack / "packing.restart").exists()):
+        run([args.bin, "pack", "--preset", "poly", "--particles", n, "--seed", args.seed, "--out", pack, "--quiet"])
+    jumps = args.jumps_per_event or max(1, round(50 * n / 2000))
+    cfg = work / "couple.toml"
+    cfg.write_text((ROOT / "liggghts_inputs" / "couple_default.toml").read_text().replace(
+        "jumps_per_event = 50", f"jumps_per_event = {jumps}") + f"end_saturation = {args.end_saturation}\n")
+    coupled = work / "couple"
+    if not (args.reuse and (coupled / "summary.json").exists()):
+        wall = run([args.bin, "couple", "--in", SCRIPT, "--config", cfg, "--out", coupled, "--var", "pack", pack,
+                    "--quiet"])
+    else:
+        wall = json.loads((coupled / "summary.json").read_text())["wall_time_s"]
+    c = read_csv(coupled / "coupling.csv")
+    one_body = np.cumprod(c["n_clusters"] <= args.max_clusters).astype(bool)  # up to the first split
+    k = int(one_body.sum())
+    if k == 0:
+        raise SystemExit(f"{coupled}: the liquid is split from the first event: nothing to compare")
+    print(f"{n} particles, {jumps} jumps per event: coupled run {wall:.0f} s, {len(c['event'])} events, "
+          f"one body for the first {k} (down to S = {c['saturation'][k - 1]:.3f})")
+    p0, p1 = c["capillary_pressure_Pa"][:k], c["capillary_pressure_end_Pa"][:k]
+    paths = {"start-end": np.ravel(np.c_[p0, p1]), "end": p1}
+    strain = {}
+    for name, stages in paths.items():
+        history = work / f"pressures-{name}.csv"
+        with open(history, "w") as f:
+            f.write("stage,top_pressure_Pa\n" + "".join(f"{i},{float(p)!r}\n" for i, p in enumerate(stages)))
+        out = work / f"load-{name}"
+        run([args.bin, "load", "--in", SCRIPT, "--config", cfg, "--pressures", history, "--out", out, "--var", "pack",
+             pack, "--quiet"])
+        l = read_csv(out / "load.csv")
+        # the strain at the end of each event's stages: where the coupled event came to rest
+        strain[name] = l["volumetric_strain"][1::2] if name == "start-end" else l["volumetric_strain"]
+        capped = int(l["relax_capped"].sum())
+        print(f"load path {name}: {len(stages)} stages, {capped} relaxations capped, loaded area "
+              f"{l['loaded_area_fraction'].min():.4f}-{l['loaded_area_fraction'].max():.4f} of the section")
+    rows = []
+    ec = c["volumetric_strain"][:k]
+    for name in paths:
+        el = strain[name]
+        # the ratio where the strain is well above the noise of a relaxed packing (1e-4)
+        sel = np.abs(el) > 1e-3
+        ratio = ec[sel] / el[sel]
+        for i in range(k):
+            rows.append({"particles": n, "seed": args.seed, "jumps_per_event": jumps, "path": name,
+                         "event": int(c["event"][i]), "saturation": round(float(c["saturation"][i]), 5),
+                         "capillary_pressure_Pa": round(float(p0[i]), 2),
+                         "capillary_pressure_end_Pa": round(float(p1[i]), 2),
+                         "coupled_strain": float(ec[i]), "top_load_strain": float(el[i]),
+                         "ratio": round(float(ec[i] / el[i]), 4) if abs(el[i]) > 1e-3 else ""})
+        print_row({"path": name, "events": k, "ratio median": round(float(np.median(ratio)), 3),
+                   "ratio 10-90 %": f"{np.percentile(ratio, 10):.3f}-{np.percentile(ratio, 90):.3f}",
+                   "coupled strain at the last": round(float(ec[-1]), 5),
+                   "top-load strain at the last": round(float(el[-1]), 5)})
+    if Path(args.out).exists():  # rows of other sizes and seeds stay
+        with open(args.out, newline="") as f:
+            kept = [r for r in csv.DictReader(f) if (int(r["particles"]), int(r["seed"])) != (n, args.seed)]
+        rows = kept + rows
+    write_table(rows, args.out)
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
+    s = c["saturation"][:k]
+    a.plot(s, p0, ".-", label="P_c after the jumps (event start)")
+    a.plot(s, p1, ".-", label="P_c at the event's end")
+    a.set_xlabel("saturation")
+    a.set_ylabel("capillary pressure of the liquid body [Pa]")
+    a.invert_xaxis()
+    a.legend()
+    b.plot(s, 100 * ec, "k.-", label="coupled (capillary forces)")
+    b.plot(s, 100 * strain["start-end"], ".-", label="top load, the coupled path")
+    b.plot(s, 100 * strain["end"], ".-", label="top load, each event's end P_c")
+    b.set_xlabel("saturation")
+    b.set_ylabel("volumetric strain [%]")
+    b.invert_xaxis()
+    b.legend()
+    fig.suptitle(f"oedometer check: {n} poly particles, {jumps} jumps per event")
+    fig.tight_layout()
+    png = Path(args.out).with_suffix(".png")
+    fig.savefig(png, dpi=120)
+    print(f"wrote {png}")
+
+
+if __name__ == "__main__":
+    main()
