@@ -169,7 +169,7 @@ void VapourField::make_solver(const DryingOptions& opt, MPI_Comm comm, VapourSol
   else
     // the local modes' ring reads gas values anywhere; the other modes read only those next
     // to wet pores
-    solver_ = make_rowadd_solver(graph, gas, opt.solver_threads, local_);
+    solver_ = make_rowadd_solver(graph, gas, opt.solver_threads, local_, &ordering_);
   // the lookahead's fields hold one u* on every wet pore: not with Kelvin (heat has its own solver)
   if (opt.mode == SolverMode::exact && opt.lookahead > 0 && !opt.kelvin && !opt.heat)
     solver_->set_lookahead(std::move(forecast), opt.lookahead);

@@ -93,6 +93,7 @@ class VapourField {
   std::int64_t np_ = 0;
   double first_layer_ = 0;  // grid: the bottom layer's thickness, m
   std::unique_ptr<VapourSolver> solver_;
+  GraphOrdering ordering_;  // the graph's fill-reducing order, found by the first row-add solver
   std::unique_ptr<CoupledHeatSolver> heat_solver_;
   // the policy of the mode, chosen once: jumps per full solve, ring re-solves, far field
   bool heat_on_ = false, local_ = false, compensated_ = false;

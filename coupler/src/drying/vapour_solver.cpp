@@ -386,7 +386,8 @@ class FactorSolve {
 
 class RowAdd : public VapourSolver {
  public:
-  RowAdd(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, int threads, bool skip_unread)
+  RowAdd(const VapourGraph& gr, const std::vector<std::uint8_t>& gas, int threads, bool skip_unread,
+         GraphOrdering* ordering)
       : gr_(gr), gas_(gas), skip_unread_(skip_unread) {
     // Analyse the pattern of the whole graph once (the fill of every future state), then
     // factorise the initial matrix: Laplacian rows for gas nodes, identity for wet ones.
@@ -413,11 +414,25 @@ class RowAdd : public VapourSolver {
     a_ = cholmod_triplet_to_sparse(t, k, &cm_.c);
     cholmod_free_triplet(&t, &cm_.c);
     const auto t0 = std::chrono::steady_clock::now();
-    cm_.nested_dissection();
-    l_ = cholmod_analyze(a_, &cm_.c);
-    if (!l_ && cm_.c.status == CHOLMOD_NOT_INSTALLED) {
-      cm_.default_ordering();
+    if (ordering && static_cast<std::int64_t>(ordering->perm.size()) == n) {
+      // the final order of an earlier analysis of this pattern, as it was (postordered
+      // then): the same factor, bit for bit
+      cm_.c.nmethods = 1;
+      cm_.c.method[0].ordering = CHOLMOD_GIVEN;
+      cm_.c.postorder = 0;
+      l_ = cholmod_analyze_p(a_, ordering->perm.data(), nullptr, 0, &cm_.c);
+    } else {
+      cm_.nested_dissection();
       l_ = cholmod_analyze(a_, &cm_.c);
+      if (!l_ && cm_.c.status == CHOLMOD_NOT_INSTALLED) {
+        cm_.default_ordering();
+        l_ = cholmod_analyze(a_, &cm_.c);
+      }
+      if (l_ && ordering) {
+        const int* p = static_cast<int*>(l_->Perm);
+        ordering->perm.assign(p, p + n);
+        ordering->method = l_->ordering;
+      }
     }
     if (!l_) throw Error("vapour system: CHOLMOD analysis failed (out of memory?)");
     // Factorise without the explicit zeros: the factor holds only what the gas nodes fill
@@ -435,7 +450,7 @@ class RowAdd : public VapourSolver {
     cholmod_factorize(m0, l_, &cm_.c);
     cholmod_free_sparse(&m0, &cm_.c);
     if (cm_.c.status != CHOLMOD_OK) throw Error("vapour system: CHOLMOD factorisation failed");
-    stats_.ordering = ordering_name(l_->ordering);
+    stats_.ordering = ordering_name(l_->ordering == CHOLMOD_GIVEN && ordering ? ordering->method : l_->ordering);
     stats_.factorise_s = seconds_since(t0);
     const int* perm = static_cast<int*>(l_->Perm);
     iperm_.resize(n);
@@ -950,8 +965,8 @@ std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& g, const 
   return std::make_unique<Owning<Reference>>(g, gas);
 }
 std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& g, const std::vector<std::uint8_t>& gas,
-                                                 int threads, bool whole_field) {
-  return std::make_unique<Owning<RowAdd>>(g, gas, threads, !whole_field);
+                                                 int threads, bool whole_field, GraphOrdering* ordering) {
+  return std::make_unique<Owning<RowAdd>>(g, gas, threads, !whole_field, ordering);
 }
 
 }  // namespace poredry::drying

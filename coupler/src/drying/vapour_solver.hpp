@@ -58,8 +58,17 @@ std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& graph, co
 // node nor neighbour one that does are left stale (nothing reads them again: the rates
 // read the first kind, the residuals of changed rows the second); true for a caller that
 // reads the whole field (the local mode's ring).
+// ordering: the fill-reducing order of this graph's pattern from an earlier solver of it
+// (reused: METIS's nested dissection is most of a fresh solver's cost, and a drying that is
+// restored, as every network a coupled run rebuilds, makes its solver twice), or an empty
+// order that receives the one found here.
+struct GraphOrdering {
+  std::vector<std::int32_t> perm;  // empty: none yet
+  int method = 0;                  // what CHOLMOD found it with (CHOLMOD_NESDIS, ...)
+};
 std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const std::vector<std::uint8_t>& gas,
-                                                 int threads = 0, bool whole_field = true);
+                                                 int threads = 0, bool whole_field = true,
+                                                 GraphOrdering* ordering = nullptr);
 
 // amg: conjugate gradients preconditioned with algebraic multigrid (hypre's BoomerAMG) to a
 // relative residual of `tolerance`, or until the flux imbalance they leave is at most
