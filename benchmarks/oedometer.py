@@ -13,8 +13,8 @@ and path) and oedometer.png. Not a test.
 
     .venv/bin/python benchmarks/oedometer.py [--particles 600] [--end-saturation 0.4]
 
-An event counts as "one body" while the largest liquid body holds the sample's liquid (one
-cluster, or a second one of a few pores at the top that comes and goes: --max-clusters).
+An event counts as "one body" while the largest liquid body holds the sample's liquid
+(at least --min-share of it at the event's end: small clusters at the top come and go).
 """
 import argparse
 import csv
@@ -40,7 +40,8 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--end-saturation", type=float, default=0.4)
     ap.add_argument("--jumps-per-event", type=int, default=0, help="0: 50 N / 2000, as coupling.py")
-    ap.add_argument("--max-clusters", type=int, default=2, help="events with at most this many liquid bodies compared")
+    ap.add_argument("--min-share", type=float, default=0.95,
+                    help="events compared while the largest body holds at least this share of the liquid")
     ap.add_argument("--work", default="/tmp/poredry-bench-oedometer")
     ap.add_argument("--reuse", action="store_true", help="keep the pack and the coupled run already in --work")
     ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
@@ -63,7 +64,7 @@ def main():
     else:
         wall = json.loads((coupled / "summary.json").read_text())["wall_time_s"]
     c = read_csv(coupled / "coupling.csv")
-    one_body = np.cumprod(c["n_clusters"] <= args.max_clusters).astype(bool)  # up to the first split
+    one_body = np.cumprod(c["largest_body_liquid_share"] >= args.min_share).astype(bool)  # up to the first split
     k = int(one_body.sum())
     if k == 0:
         raise SystemExit(f"{coupled}: the liquid is split from the first event: nothing to compare")

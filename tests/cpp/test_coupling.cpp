@@ -187,6 +187,7 @@ TEST(CoupledDrying, EventLoopKeepsTheMassAndForcesOnlyWetParticles) {
       const auto& v = run.drying().liquid_volume();
       for (std::size_t p = 0; p < p_l.size(); ++p)
         if (v[p] > 0) EXPECT_NEAR(rec.capillary_pressure_end_Pa, -p_l[p], 1e-9 * rec.capillary_pressure_end_Pa);
+      EXPECT_EQ(rec.largest_body_liquid_share, 1.0);
       EXPECT_GT(rec.capillary_pressure_Pa, 100.0);
       EXPECT_LT(rec.capillary_pressure_Pa, 1e5);
       ++one_body_events;
@@ -349,6 +350,7 @@ TEST(CoupledDrying, StopInsideAnEventResumesAsTheUninterruptedRun) {
     EXPECT_EQ(rb.max_force_N, rc.max_force_N);
     EXPECT_EQ(rb.capillary_pressure_Pa, rc.capillary_pressure_Pa);
     EXPECT_EQ(rb.capillary_pressure_end_Pa, rc.capillary_pressure_end_Pa);
+    EXPECT_EQ(rb.largest_body_liquid_share, rc.largest_body_liquid_share);
     EXPECT_EQ(rb.max_displacement_m, rc.max_displacement_m);
     EXPECT_EQ(rb.volumetric_strain, rc.volumetric_strain);
     EXPECT_EQ(rb.kinetic_energy_J, rc.kinetic_energy_J);

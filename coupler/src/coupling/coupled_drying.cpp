@@ -28,9 +28,12 @@ double max_displacement(const ParticleSet& a, const ParticleSet& b, const std::v
   return std::sqrt(m);
 }
 
-// P_c of the largest liquid body (by liquid volume), its liquid-volume-weighted mean (one value
-// without gravity), Pa; 0 when no liquid is left.
-double largest_body_capillary_pressure(const Drying& dry) {
+// The largest liquid body (by liquid volume): its P_c (the liquid-volume-weighted mean, one
+// value without gravity), Pa, and its share of the sample's liquid; 0, 0 when none is left.
+struct LargestBody {
+  double capillary_pressure_Pa = 0, liquid_share = 0;
+};
+LargestBody largest_body(const Drying& dry) {
   const auto labels = dry.cluster_labels();
   const auto& liquid = dry.liquid_volume();
   std::vector<double> volume;
@@ -39,8 +42,10 @@ double largest_body_capillary_pressure(const Drying& dry) {
       if (static_cast<std::size_t>(labels[p]) >= volume.size()) volume.resize(labels[p] + 1, 0.0);
       volume[labels[p]] += liquid[p];
     }
-  if (volume.empty()) return 0.0;
+  if (volume.empty()) return {};
   const auto largest = std::max_element(volume.begin(), volume.end()) - volume.begin();
+  double all = 0;
+  for (double v : volume) all += v;
   const auto p_l = dry.liquid_pressures();
   double sum = 0, weight = 0;
   for (std::size_t p = 0; p < labels.size(); ++p)
@@ -48,7 +53,7 @@ double largest_body_capillary_pressure(const Drying& dry) {
       sum -= p_l[p] * liquid[p];
       weight += liquid[p];
     }
-  return weight > 0 ? sum / weight : 0.0;
+  return {weight > 0 ? sum / weight : 0.0, all > 0 ? volume[largest] / all : 0.0};
 }
 
 }  // namespace
@@ -333,7 +338,7 @@ void CoupledDrying::start_event() {
     for (const auto& v : forces_.wall)
       for (int d = 0; d < 3; ++d) total[d] += v[d];
     p.net_force_N = std::sqrt(total[0] * total[0] + total[1] * total[1] + total[2] * total[2]);
-    p.capillary_pressure_Pa = largest_body_capillary_pressure(*dry_);
+    p.capillary_pressure_Pa = largest_body(*dry_).capillary_pressure_Pa;
     p.start = current_;
     p.stop_reason = stop_reason_;
   });
@@ -386,7 +391,9 @@ bool CoupledDrying::advance(EventRecord& rec) {
                    rec.displacement_since_build_m / rebuild_tolerance_m_ * opt_.rebuild_displacement);
     }
     rec.n_rebuilds = rebuilds_;
-    rec.capillary_pressure_end_Pa = largest_body_capillary_pressure(*dry_);
+    const LargestBody body = largest_body(*dry_);
+    rec.capillary_pressure_end_Pa = body.capillary_pressure_Pa;
+    rec.largest_body_liquid_share = body.liquid_share;
     rec.n_pores = static_cast<std::int64_t>(net_->n_pores());
     rec.expelled_kg = expelled_kg_;
     rec.evaporated_kg = dry_->evaporated_mass();
