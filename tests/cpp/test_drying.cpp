@@ -1060,14 +1060,15 @@ namespace {
 #define POREDRY_NETWORK_FIELDS(X) X(entry_radius) X(top) X(surface_tension_N_m) X(min_cell_porosity) X(length_floor_fraction)
 #define POREDRY_COUPLING_FIELDS(X)                                                                                   \
   X(fix_id) X(two_way) X(jumps_per_event) X(relax_chunk_steps) X(relax_max_steps) X(relax_kinetic_energy_J)         \
-  X(rebuild_displacement) X(one_way_force_range) X(force_ramp_steps) X(max_rebuilds_per_event) X(output_every)     \
+  X(rebuild_displacement) X(one_way_force_range) X(force_ramp_steps) X(rebuild_ramp_steps) X(max_rebuilds_per_event)\
+  X(output_every)                                                                                                 \
   X(end_saturation) X(end_time_s) X(max_events) X(checkpoint_every)
 #define POREDRY_COUNT(f) +1
 static_assert((0 POREDRY_DRYING_FIELDS(POREDRY_COUNT)) == 39 && sizeof(DryingOptions) == 256,
               "DryingOptions changed: list its fields in POREDRY_DRYING_FIELDS and update the count and size");
 static_assert((0 POREDRY_NETWORK_FIELDS(POREDRY_COUNT)) == 5 && sizeof(NetworkOptions) == 32,
               "NetworkOptions changed: list its fields in POREDRY_NETWORK_FIELDS and update the count and size");
-static_assert((0 POREDRY_COUPLING_FIELDS(POREDRY_COUNT)) == 15 && sizeof(CouplingOptions) == 136,
+static_assert((0 POREDRY_COUPLING_FIELDS(POREDRY_COUNT)) == 16 && sizeof(CouplingOptions) == 144,
               "CouplingOptions changed: list its fields in POREDRY_COUPLING_FIELDS and update the count and size");
 }  // namespace
 

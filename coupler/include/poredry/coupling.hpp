@@ -77,6 +77,9 @@ struct CouplingOptions {
   double one_way_force_range = 2.0;
   // every change of the forces (a drying event, a rebuild) is ramped in over this many steps
   long force_ramp_steps = 400;
+  // two-way: the ramp of the change a rebuild makes (the same menisci on a geometry moved by
+  // a rebuild tolerance: a small change); < 0: force_ramp_steps
+  long rebuild_ramp_steps = -1;
   // two-way: at most this many rebuilds during one event's relaxation; then the forces stay
   // as they are until the packing is at rest (a rattler whose cell flips back and forth as it
   // moves would otherwise keep the relaxation going). A force always stops acting on a particle

@@ -158,6 +158,9 @@ nlohmann::json couple_options(const RunConfig& cfg, const CoupledDrying& run) {
   options["relax_max_steps"] = co.relax_max_steps;
   options["relax_kinetic_energy_J"] = run.relax_threshold_J();
   options["rebuild_displacement"] = co.rebuild_displacement;
+  options["force_ramp_steps"] = co.force_ramp_steps;
+  options["max_rebuilds_per_event"] = co.max_rebuilds_per_event;
+  if (co.two_way) options["rebuild_ramp_steps"] = co.rebuild_ramp_steps >= 0 ? co.rebuild_ramp_steps : co.force_ramp_steps;
   if (!co.two_way) options["one_way_force_range"] = co.one_way_force_range;
   options["output_every"] = co.output_every;
   return options;

@@ -91,7 +91,9 @@ void check_same_options(const std::string& checkpoint, const std::string& then_j
   }
   // keys added since, with the value every run before them had (amg_flux_tolerance: the amg
   // solves stopped at 1e-6 of the drive, as the factor's runs record it; amg_ranks: one process)
-  static const std::map<std::string, nlohmann::json> implied = {{"amg_flux_tolerance", 0.0}, {"amg_ranks", 1}};
+  static const std::map<std::string, nlohmann::json> implied = {{"amg_flux_tolerance", 0.0},   {"amg_ranks", 1},
+                                                                 {"force_ramp_steps", 400},     {"max_rebuilds_per_event", 100},
+                                                                 {"rebuild_ramp_steps", 400}};
   for (auto it = now.begin(); it != now.end(); ++it)
     if (!then.contains(it.key())) {
       const auto old = implied.find(it.key());

@@ -102,7 +102,7 @@ bool CoupledDrying::relax(EventInProgress& p, double& ke, bool& capped, bool sto
       });
       if (dem_.broadcast(moved)) {
         dem_.on_root([&] { rebuild(now); });
-        apply_forces(opt_.force_ramp_steps);
+        apply_forces(opt_.rebuild_ramp_steps >= 0 ? opt_.rebuild_ramp_steps : opt_.force_ramp_steps);
         ++p.rebuilds;
         p.quiet_checks = 0;
         continue;

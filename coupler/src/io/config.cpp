@@ -205,6 +205,8 @@ const std::vector<Key>& schema() {
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.one_way_force_range = ranged(n, w, 0.0, 1000.0, "smallest radii", " (0: no limit)"); }},
       {"coupling", "force_ramp_steps", "400", "quasi-static loading: every change of the capillary forces (an event, a rebuild) is ramped in linearly over this many DEM steps",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.force_ramp_steps = whole_int(n, w, 0); }},
+      {"coupling", "rebuild_ramp_steps", "-1", "two-way: the change of the forces a network rebuild makes is ramped in over this many DEM steps (-1: force_ramp_steps)",
+       [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.rebuild_ramp_steps = whole_int(n, w, -1); }},
       {"coupling", "max_rebuilds_per_event", "100", "two-way: at most this many network rebuilds during one event's relaxation (then its forces stay until the packing is at rest)",
        [](const toml::node& n, RunConfig& c, const std::string& w) { c.coupling.max_rebuilds_per_event = whole(n, w, 0); }},
       {"coupling", "dem_steps_per_event", "", "replaced by the quasi-static relaxation (relax_chunk_steps, relax_max_steps): refused",
