@@ -13,8 +13,11 @@ and path) and oedometer.png. Not a test.
 
     .venv/bin/python benchmarks/oedometer.py [--particles 600] [--end-saturation 0.4]
 
-An event counts as "one body" while the largest liquid body holds the sample's liquid
-(at least --min-share of it at the event's end: small clusters at the top come and go).
+An event is compared while the liquid is one body with its menisci at the open top: the
+largest body holds at least --min-share of the liquid (small clusters at the top come and go)
+and wet pores hold at least --min-top of the open top's void area (once the front has left
+the top, the dry crust is not loaded and a top pressure overstates the load). The table keeps
+every event (the columns say which were compared).
 """
 import argparse
 import csv
@@ -41,7 +44,9 @@ def main():
     ap.add_argument("--end-saturation", type=float, default=0.4)
     ap.add_argument("--jumps-per-event", type=int, default=0, help="0: 50 N / 2000, as coupling.py")
     ap.add_argument("--min-share", type=float, default=0.95,
-                    help="events compared while the largest body holds at least this share of the liquid")
+                    help="compared while the largest body holds at least this share of the liquid")
+    ap.add_argument("--min-top", type=float, default=0.5,
+                    help="compared while wet pores hold at least this share of the open top's void area")
     ap.add_argument("--work", default="/tmp/poredry-bench-oedometer")
     ap.add_argument("--reuse", action="store_true", help="keep the pack and the coupled run already in --work")
     ap.add_argument("--bin", default=str(ROOT / "build" / "poredry"))
@@ -64,13 +69,17 @@ def main():
     else:
         wall = json.loads((coupled / "summary.json").read_text())["wall_time_s"]
     c = read_csv(coupled / "coupling.csv")
-    one_body = np.cumprod(c["largest_body_liquid_share"] >= args.min_share).astype(bool)  # up to the first split
+    # up to the first event that fails (the load path is the coupled run's from its start)
+    one_body = np.cumprod((c["largest_body_liquid_share"] >= args.min_share) &
+                          (c["wet_top_share"] >= args.min_top)).astype(bool)
     k = int(one_body.sum())
     if k == 0:
-        raise SystemExit(f"{coupled}: the liquid is split from the first event: nothing to compare")
+        raise SystemExit(f"{coupled}: the liquid is split or off the top from the first event: nothing to compare")
     print(f"{n} particles, {jumps} jumps per event: coupled run {wall:.0f} s, {len(c['event'])} events, "
-          f"one body for the first {k} (down to S = {c['saturation'][k - 1]:.3f})")
-    p0, p1 = c["capillary_pressure_Pa"][:k], c["capillary_pressure_end_Pa"][:k]
+          f"one body at the top for the first {k} (down to S = {c['saturation'][k - 1]:.3f}); the top-load paths "
+          f"run over all {len(c['event'])}")
+    k_all = len(c["event"])
+    p0, p1 = c["capillary_pressure_Pa"], c["capillary_pressure_end_Pa"]
     paths = {"start-end": np.ravel(np.c_[p0, p1]), "end": p1}
     strain = {}
     for name, stages in paths.items():
@@ -87,23 +96,26 @@ def main():
         print(f"load path {name}: {len(stages)} stages, {capped} relaxations capped, loaded area "
               f"{l['loaded_area_fraction'].min():.4f}-{l['loaded_area_fraction'].max():.4f} of the section")
     rows = []
-    ec = c["volumetric_strain"][:k]
+    ec = c["volumetric_strain"]
     for name in paths:
         el = strain[name]
         # the ratio where the strain is well above the noise of a relaxed packing (1e-4)
-        sel = np.abs(el) > 1e-3
+        sel = (np.abs(el) > 1e-3) & one_body
         ratio = ec[sel] / el[sel]
-        for i in range(k):
+        for i in range(k_all):
             rows.append({"particles": n, "seed": args.seed, "jumps_per_event": jumps, "path": name,
                          "event": int(c["event"][i]), "saturation": round(float(c["saturation"][i]), 5),
+                         "largest_body_liquid_share": round(float(c["largest_body_liquid_share"][i]), 4),
+                         "wet_top_share": round(float(c["wet_top_share"][i]), 4), "compared": bool(one_body[i]),
                          "capillary_pressure_Pa": round(float(p0[i]), 2),
                          "capillary_pressure_end_Pa": round(float(p1[i]), 2),
                          "coupled_strain": float(ec[i]), "top_load_strain": float(el[i]),
                          "ratio": round(float(ec[i] / el[i]), 4) if abs(el[i]) > 1e-3 else ""})
-        print_row({"path": name, "events": k, "ratio median": round(float(np.median(ratio)), 3),
+        print_row({"path": name, "events compared": k, "ratio median": round(float(np.median(ratio)), 3),
                    "ratio 10-90 %": f"{np.percentile(ratio, 10):.3f}-{np.percentile(ratio, 90):.3f}",
-                   "coupled strain at the last": round(float(ec[-1]), 5),
-                   "top-load strain at the last": round(float(el[-1]), 5)})
+                   "coupled strain at the last compared": round(float(ec[k - 1]), 5),
+                   "top-load strain there": round(float(el[k - 1]), 5),
+                   "at the run's end": f"{ec[-1]:.5f} against {el[-1]:.5f}"})
     if Path(args.out).exists():  # rows of other sizes and seeds stay
         with open(args.out, newline="") as f:
             kept = [r for r in csv.DictReader(f) if (int(r["particles"]), int(r["seed"])) != (n, args.seed)]
@@ -116,7 +128,7 @@ def main():
     except ImportError:
         return
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
-    s = c["saturation"][:k]
+    s = c["saturation"]
     a.plot(s, p0, ".-", label="P_c after the jumps (event start)")
     a.plot(s, p1, ".-", label="P_c at the event's end")
     a.set_xlabel("saturation")
@@ -126,10 +138,11 @@ def main():
     b.plot(s, 100 * ec, "k.-", label="coupled (capillary forces)")
     b.plot(s, 100 * strain["start-end"], ".-", label="top load, the coupled path")
     b.plot(s, 100 * strain["end"], ".-", label="top load, each event's end P_c")
+    b.axvspan(s[k - 1], s[0], color="0.92", zorder=0, label="one body at the top (compared)")
     b.set_xlabel("saturation")
     b.set_ylabel("volumetric strain [%]")
     b.invert_xaxis()
-    b.legend()
+    b.legend(fontsize=8)
     fig.suptitle(f"oedometer check: {n} poly particles, {jumps} jumps per event")
     fig.tight_layout()
     png = Path(args.out).with_suffix(".png")

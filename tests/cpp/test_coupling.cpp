@@ -174,7 +174,9 @@ TEST(CoupledDrying, EventLoopKeepsTheMassAndForcesOnlyWetParticles) {
   std::int64_t events = 0;
   double last_height = HUGE_VAL;
   int one_body_events = 0;
+  double first_top_share = -1;
   while (run.advance(rec)) {
+    if (first_top_share < 0) first_top_share = rec.wet_top_share;
     ++events;
     EXPECT_LE(rec.mass_balance_error, 1e-12) << "event " << rec.event;
     EXPECT_LT(rec.mechanics.height_m, last_height);  // the double shrinks at every run
@@ -208,6 +210,9 @@ TEST(CoupledDrying, EventLoopKeepsTheMassAndForcesOnlyWetParticles) {
   EXPECT_GT(run.rebuilds(), 0);
   EXPECT_GT(events, 5);
   EXPECT_GT(one_body_events, 0);
+  EXPECT_GE(first_top_share, 0.5);  // the surface pores empty first, but not all in the first 100 jumps
+  EXPECT_LE(first_top_share, 1.0);
+  EXPECT_EQ(rec.wet_top_share, 0.0);  // the last event: dry, or a few bodies deep inside
   EXPECT_LE(run.liquid_mass_balance_error(), 1e-12);
   EXPECT_NEAR(run.evaporated_kg() + run.expelled_kg() + run.drying().liquid_mass(), run.initial_liquid_mass_kg(),
               1e-12 * run.initial_liquid_mass_kg());
@@ -351,6 +356,7 @@ TEST(CoupledDrying, StopInsideAnEventResumesAsTheUninterruptedRun) {
     EXPECT_EQ(rb.capillary_pressure_Pa, rc.capillary_pressure_Pa);
     EXPECT_EQ(rb.capillary_pressure_end_Pa, rc.capillary_pressure_end_Pa);
     EXPECT_EQ(rb.largest_body_liquid_share, rc.largest_body_liquid_share);
+    EXPECT_EQ(rb.wet_top_share, rc.wet_top_share);
     EXPECT_EQ(rb.max_displacement_m, rc.max_displacement_m);
     EXPECT_EQ(rb.volumetric_strain, rc.volumetric_strain);
     EXPECT_EQ(rb.kinetic_energy_J, rc.kinetic_energy_J);

@@ -229,7 +229,7 @@ def test_event_outputs(two_way):
     header = open(two_way / "coupling.csv").readline().strip().split(",")
     for col in ("relax_steps", "kinetic_energy_J", "max_displacement_m", "height_m", "bulk_volume_m3",
                 "volumetric_strain", "coordination", "mean_contact_force_N", "mass_balance_error",
-                "capillary_pressure_Pa", "capillary_pressure_end_Pa", "largest_body_liquid_share"):
+                "capillary_pressure_Pa", "capillary_pressure_end_Pa", "largest_body_liquid_share", "wet_top_share"):
         assert col in header
     # the liquid body's P_c while it is one: the entry pressures of this network's pores and
     # throats (surface pores ~1 kPa up to 2 gamma / r_min = 2.9 kPa and throats above), never
@@ -242,6 +242,9 @@ def test_event_outputs(two_way):
     # the largest body's share of the liquid: all of it at the first event, a share while any is left
     every = list(csv.DictReader(open(two_way / "coupling.csv")))
     assert float(every[0]["largest_body_liquid_share"]) == 1.0
+    # the open top's wet share falls from (nearly) all to none as the front leaves the top
+    top = [float(r["wet_top_share"]) for r in every]
+    assert top[0] > 0.5 and top[-1] == 0.0 and all(0 <= x <= 1 for x in top), top
     for r in every:
         assert 0 < float(r["largest_body_liquid_share"]) <= 1 or float(r["saturation"]) == 0, r
 

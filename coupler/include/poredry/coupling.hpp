@@ -135,6 +135,7 @@ struct EventRecord {
   // network its rebuilds left (the load it came to rest under); 0 when no liquid is left
   double capillary_pressure_Pa = 0, capillary_pressure_end_Pa = 0;
   double largest_body_liquid_share = 0;  // of the sample's liquid, at the event's end
+  double wet_top_share = 0;  // of the open top's void area, over wet pores, at the event's end
   long relax_steps = 0;             // DEM steps of this event's relaxation
   bool relax_capped = false;        // relax_max_steps hit before the kinetic energy fell
   double kinetic_energy_J = 0;      // at the end of the relaxation

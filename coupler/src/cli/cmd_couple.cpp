@@ -38,18 +38,18 @@ const char* kCsvHeader =
     "event,dem_step,time_s,saturation,n_jumps,n_clusters,max_force_N,net_force_N,relax_steps,relax_capped,"
     "kinetic_energy_J,max_displacement_m,displacement_since_build_m,rebuilds_in_event,n_rebuilds,n_pores,height_m,"
     "bulk_volume_m3,volumetric_strain,coordination,mean_contact_force_N,evaporated_kg,expelled_kg,mass_balance_error,"
-    "capillary_pressure_Pa,capillary_pressure_end_Pa,largest_body_liquid_share\n";
+    "capillary_pressure_Pa,capillary_pressure_end_Pa,largest_body_liquid_share,wet_top_share\n";
 
 void write_row(CheckedFile& csv, const EventRecord& r) {
   const auto& m = r.mechanics;
   csv.write(fmt::format("{},{},{:.17g},{:.17g},{},{},{:.9g},{:.3g},{},{},{:.6g},{:.9g},{:.9g},{},{},{},{:.12g},{:.12g},"
-                        "{:.9g},{:.6g},{:.6g},{:.9g},{:.9g},{:.3g},{:.9g},{:.9g},{:.9g}\n",
+                        "{:.9g},{:.6g},{:.6g},{:.9g},{:.9g},{:.3g},{:.9g},{:.9g},{:.9g},{:.9g}\n",
                         r.event, r.dem_step, r.time_s, r.saturation, r.n_jumps, r.n_clusters, r.max_force_N,
                         r.net_force_N, r.relax_steps, r.relax_capped ? 1 : 0, r.kinetic_energy_J, r.max_displacement_m,
                         r.displacement_since_build_m, r.rebuilds_in_event, r.n_rebuilds, r.n_pores, m.height_m,
                         m.bulk_volume_m3, r.volumetric_strain, m.coordination, m.mean_contact_force_N, r.evaporated_kg,
                         r.expelled_kg, r.mass_balance_error, r.capillary_pressure_Pa, r.capillary_pressure_end_Pa,
-                        r.largest_body_liquid_share));
+                        r.largest_body_liquid_share, r.wet_top_share));
   csv.flush();  // a run that stops keeps every event it finished
 }
 

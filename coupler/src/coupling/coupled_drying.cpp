@@ -56,6 +56,18 @@ LargestBody largest_body(const Drying& dry) {
   return {weight > 0 ? sum / weight : 0.0, all > 0 ? volume[largest] / all : 0.0};
 }
 
+// The share of the open top's void area that lies over wet pores: 1 while the menisci are at
+// the top, 0 once the drying front has left it.
+double wet_top_share(const Network& net, const std::vector<double>& liquid) {
+  double wet = 0, all = 0;
+  for (std::size_t p = 0; p < net.n_pores(); ++p)
+    if (net.pore_surface[p]) {
+      all += net.pore_surface_area[p];
+      if (liquid[p] > 0) wet += net.pore_surface_area[p];
+    }
+  return all > 0 ? wet / all : 0.0;
+}
+
 }  // namespace
 
 CoupledDrying::CoupledDrying(DemBackend& dem, const CouplingOptions& opt, const NetworkOptions& network,
@@ -394,6 +406,7 @@ bool CoupledDrying::advance(EventRecord& rec) {
     const LargestBody body = largest_body(*dry_);
     rec.capillary_pressure_end_Pa = body.capillary_pressure_Pa;
     rec.largest_body_liquid_share = body.liquid_share;
+    rec.wet_top_share = wet_top_share(*net_, dry_->liquid_volume());
     rec.n_pores = static_cast<std::int64_t>(net_->n_pores());
     rec.expelled_kg = expelled_kg_;
     rec.evaporated_kg = dry_->evaporated_mass();
