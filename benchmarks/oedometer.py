@@ -13,11 +13,12 @@ and path) and oedometer.png. Not a test.
 
     .venv/bin/python benchmarks/oedometer.py [--particles 600] [--end-saturation 0.4]
 
-An event is compared while the liquid is one body with its menisci at the open top: the
-largest body holds at least --min-share of the liquid (small clusters at the top come and go)
-and wet pores hold at least --min-top of the open top's void area (once the front has left
-the top, the dry crust is not loaded and a top pressure overstates the load). The table keeps
-every event (the columns say which were compared).
+An event is compared while the liquid is one body: the largest body holds at least
+--min-share of the liquid (small clusters at the top come and go), and, with --min-top, wet
+pores hold that share of the open top's void area. The ratio of the strains is printed per
+band of saturation: the analogy needs the menisci at the top, and as the drying front
+recedes the dry crust above it is not loaded while a top pressure still loads it. The table
+keeps every event (its columns say which were compared).
 """
 import argparse
 import csv
@@ -45,7 +46,7 @@ def main():
     ap.add_argument("--jumps-per-event", type=int, default=0, help="0: 50 N / 2000, as coupling.py")
     ap.add_argument("--min-share", type=float, default=0.95,
                     help="compared while the largest body holds at least this share of the liquid")
-    ap.add_argument("--min-top", type=float, default=0.5,
+    ap.add_argument("--min-top", type=float, default=0.0,
                     help="compared while wet pores hold at least this share of the open top's void area")
     ap.add_argument("--work", default="/tmp/poredry-bench-oedometer")
     ap.add_argument("--reuse", action="store_true", help="keep the pack and the coupled run already in --work")
@@ -111,11 +112,18 @@ def main():
                          "capillary_pressure_end_Pa": round(float(p1[i]), 2),
                          "coupled_strain": float(ec[i]), "top_load_strain": float(el[i]),
                          "ratio": round(float(ec[i] / el[i]), 4) if abs(el[i]) > 1e-3 else ""})
+        bands = []
+        for hi in np.arange(1.0, 0.0, -0.1):
+            b = sel & (c["saturation"] <= hi + 1e-12) & (c["saturation"] > hi - 0.1 + 1e-12)
+            if b.any():
+                r = ec[b] / el[b]
+                bands.append(f"S {hi - 0.1:.1f}-{hi:.1f}: {np.median(r):.3f} ({r.min():.3f}-{r.max():.3f}, {b.sum()})")
         print_row({"path": name, "events compared": k, "ratio median": round(float(np.median(ratio)), 3),
                    "ratio 10-90 %": f"{np.percentile(ratio, 10):.3f}-{np.percentile(ratio, 90):.3f}",
                    "coupled strain at the last compared": round(float(ec[k - 1]), 5),
                    "top-load strain there": round(float(el[k - 1]), 5),
                    "at the run's end": f"{ec[-1]:.5f} against {el[-1]:.5f}"})
+        print(f"  {name}: coupled / top-load strain by saturation, median (range, events): " + "; ".join(bands))
     if Path(args.out).exists():  # rows of other sizes and seeds stay
         with open(args.out, newline="") as f:
             kept = [r for r in csv.DictReader(f) if (int(r["particles"]), int(r["seed"])) != (n, args.seed)]
@@ -138,7 +146,7 @@ def main():
     b.plot(s, 100 * ec, "k.-", label="coupled (capillary forces)")
     b.plot(s, 100 * strain["start-end"], ".-", label="top load, the coupled path")
     b.plot(s, 100 * strain["end"], ".-", label="top load, each event's end P_c")
-    b.axvspan(s[k - 1], s[0], color="0.92", zorder=0, label="one body at the top (compared)")
+    b.axvspan(s[k - 1], s[0], color="0.92", zorder=0, label="one body (compared)")
     b.set_xlabel("saturation")
     b.set_ylabel("volumetric strain [%]")
     b.invert_xaxis()
