@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from results_table import print_row, run, write_table
+from results_table import default_coupled_run, print_row, run, write_table
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "liggghts_inputs" / "couple.in"
@@ -88,14 +88,7 @@ def main():
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "coupling_levers.csv"))
     args = ap.parse_args()
     n = args.particles
-    work = Path(args.work) / f"poly{n}-seed{args.seed}"
-    work.mkdir(parents=True, exist_ok=True)
-    pack = work / "pack"
-    if not (args.reuse and (pack / "packing.restart").exists()):
-        run([args.bin, "pack", "--preset", "poly", "--particles", n, "--seed", args.seed, "--out", pack, "--quiet"])
-    jumps = args.jumps_per_event or max(1, round(50 * n / 2000))
-    base = (ROOT / "liggghts_inputs" / "couple_default.toml").read_text().replace(
-        "jumps_per_event = 50", f"jumps_per_event = {jumps}")
+    work, pack, jumps, base = default_coupled_run(args)
     if args.end_saturation:
         base += f"end_saturation = {args.end_saturation}\n"
     rows, ref = [], None

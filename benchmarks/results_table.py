@@ -68,3 +68,21 @@ def write_table(rows, path):
         w.writerows(rows)
     tmp.replace(path)
     print(f"wrote {path}")
+
+
+def default_coupled_run(args):
+    """What the coupled benchmarks share: the `poly` packing of args.particles and args.seed in
+    args.work (packed unless --reuse finds it there) and the default scene's coupled config
+    (liggghts_inputs/couple_default.toml) with its jumps per event scaled to the size as
+    coupling.py does (50 N / 2000; args.jumps_per_event overrides). Returns (work folder,
+    pack folder, jumps per event, config text)."""
+    n = args.particles
+    work = Path(args.work) / f"poly{n}-seed{args.seed}"
+    work.mkdir(parents=True, exist_ok=True)
+    pack = work / "pack"
+    if not (args.reuse and (pack / "packing.restart").exists()):
+        run([args.bin, "pack", "--preset", "poly", "--particles", n, "--seed", args.seed, "--out", pack, "--quiet"])
+    jumps = args.jumps_per_event or max(1, round(50 * n / 2000))
+    text = (ROOT / "liggghts_inputs" / "couple_default.toml").read_text().replace(
+        "jumps_per_event = 50", f"jumps_per_event = {jumps}")
+    return work, pack, jumps, text

@@ -103,6 +103,11 @@ struct PackingMechanics {
 // youngs_Pa, poisson: the DEM's contact parameters (E* = E / (2 (1 - nu^2)) for equal materials).
 PackingMechanics packing_mechanics(const ParticleSet& ps, double youngs_Pa, double poisson);
 
+// The largest distance a particle moved between two gathers of the same particles (only
+// those flagged in `only`, if given); throws if the particles are not the same.
+double largest_displacement(const ParticleSet& a, const ParticleSet& b,
+                            const std::vector<std::uint8_t>* only = nullptr);
+
 // The sample a coupled network is built on is network_sample()'s with SampleTop::surface:
 // the coupled run has no lid, and its top follows the aggregate as it shrinks.
 

@@ -280,12 +280,7 @@ int run_couple(const CoupleArgs& a, MPI_Comm comm) {
   const bool root = is_root(comm);
   auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
-  if (a.vars.size() % 2) throw Error("--var takes NAME VALUE pairs");
-  check_liggghts_text("--out", a.out);
-  for (std::size_t i = 0; i + 1 < a.vars.size(); i += 2) {
-    check_liggghts_text("--var name", a.vars[i]);
-    check_liggghts_text(fmt::format("--var {}", a.vars[i]), a.vars[i + 1]);
-  }
+  check_liggghts_arguments(a.out, a.vars);
   const std::string ckpt_h5 = a.out + "/checkpoint.h5", ckpt_restart = a.out + "/checkpoint.restart";
 
   // LIGGGHTS: the user's script, our variables first (index variables defined first win).

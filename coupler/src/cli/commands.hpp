@@ -104,5 +104,7 @@ bool stop_file_seen(const std::string& out);
 DemParameters dem_parameters(LiggghtsSession& dem);
 // Refuses a path or name that LIGGGHTS' command parser would read as its own syntax.
 void check_liggghts_text(const std::string& what, const std::string& text);
+// The same for --out and every --var NAME VALUE pair (and refuses an odd count).
+void check_liggghts_arguments(const std::string& out, const std::vector<std::string>& vars);
 
 }  // namespace poredry::cli

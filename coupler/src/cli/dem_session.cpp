@@ -50,4 +50,13 @@ void check_liggghts_text(const std::string& what, const std::string& text) {
                               what, text, c < 0x20 || c == 0x7f ? fmt::format("\\x{:02x}", c) : std::string(1, static_cast<char>(c))));
 }
 
+void check_liggghts_arguments(const std::string& out, const std::vector<std::string>& vars) {
+  if (vars.size() % 2) throw Error("--var takes NAME VALUE pairs");
+  check_liggghts_text("--out", out);
+  for (std::size_t i = 0; i + 1 < vars.size(); i += 2) {
+    check_liggghts_text("--var name", vars[i]);
+    check_liggghts_text(fmt::format("--var {}", vars[i]), vars[i + 1]);
+  }
+}
+
 }  // namespace poredry::cli

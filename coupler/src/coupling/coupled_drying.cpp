@@ -14,20 +14,6 @@ namespace {
 
 double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
-// Largest distance a particle moved between two gathers of the same particles (only those
-// flagged in `only`, if given).
-double max_displacement(const ParticleSet& a, const ParticleSet& b, const std::vector<std::uint8_t>* only = nullptr) {
-  if (a.id != b.id) throw Error("the DEM's particles changed (ids differ between two gathers): particles were lost");
-  double m = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    if (only && !(*only)[i]) continue;
-    double d2 = 0;
-    for (int d = 0; d < 3; ++d) d2 += (a.centre[i][d] - b.centre[i][d]) * (a.centre[i][d] - b.centre[i][d]);
-    m = std::max(m, d2);
-  }
-  return std::sqrt(m);
-}
-
 // The largest liquid body (by liquid volume): its P_c (the liquid-volume-weighted mean, one
 // value without gravity), Pa, and its share of the sample's liquid; 0, 0 when none is left.
 struct LargestBody {
@@ -70,6 +56,18 @@ double wet_top_share(const Network& net, const std::vector<double>& liquid) {
 
 }  // namespace
 
+double largest_displacement(const ParticleSet& a, const ParticleSet& b, const std::vector<std::uint8_t>* only) {
+  if (a.id != b.id) throw Error("the DEM's particles changed (ids differ between two gathers): particles were lost");
+  double m = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (only && !(*only)[i]) continue;
+    double d2 = 0;
+    for (int d = 0; d < 3; ++d) d2 += (a.centre[i][d] - b.centre[i][d]) * (a.centre[i][d] - b.centre[i][d]);
+    m = std::max(m, d2);
+  }
+  return std::sqrt(m);
+}
+
 CoupledDrying::CoupledDrying(DemBackend& dem, const CouplingOptions& opt, const NetworkOptions& network,
                              const DryingOptions& drying, const DemParameters& par)
     : dem_(dem), opt_(opt), net_opt_(network), dry_opt_(drying), dem_par_(par) {
@@ -110,7 +108,7 @@ bool CoupledDrying::relax(EventInProgress& p, double& ke, bool& capped, bool sto
       timing_.gather += now_s() - t;
       std::int64_t moved = 0;
       dem_.on_root([&] {
-        moved = max_displacement(built_all_, now, &forced_) > rebuild_tolerance_m_;
+        moved = largest_displacement(built_all_, now, &forced_) > rebuild_tolerance_m_;
       });
       if (dem_.broadcast(moved)) {
         dem_.on_root([&] { rebuild(now); });
@@ -253,7 +251,7 @@ void CoupledDrying::set_up() {
   const ParticleSet after = dem_.gather();
   dem_.on_root([&] {
     if (after.size() < 4) throw Error(fmt::format("the DEM holds {} particles: a pore network needs at least 4", after.size()));
-    set_up_displacement_ = max_displacement(before, after);
+    set_up_displacement_ = largest_displacement(before, after);
     if (capped)
       spdlog::warn("the start did not come to rest within relax_max_steps = {} (kinetic energy {:.3g} J, threshold "
                    "{:.3g} J)",
@@ -389,8 +387,8 @@ bool CoupledDrying::advance(EventRecord& rec) {
     rec.kinetic_energy_J = ke;
     rec.rebuilds_in_event = rebuilds;
     rec.dem_step = dem_.timestep();
-    rec.max_displacement_m = max_displacement(current_, now);
-    rec.displacement_since_build_m = max_displacement(built_all_, now);
+    rec.max_displacement_m = largest_displacement(current_, now);
+    rec.displacement_since_build_m = largest_displacement(built_all_, now);
     current_ = now;
     rec.mechanics = packing_mechanics(now, dem_par_.material.youngs_Pa, dem_par_.material.poisson);
     rec.volumetric_strain = initial_bulk_ > 0 ? rec.mechanics.bulk_volume_m3 / initial_bulk_ - 1.0 : 0.0;

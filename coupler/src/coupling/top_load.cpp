@@ -9,20 +9,6 @@
 #include "poredry/forces.hpp"
 
 namespace poredry {
-namespace {
-
-double largest_displacement(const ParticleSet& a, const ParticleSet& b) {
-  if (a.id != b.id) throw Error("the DEM's particles changed (ids differ between two gathers): particles were lost");
-  double m = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    double d2 = 0;
-    for (int d = 0; d < 3; ++d) d2 += (a.centre[i][d] - b.centre[i][d]) * (a.centre[i][d] - b.centre[i][d]);
-    m = std::max(m, d2);
-  }
-  return std::sqrt(m);
-}
-
-}  // namespace
 
 TopLoad::TopLoad(DemBackend& dem, const TopLoadOptions& opt, const DemParameters& par) : dem_(dem), opt_(opt), par_(par) {
   ke_threshold_ = opt_.relax_kinetic_energy_J > 0 ? opt_.relax_kinetic_energy_J : par.kinetic_energy_threshold_J;
