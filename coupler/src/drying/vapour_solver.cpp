@@ -414,27 +414,7 @@ class RowAdd : public VapourSolver {
     a_ = cholmod_triplet_to_sparse(t, k, &cm_.c);
     cholmod_free_triplet(&t, &cm_.c);
     const auto t0 = std::chrono::steady_clock::now();
-    if (ordering && static_cast<std::int64_t>(ordering->perm.size()) == n) {
-      // the final order of an earlier analysis of this pattern, as it was (postordered
-      // then): the same factor, bit for bit
-      cm_.c.nmethods = 1;
-      cm_.c.method[0].ordering = CHOLMOD_GIVEN;
-      cm_.c.postorder = 0;
-      l_ = cholmod_analyze_p(a_, ordering->perm.data(), nullptr, 0, &cm_.c);
-    } else {
-      cm_.nested_dissection();
-      l_ = cholmod_analyze(a_, &cm_.c);
-      if (!l_ && cm_.c.status == CHOLMOD_NOT_INSTALLED) {
-        cm_.default_ordering();
-        l_ = cholmod_analyze(a_, &cm_.c);
-      }
-      if (l_ && ordering) {
-        const int* p = static_cast<int*>(l_->Perm);
-        ordering->perm.assign(p, p + n);
-        ordering->method = l_->ordering;
-      }
-    }
-    if (!l_) throw Error("vapour system: CHOLMOD analysis failed (out of memory?)");
+    analyse(n, ordering);
     // Factorise without the explicit zeros: the factor holds only what the gas nodes fill
     // in and grows with every row-add, so early solves (mostly wet network) stay cheap.
     // The fill-reducing order is still that of the whole graph.
@@ -596,6 +576,31 @@ class RowAdd : public VapourSolver {
   }
 
  private:
+  // The symbolic analysis of the whole graph's pattern: with the order of an earlier analysis
+  // of it if there is one (as it was, postordered then: the same factor, bit for bit), else
+  // nested dissection, whose order `ordering` then keeps.
+  void analyse(std::int64_t n, GraphOrdering* ordering) {
+    if (ordering && static_cast<std::int64_t>(ordering->perm.size()) == n) {
+      cm_.c.nmethods = 1;
+      cm_.c.method[0].ordering = CHOLMOD_GIVEN;
+      cm_.c.postorder = 0;
+      l_ = cholmod_analyze_p(a_, ordering->perm.data(), nullptr, 0, &cm_.c);
+    } else {
+      cm_.nested_dissection();
+      l_ = cholmod_analyze(a_, &cm_.c);
+      if (!l_ && cm_.c.status == CHOLMOD_NOT_INSTALLED) {
+        cm_.default_ordering();
+        l_ = cholmod_analyze(a_, &cm_.c);
+      }
+      if (l_ && ordering) {
+        const int* p = static_cast<int*>(l_->Perm);
+        ordering->perm.assign(p, p + n);
+        ordering->method = l_->ordering;
+      }
+    }
+    if (!l_) throw Error("vapour system: CHOLMOD analysis failed (out of memory?)");
+  }
+
   // Lookahead (exact mode). A solve that starts a block also solves for Z = A^-1 W, one
   // column per pore forecast to turn to gas next (W: its links to the gas nodes), in one
   // pass over the factor for all columns. While the nodes turned to gas since are among the
