@@ -9,7 +9,7 @@ Two load paths: the coupled run's own (each event's P_c after its jumps, then at
 after its rebuilds: the load it relaxed under first and the one it came to rest under), and
 each event's end value alone (a load without the overshoot of events that run their jumps
 on the last rebuild's network). Writes benchmarks/results/oedometer.csv (one row per event
-and path) and oedometer.png. Not a test.
+and path) and oedometer_N.png. Not a test.
 
     .venv/bin/python benchmarks/oedometer.py [--particles 600] [--end-saturation 0.4]
 
@@ -71,7 +71,7 @@ def main():
     if k == 0:
         raise SystemExit(f"{coupled}: the liquid is split or off the top from the first event: nothing to compare")
     print(f"{n} particles, {jumps} jumps per event: coupled run {wall:.0f} s, {len(c['event'])} events, "
-          f"one body at the top for the first {k} (down to S = {c['saturation'][k - 1]:.3f}); the top-load paths "
+          f"one body for the first {k} (down to S = {c['saturation'][k - 1]:.3f}); the top-load paths "
           f"run over all {len(c['event'])}")
     k_all = len(c["event"])
     p0, p1 = c["capillary_pressure_Pa"], c["capillary_pressure_end_Pa"]
@@ -147,7 +147,7 @@ def main():
     b.legend(fontsize=8)
     fig.suptitle(f"oedometer check: {n} poly particles, {jumps} jumps per event")
     fig.tight_layout()
-    png = Path(args.out).with_suffix(".png")
+    png = Path(args.out).with_name(f"{Path(args.out).stem}_{n}.png")
     fig.savefig(png, dpi=120)
     print(f"wrote {png}")
 
