@@ -266,7 +266,7 @@ class CoupledDrying {
   // a record, and state() holds the event in progress, which resume() continues. Without it,
   // a stop waits for the end of the event (minutes of DEM in a large packing).
   void set_stop_request(std::function<bool()> asked) { stop_asked_ = std::move(asked); }
-  bool event_interrupted() const { return in_event_.active && interrupted_; }  // on every rank
+  bool event_interrupted() const { return in_event_.active; }  // on every rank
   const std::string& stop_reason() const { return stop_reason_; }  // rank 0
   std::int64_t events_done() const { return event_; }  // on every rank
 
@@ -311,8 +311,10 @@ class CoupledDrying {
   bool warned_one_way_ = false;
   std::string stop_reason_;
   std::function<bool()> stop_asked_;
-  bool stop_seen_ = false, interrupted_ = false;
-  EventInProgress in_event_;  // the event being relaxed (rank 0's record fields)
+  bool stop_seen_ = false;
+  // the event being relaxed (rank 0's record fields); active outside advance() only when a
+  // stop cut it short or a resume brought it back
+  EventInProgress in_event_;
   Timing timing_;
 
   void build(const ParticleSet& gathered);  // rank 0: network, drying and force model from scratch

@@ -318,8 +318,7 @@ CouplingState CoupledDrying::state() const {
   s.boundary_layer_cell_size_m = dry_opt_.boundary_layer_cell_size_m;
   s.initial = initial_;
   s.drying = dry_->state();
-  s.in_event = in_event_;
-  if (!interrupted_) s.in_event.active = false;  // a finished event's record is in the output
+  s.in_event = in_event_;  // active only when a stop cut the event short (or a resume brought it back)
   return s;
 }
 
@@ -359,7 +358,6 @@ bool CoupledDrying::advance(EventRecord& rec) {
   double ke = 0;
   bool capped = false;
   if (!relax(in_event_, ke, capped, true)) {
-    interrupted_ = true;
     dem_.on_root([&] { stop_reason_ = "interrupted"; });  // also over a drying that ended in this event
     return false;
   }
