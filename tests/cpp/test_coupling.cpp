@@ -122,6 +122,101 @@ TEST(LiquidTransfer, MovedParticlesKeepEveryBodysLiquid) {
   }
 }
 
+// The triangulation build_network hands over as the network's locator is the one a locator
+// makes afresh: every pore's centre, and points between pores, land in the same pore.
+TEST(LiquidTransfer, TheHandedOverLocatorLocatesAsAFreshOne) {
+  const ParticleSet ps = fixture();
+  std::unique_ptr<PoreLocator> handed;
+  const Network net = build_network(ps, NetworkOptions{}, nullptr, &handed);
+  ASSERT_TRUE(handed);
+  const PoreLocator fresh(ps, net);
+  std::int64_t own = 0;
+  for (std::size_t p = 0; p < net.n_pores(); ++p) {
+    const Vec3& c = net.pore_centre[p];
+    ASSERT_EQ(handed->locate(c), fresh.locate(c)) << "pore " << p;
+    const Vec3& d = net.pore_centre[(p * 7919) % net.n_pores()];
+    const Vec3 mid{0.5 * (c[0] + d[0]), 0.5 * (c[1] + d[1]), 0.5 * (c[2] + d[2])};
+    ASSERT_EQ(handed->locate(mid), fresh.locate(mid)) << "between pores " << p;
+    own += handed->locate(c) == static_cast<std::int64_t>(p);
+  }
+  // a power centre may lie outside its own cell (an obtuse cell): most lie inside
+  EXPECT_GT(own, static_cast<std::int64_t>(net.n_pores()) / 2);
+}
+
+// A rebuilt network's vapour factor starts from the order of the network before, carried over
+// through the transfer's sources (no nested dissection, most of a new solver's cost): over five
+// rebuilds in a row (every particle moved by up to 5 % of the smallest radius, the rebuild
+// tolerance) its factor holds a few per cent more entries than a fresh nested dissection's
+// (never more than the 1.25 times the solver accepts before it makes one), and the drying
+// on it is the drying on the fresh order to round-off (the same system, eliminated in another
+// order). A useless order (the pores shuffled) is dropped for a nested dissection.
+TEST(LiquidTransfer, TheCarriedOrderFillsAsAFreshOneAndDriesTheSame) {
+  ParticleSet ps = fixture();
+  auto net = std::make_unique<Network>(build_network(ps, NetworkOptions{}));
+  auto dry = std::make_unique<Drying>(*net, DryingOptions{});
+  JumpRecord r;
+  for (int k = 0; k < 700; ++k) dry->step(r);
+  const double rmin = *std::min_element(ps.radius.begin(), ps.radius.end());
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  double worst = 0, mean = 0;
+  for (int rebuild = 0; rebuild < 5; ++rebuild) {
+    SCOPED_TRACE(rebuild);
+    ParticleSet moved = ps;
+    for (auto& c : moved.centre)
+      for (int d = 0; d < 3; ++d) c[d] += 0.05 * rmin * u(rng) / std::sqrt(3.0);
+    moved = network_sample(moved, SampleTop::surface);
+    auto next = std::make_unique<Network>(build_network(moved, NetworkOptions{}));
+    LiquidTransfer tr = transfer_liquid(*net, ps, dry->liquid_volume(), *next, moved);
+    EliminationOrder order = dry->elimination_order();
+    ASSERT_EQ(order.pore_rank.size(), net->n_pores());
+    std::vector<std::int64_t> rank(next->n_pores(), -1);
+    for (std::size_t q = 0; q < rank.size(); ++q)
+      if (tr.source[q] >= 0) rank[q] = order.pore_rank[tr.source[q]];
+    order.pore_rank = rank;
+    auto carried = std::make_unique<Drying>(*next, DryingOptions{}, MPI_COMM_SELF, &order);
+    Drying fresh(*next, DryingOptions{});
+    const EliminationOrder c = carried->elimination_order(), f = fresh.elimination_order();
+    EXPECT_EQ(c.nd_entries_per_node, order.nd_entries_per_node) << "the carried order was dropped";
+    worst = std::max(worst, c.entries_per_node / f.entries_per_node);
+    mean += c.entries_per_node / f.entries_per_node / 5;
+    EXPECT_LE(c.entries_per_node, 1.25 * f.entries_per_node);
+
+    DryingState st = carried->state();
+    st.time_s = dry->time();
+    st.evaporated_kg = dry->evaporated_mass();
+    st.liquid_volume = tr.liquid;
+    double total = 0;
+    for (std::size_t p = 0; p < tr.liquid.size(); ++p) {
+      st.gas[p] = tr.liquid[p] > 0 ? 0 : 1;
+      total += tr.liquid[p];
+    }
+    st.liquid_total_m3 = total;
+    st.jumps_since_solve = 1 << 30;
+    st.changed.clear();
+    carried->restore(st);
+    fresh.restore(st);
+    for (int k = 0; k < 100; ++k) {
+      JumpRecord rc, rf;
+      ASSERT_EQ(carried->step(rc), fresh.step(rf));
+      ASSERT_EQ(rc.emptied_pore, rf.emptied_pore) << "jump " << k;
+      ASSERT_NEAR(rc.time_s, rf.time_s, 1e-12 * rf.time_s) << "jump " << k;
+    }
+    shuffle(rank.begin(), rank.end(), rng);
+    order.pore_rank = rank;
+    Drying shuffled(*next, DryingOptions{}, MPI_COMM_SELF, &order);
+    const EliminationOrder s = shuffled.elimination_order();
+    EXPECT_EQ(s.entries_per_node, f.entries_per_node) << "a shuffled order was kept";
+    EXPECT_NE(s.nd_entries_per_node, order.nd_entries_per_node);
+    ps = moved;
+    net = std::move(next);
+    dry = std::move(carried);
+  }
+  // measured 1.02-1.12, mean 1.06 (two nested dissections of nearly the same graph differ by a few %)
+  EXPECT_LE(mean, 1.10);
+  std::printf("carried order: %.4f x (mean), at most %.4f x the entries of a fresh nested dissection\n", mean, worst);
+}
+
 namespace {
 
 // A DEM without dynamics: every run compresses the packing towards its bottom by `strain`

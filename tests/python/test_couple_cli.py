@@ -436,6 +436,15 @@ def test_a_stop_inside_an_event_checkpoints_there_and_resumes(packed, one_way, t
         p = run(["couple", "--in", SCRIPT, "--var", "pack", packed, "--out", bad, "--config", cfg, "--resume"],
                 check=False)
         assert p.returncode == 2 and f"checkpoint.h5: attribute '{name}'" in p.stderr and says in p.stderr, p.stderr
+    # so is the vapour factor's order (a permutation of the vapour nodes)
+    shutil.copy(out / "checkpoint.h5", bad / "checkpoint.h5")
+    with h5py.File(bad / "checkpoint.h5", "r+") as g:
+        rank = g["network.pore_rank"][:]
+        assert len(rank) == g.attrs["n_pores"] and len(rank) + len(g["network.layer_rank"]) == len(g["vapour.u"])
+        rank[7] = rank[3]
+        g["network.pore_rank"][...] = rank
+    p = run(["couple", "--in", SCRIPT, "--var", "pack", packed, "--out", bad, "--config", cfg, "--resume"], check=False)
+    assert p.returncode == 2 and f"network.pore_rank[7] = {rank[3]}: the ranks" in p.stderr, p.stderr
     p = run([*args, "--config", cfg, "--resume"])
     assert f"resuming inside event 3, {relaxed} steps into its relaxation" in p.stdout + p.stderr
     assert_same_drying(out, one_way[1])

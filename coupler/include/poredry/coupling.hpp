@@ -123,12 +123,15 @@ struct LiquidTransfer {
   double expelled_m3 = 0;         // liquid pressed out of the sample
   std::int64_t kept = 0;          // new pores whose key was an old pore's
   std::int64_t located = 0;       // new pores that took the state of the old pore around their centre
+  std::vector<std::int64_t> source;  // per new pore: the old pore it took its state from (-1: none)
   std::int64_t bodies = 0;        // liquid bodies balanced
   double max_body_error = 0;      // largest |old - new - expelled| / old over the bodies
 };
+// old_locator, new_locator: the networks' own (build_network's), or null to make them here
 LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_particles,
                                const std::vector<double>& old_liquid, const Network& new_net,
-                               const ParticleSet& new_particles);
+                               const ParticleSet& new_particles, const PoreLocator* old_locator = nullptr,
+                               const PoreLocator* new_locator = nullptr);
 
 // One coupling event as recorded in coupling.csv.
 struct EventRecord {
@@ -179,6 +182,9 @@ struct CouplingState {
   ParticleSet initial;            // the packing at the start (displacements, strain)
   DryingState drying;
   EventInProgress in_event;       // active: event + 1 was stopped inside its relaxation
+  // the vapour factor's order on the current network (empty: found afresh on resume, with
+  // another round-off: an order carried over rebuilds is not the one an analysis finds)
+  EliminationOrder network_order;
   // the boundary-layer grid's cell size of the whole run (from its first network when the
   // config leaves it to poredry; 0: not known, take it from the network built)
   double boundary_layer_cell_size_m = 0;
@@ -299,6 +305,7 @@ class CoupledDrying {
   DemParameters dem_par_;
   double ke_threshold_ = 0;
   std::unique_ptr<Network> net_;
+  std::unique_ptr<PoreLocator> locator_;  // two-way: net_'s triangulation, for the next rebuild's transfer
   std::unique_ptr<Drying> dry_;
   std::unique_ptr<CapillaryForceModel> force_model_;
   CapillaryForces forces_;
@@ -317,7 +324,8 @@ class CoupledDrying {
   EventInProgress in_event_;
   Timing timing_;
 
-  void build(const ParticleSet& gathered);  // rank 0: network, drying and force model from scratch
+  // rank 0: network, drying and force model from scratch (order: the vapour factor's, or null)
+  void build(const ParticleSet& gathered, const EliminationOrder* order = nullptr);
   void rebuild(const ParticleSet& gathered);  // rank 0: a new network with the liquid carried over
   // Quasi-static relaxation (collective). Two-way: the positions are checked after every
   // chunk, and when a particle has moved more than the tolerance since the last build the

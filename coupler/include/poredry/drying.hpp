@@ -87,11 +87,27 @@ struct DryingState {
   double heat_rate_kg_s = -1;
 };
 
+// The order the vapour factor eliminates the graph's nodes in (its fill-reducing order, found
+// by nested dissection, most of a new solver's cost): a rank per pore and per boundary-layer
+// node. A network rebuilt from slightly moved particles has nearly the same graph: started
+// from its predecessor's order mapped to its own pores, it gets nearly the same fill without a
+// nested dissection (one is made when the mapped order fills more than 1.25 times as much).
+struct EliminationOrder {
+  std::vector<std::int64_t> pore_rank;   // -1: unknown (placed among its graph neighbours)
+  std::vector<std::int64_t> layer_rank;  // per boundary-layer node
+  int method = 0;                        // CHOLMOD's ordering it descends from
+  double nd_entries_per_node = 0;        // the factor's, at that nested dissection
+  double entries_per_node = 0;           // the factor's, with this order
+  bool saved = false;  // this network's own order as elimination_order() gave it: used as is
+};
+
 class Drying {
  public:
   // solver_comm: the processes of the amg full solves, amg_ranks of them, this one rank 0
-  // (the others in drying::serve_amg_solves meanwhile)
-  Drying(const Network& net, const DryingOptions& opt, MPI_Comm solver_comm = MPI_COMM_SELF);
+  // (the others in drying::serve_amg_solves meanwhile). start_order: an order for this
+  // network's vapour factor (ranks of another network mapped to this one's pores), or null
+  Drying(const Network& net, const DryingOptions& opt, MPI_Comm solver_comm = MPI_COMM_SELF,
+         const EliminationOrder* start_order = nullptr);
   ~Drying();
   Drying(const Drying&) = delete;
   Drying& operator=(const Drying&) = delete;
@@ -124,6 +140,8 @@ class Drying {
   // state (as pore_temperatures(), without solving it twice)
   VapourProblem vapour_problem(std::vector<double>* temperatures = nullptr) const;
   SolverStats solver_stats() const;
+  // the vapour factor's current order (empty with the reference and amg solvers)
+  EliminationOrder elimination_order() const;
   // Gauge pressure of every pore (docs/theory.md §4.1 and §7), Pa: gas 0, liquid -P_c of its cluster (with gravity plus
   // the hydrostatic head below the top face), a partial pore S times that (S its
   // saturation); a cluster without gas access has no meniscus: 0.

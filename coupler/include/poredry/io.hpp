@@ -120,6 +120,9 @@ struct DryingCheckpoint {
   double expelled_kg = 0, initial_mass_kg = 0, initial_bulk_volume_m3 = 0;
   ParticleSet initial, network_particles;
   std::string dem_restart_fingerprint;  // of the LIGGGHTS restart written with it (file_fingerprint)
+  // the vapour factor's order on that network (datasets network.pore_rank, network.layer_rank;
+  // empty in an older file: found afresh)
+  EliminationOrder network_order;
   // a coupled run stopped inside event + 1's relaxation (attributes in_event.*, particles
   // in_event.start.*): what CouplingState::in_event holds, field for field
   struct InEvent {

@@ -125,12 +125,33 @@ ParticleSet network_sample(const ParticleSet& packing, SampleTop top, SampleCut*
 // 99th percentile of the particle tops z + r, linear between order statistics (0 if empty).
 double aggregate_surface(const ParticleSet& ps);
 
+// Which pore of `net` (built by build_network from `particles` with net's box) contains a
+// point: the triangulation is made again and its cells matched to the pores by key (or it is
+// the one build_network made, handed over).
+class PoreLocator {
+ public:
+  PoreLocator(const ParticleSet& particles, const Network& net);
+  ~PoreLocator();
+  PoreLocator(const PoreLocator&) = delete;
+  PoreLocator& operator=(const PoreLocator&) = delete;
+  // The pore whose cell contains x, or -1 (outside the sample, or in a cell of walls only).
+  std::int64_t locate(const Vec3& x) const;
+
+ private:
+  PoreLocator();
+  friend Network build_network(const ParticleSet&, const NetworkOptions&, NetworkReport*, std::unique_ptr<PoreLocator>*);
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 // Builds the network of a sample (network_sample). Its box: each of its six faces enters the
 // triangulation as a fictitious wall sphere whose surface is the face plane, so the cells
 // between the outer particles and the faces close the sample. Cells with the top (z+) wall
 // are the surface pores, open to the air through their shadow on the top plane; the other
-// faces are zero-flux walls.
-Network build_network(const ParticleSet& particles, const NetworkOptions& opt, NetworkReport* report = nullptr);
+// faces are zero-flux walls. locator (if given) receives the triangulation as the network's
+// PoreLocator (a coupled run locates in each network once, at the rebuild after it).
+Network build_network(const ParticleSet& particles, const NetworkOptions& opt, NetworkReport* report = nullptr,
+                      std::unique_ptr<PoreLocator>* locator = nullptr);
 
 // A pore's identity: its four vertices, particle ids and walls (-1 - face), sorted. A pore
 // of another network with the same key is the same cell of the triangulation.
@@ -159,21 +180,6 @@ struct SampleDiffusivity {
 };
 SampleDiffusivity dry_effective_diffusivity(const Network& net);
 
-// Which pore of `net` (built by build_network from `particles` with net's box) contains a
-// point: the triangulation is made again and its cells matched to the pores by key.
-class PoreLocator {
- public:
-  PoreLocator(const ParticleSet& particles, const Network& net);
-  ~PoreLocator();
-  PoreLocator(const PoreLocator&) = delete;
-  PoreLocator& operator=(const PoreLocator&) = delete;
-  // The pore whose cell contains x, or -1 (outside the sample, or in a cell of walls only).
-  std::int64_t locate(const Vec3& x) const;
-
- private:
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
-};
 
 // Entry pressure of a throat of entry radius r: 2 gamma / r (inscribed, spherical meniscus)
 // or gamma / r (msp, prismatic convention); infinite for a closed throat (r = 0).

@@ -65,6 +65,7 @@ io::DryingCheckpoint checkpoint(const CouplingState& st) {
   ck.initial_bulk_volume_m3 = st.initial_bulk_volume_m3;
   ck.initial = st.initial;
   ck.network_particles = st.network_particles;
+  ck.network_order = st.network_order;
   const EventInProgress& e = st.in_event;
   ck.in_event = {e.active, e.relax_steps, e.quiet_checks, e.rebuilds, e.n_jumps, e.n_clusters, e.time_s,
                  e.saturation, e.max_force_N, e.net_force_N, e.capillary_pressure_Pa, e.start, e.stop_reason};
@@ -81,6 +82,7 @@ CouplingState coupling_state(const io::DryingCheckpoint& ck) {
   st.initial_bulk_volume_m3 = ck.initial_bulk_volume_m3;
   st.initial = ck.initial;
   st.network_particles = ck.network_particles;
+  st.network_order = ck.network_order;
   const auto& e = ck.in_event;
   st.in_event = {e.active, e.relax_steps, static_cast<int>(e.quiet_checks), e.rebuilds, e.n_jumps, e.n_clusters,
                  e.time_s, e.saturation, e.max_force_N, e.net_force_N, e.capillary_pressure_Pa, e.start, e.stop_reason};

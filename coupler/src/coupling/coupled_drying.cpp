@@ -131,6 +131,12 @@ bool CoupledDrying::stop_requested() {
 }
 
 void CoupledDrying::check_stop_conditions() {
+  // an event whose last jump emptied the last pore has not asked the drying for another: the
+  // drying's own end ("dry: ...") rather than end_saturation = 0 reached
+  if (!dry_->done() && dry_->liquid_mass() == 0) {
+    JumpRecord none;
+    if (dry_->step(none)) throw Error("internal: a Haines jump with no liquid left");
+  }
   if (dry_->done()) stop_reason_ = dry_->stop_reason();
   else if (dry_->saturation() <= opt_.end_saturation) stop_reason_ = "end_saturation reached";
   else if (opt_.end_time_s > 0 && dry_->time() >= opt_.end_time_s) stop_reason_ = "end_time_s reached";
@@ -178,12 +184,12 @@ void CoupledDrying::apply_forces(long ramp_steps) {
   ramp_left_ = ramp_steps;
 }
 
-void CoupledDrying::build(const ParticleSet& gathered) {
+void CoupledDrying::build(const ParticleSet& gathered, const EliminationOrder* order) {
   ParticleSet sample = network_sample(gathered, SampleTop::surface);
   force_model_.reset();
   dry_.reset();
-  net_ = std::make_unique<Network>(build_network(sample, net_opt_));
-  dry_ = std::make_unique<Drying>(*net_, dry_opt_);
+  net_ = std::make_unique<Network>(build_network(sample, net_opt_, nullptr, opt_.two_way ? &locator_ : nullptr));
+  dry_ = std::make_unique<Drying>(*net_, dry_opt_, MPI_COMM_SELF, order);
   // one boundary layer for the whole run: its cell size (by default from the mean throat
   // length) is the first network's, not each rebuilt network's own
   dry_opt_.boundary_layer_cell_size_m = dry_->options().boundary_layer_cell_size_m;
@@ -195,12 +201,23 @@ void CoupledDrying::build(const ParticleSet& gathered) {
 void CoupledDrying::rebuild(const ParticleSet& gathered) {
   const double t = now_s();
   ParticleSet sample = network_sample(gathered, SampleTop::surface);
-  auto net = std::make_unique<Network>(build_network(sample, net_opt_));
-  LiquidTransfer tr = transfer_liquid(*net_, built_, dry_->liquid_volume(), *net, sample);
+  std::unique_ptr<PoreLocator> locator;
+  auto net = std::make_unique<Network>(build_network(sample, net_opt_, nullptr, &locator));
+  LiquidTransfer tr = transfer_liquid(*net_, built_, dry_->liquid_volume(), *net, sample, locator_.get(), locator.get());
   if (tr.max_body_error > 1e-12)
     throw Error(fmt::format("internal: the liquid transfer to the rebuilt network lost {:.3g} of a body's mass",
                             tr.max_body_error));
-  auto dry = std::make_unique<Drying>(*net, dry_opt_);
+  // the vapour factor's order carried over (no nested dissection): a new pore ranks where the
+  // old pore it took its state from did
+  EliminationOrder order = dry_->elimination_order();
+  const bool carry = !order.pore_rank.empty();
+  if (carry) {
+    std::vector<std::int64_t> rank(net->n_pores(), -1);
+    for (std::size_t q = 0; q < rank.size(); ++q)
+      if (tr.source[q] >= 0) rank[q] = order.pore_rank[tr.source[q]];
+    order.pore_rank = std::move(rank);
+  }
+  auto dry = std::make_unique<Drying>(*net, dry_opt_, MPI_COMM_SELF, carry ? &order : nullptr);
   const DryingState old = dry_->state();
   DryingState st = dry->state();
   st.time_s = old.time_s;
@@ -223,6 +240,7 @@ void CoupledDrying::rebuild(const ParticleSet& gathered) {
   // the old drying refers to the old network: replace it first
   dry_ = std::move(dry);
   net_ = std::move(net);
+  locator_ = std::move(locator);
   force_model_ = std::move(forces);
   built_ = std::move(sample);
   built_all_ = gathered;
@@ -270,7 +288,9 @@ void CoupledDrying::resume(const CouplingState& st) {
   dem_.on_root([&] {
     initial_ = st.initial;
     if (st.boundary_layer_cell_size_m > 0) dry_opt_.boundary_layer_cell_size_m = st.boundary_layer_cell_size_m;
-    build(st.network_particles);
+    EliminationOrder order = st.network_order;
+    order.saved = true;
+    build(st.network_particles, order.pore_rank.empty() ? nullptr : &order);
     dry_->restore(st.drying);
     event_ = st.event + 1;
     jumps_ = st.jumps;
@@ -318,6 +338,7 @@ CouplingState CoupledDrying::state() const {
   s.boundary_layer_cell_size_m = dry_opt_.boundary_layer_cell_size_m;
   s.initial = initial_;
   s.drying = dry_->state();
+  s.network_order = dry_->elimination_order();
   s.in_event = in_event_;  // active only when a stop cut the event short (or a resume brought it back)
   return s;
 }

@@ -20,8 +20,10 @@ namespace {
 class Transfer {
  public:
   Transfer(const Network& old_net, const ParticleSet& old_ps, const std::vector<double>& old_liquid,
-           const Network& new_net, const ParticleSet& new_ps)
+           const Network& new_net, const ParticleSet& new_ps, const PoreLocator* old_locator,
+           const PoreLocator* new_locator)
       : old_net_(old_net), old_ps_(old_ps), old_liquid_(old_liquid), new_net_(new_net), new_ps_(new_ps),
+        old_locator_(old_locator), new_locator_(new_locator),
         no_(old_net.n_pores()), nn_(new_net.n_pores()), lo_(old_net), ln_(new_net) {
     surface_pe_.assign(nn_, HUGE_VAL);
     for (std::size_t q = 0; q < nn_; ++q)
@@ -48,7 +50,8 @@ class Transfer {
   void find_sources() {
     std::map<std::array<std::int64_t, 4>, std::int64_t> old_index;
     for (std::size_t p = 0; p < no_; ++p) old_index[pore_key(old_net_, p)] = static_cast<std::int64_t>(p);
-    std::unique_ptr<PoreLocator> old_locator;
+    std::unique_ptr<PoreLocator> made;
+    const PoreLocator* old_locator = old_locator_;
     src_.assign(nn_, -1);
     for (std::size_t q = 0; q < nn_; ++q) {
       auto it = old_index.find(pore_key(new_net_, q));
@@ -57,10 +60,11 @@ class Transfer {
         ++out_.kept;
         continue;
       }
-      if (!old_locator) old_locator = std::make_unique<PoreLocator>(old_ps_, old_net_);
+      if (!old_locator) made = std::make_unique<PoreLocator>(old_ps_, old_net_), old_locator = made.get();
       src_[q] = old_locator->locate(new_net_.pore_centre[q]);
       ++out_.located;
     }
+    out_.source = src_;
   }
 
   // A new pore is wet when its source was. A wet old pore that no new pore took its state
@@ -73,11 +77,12 @@ class Transfer {
     for (std::size_t p = 0; p < no_; ++p) old_wet_[p] = old_liquid_[p] > 0;
     for (std::size_t q = 0; q < nn_; ++q)
       if (src_[q] >= 0 && old_wet_[src_[q]]) wet_[q] = 1, used[src_[q]] = 1;
-    std::unique_ptr<PoreLocator> new_locator;
+    std::unique_ptr<PoreLocator> made;
+    const PoreLocator* new_locator = new_locator_;
     gone_.assign(no_, 0);
     for (std::size_t p = 0; p < no_; ++p) {
       if (!old_wet_[p] || used[p]) continue;
-      if (!new_locator) new_locator = std::make_unique<PoreLocator>(new_ps_, new_net_);
+      if (!new_locator) made = std::make_unique<PoreLocator>(new_ps_, new_net_), new_locator = made.get();
       const std::int64_t q = new_locator->locate(old_net_.pore_centre[p]);
       if (q < 0) {
         gone_[p] = 1;
@@ -288,6 +293,7 @@ class Transfer {
   const std::vector<double>& old_liquid_;
   const Network& new_net_;
   const ParticleSet& new_ps_;
+  const PoreLocator *old_locator_, *new_locator_;  // given, or null: made when needed
   const std::size_t no_, nn_;
   const graph::PoreGraph lo_, ln_;
   std::vector<double> surface_pe_;  // new pores: the open face's entry pressure, inf where none
@@ -311,10 +317,11 @@ class Transfer {
 }  // namespace
 
 LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_ps, const std::vector<double>& old_liquid,
-                               const Network& new_net, const ParticleSet& new_ps) {
+                               const Network& new_net, const ParticleSet& new_ps, const PoreLocator* old_locator,
+                               const PoreLocator* new_locator) {
   if (old_liquid.size() != old_net.n_pores())
     throw Error(fmt::format("liquid transfer: {} liquid volumes for {} pores", old_liquid.size(), old_net.n_pores()));
-  return Transfer(old_net, old_ps, old_liquid, new_net, new_ps).run();
+  return Transfer(old_net, old_ps, old_liquid, new_net, new_ps, old_locator, new_locator).run();
 }
 
 }  // namespace poredry

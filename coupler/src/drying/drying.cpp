@@ -34,6 +34,46 @@ void resolve_auto_physics(const Network& net, DryingOptions& opt) {
   opt.validate();
 }
 
+// An order of another network's graph given as ranks of this graph's nodes (pores first, then
+// the boundary layer) as a permutation: by rank, a pore of unknown rank at the mean rank of its
+// ranked neighbours (after every node if it has none), ties by index. Empty when the boundary
+// layers differ in size or no pore has a rank. A saved order (this graph's own, as
+// elimination_order() gave it) is used as it is: the same factor as the solver it came from.
+drying::GraphOrdering mapped_order(const drying::VapourGraph& g, std::int64_t n_pores, const EliminationOrder& o) {
+  drying::GraphOrdering out;
+  if (static_cast<std::int64_t>(o.pore_rank.size()) != n_pores ||
+      static_cast<std::int64_t>(o.layer_rank.size()) != g.n - n_pores)
+    return out;
+  std::vector<double> key(g.n);
+  for (std::int64_t i = 0; i < n_pores; ++i) key[i] = static_cast<double>(o.pore_rank[i]);
+  for (std::int64_t b = 0; b < g.n - n_pores; ++b) key[n_pores + b] = static_cast<double>(o.layer_rank[b]);
+  const double last = static_cast<double>(g.n) + *std::max_element(key.begin(), key.end());
+  std::int64_t ranked = 0;
+  for (std::int64_t i = 0; i < n_pores; ++i) {
+    if (o.pore_rank[i] >= 0) {
+      ++ranked;
+      continue;
+    }
+    double sum = 0;
+    int count = 0;
+    for (std::int64_t e = g.start[i]; e < g.start[i + 1]; ++e) {
+      const std::int64_t j = g.adj[e];
+      if (j >= n_pores || o.pore_rank[j] >= 0) sum += key[j], ++count;
+    }
+    key[i] = count ? sum / count : last;
+  }
+  if (ranked == 0) return out;
+  std::vector<std::int32_t> perm(g.n);
+  for (std::int64_t i = 0; i < g.n; ++i) perm[i] = static_cast<std::int32_t>(i);
+  std::stable_sort(perm.begin(), perm.end(), [&](std::int32_t a, std::int32_t b) { return key[a] < key[b]; });
+  out.perm = std::move(perm);
+  out.method = o.method;
+  out.postordered = o.saved;
+  out.nd_entries_per_node = o.nd_entries_per_node;
+  out.entries_per_node = o.saved ? o.entries_per_node : 0;
+  return out;
+}
+
 // the options, validated and with model = "auto" resolved, before any part is built from them
 DryingOptions& prepared(const Network& net, DryingOptions& opt, MPI_Comm comm) {
   opt.validate();
@@ -76,7 +116,7 @@ Drying::Impl::Impl(const Network& network, DryingOptions& options)
   ledger.liquid = net.pore_volume;  // saturated: every pore wet
 }
 
-Drying::Drying(const Network& net, const DryingOptions& opt, MPI_Comm solver_comm)
+Drying::Drying(const Network& net, const DryingOptions& opt, MPI_Comm solver_comm, const EliminationOrder* start_order)
     : net_(net), opt_(opt), solver_comm_(solver_comm),
       impl_(std::make_unique<Impl>(net, prepared(net, opt_, solver_comm))) {
   Impl& m = *impl_;
@@ -88,7 +128,25 @@ Drying::Drying(const Network& net, const DryingOptions& opt, MPI_Comm solver_com
   m.rebuild_clusters();
   m.ledger.liquid_total = {};
   for (double v : m.ledger.liquid) m.ledger.liquid_total.add(v);
+  if (start_order) m.field.start_from_order(mapped_order(m.field.graph, n_pores(), *start_order));
   make_solver();
+}
+
+EliminationOrder Drying::elimination_order() const {
+  const drying::GraphOrdering& g = impl_->field.ordering();
+  EliminationOrder o;
+  if (g.perm.empty()) return o;
+  const std::int64_t np = n_pores();
+  o.pore_rank.resize(np);
+  o.layer_rank.resize(g.perm.size() - np);
+  for (std::size_t k = 0; k < g.perm.size(); ++k) {
+    const std::int64_t i = g.perm[k];
+    (i < np ? o.pore_rank[i] : o.layer_rank[i - np]) = static_cast<std::int64_t>(k);
+  }
+  o.method = g.method;
+  o.nd_entries_per_node = g.nd_entries_per_node;
+  o.entries_per_node = g.entries_per_node;
+  return o;
 }
 
 void Drying::make_solver() {

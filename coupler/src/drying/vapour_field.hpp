@@ -36,6 +36,10 @@ class VapourField {
   // the solver for the current gas region (afresh: the constructor's and a restore's)
   void make_solver(const DryingOptions& opt, MPI_Comm comm, VapourSolver::Forecast forecast);
   VapourSolver& solver() { return *solver_; }
+  // the fill-reducing order of the graph (empty before a row-add solver), and one to start
+  // from: an earlier network's, mapped to this graph's nodes (set before make_solver)
+  const GraphOrdering& ordering() const { return ordering_; }
+  void start_from_order(GraphOrdering mapped) { ordering_ = std::move(mapped); }
   const VapourSolver* solver_if_any() const { return solver_.get(); }
 
   // pore p turned to gas (the local modes re-solve around it at the next field update)

@@ -583,22 +583,37 @@ class RowAdd : public VapourSolver {
     if (ordering && static_cast<std::int64_t>(ordering->perm.size()) == n) {
       cm_.c.nmethods = 1;
       cm_.c.method[0].ordering = CHOLMOD_GIVEN;
-      cm_.c.postorder = 0;
+      cm_.c.postorder = ordering->postordered ? 0 : 1;
       l_ = cholmod_analyze_p(a_, ordering->perm.data(), nullptr, 0, &cm_.c);
-    } else {
+      if (l_ && !ordering->postordered) {
+        const double per_node = cm_.c.lnz / static_cast<double>(n);
+        if (ordering->nd_entries_per_node > 0 && per_node > kMappedFillLimit * ordering->nd_entries_per_node) {
+          cholmod_free_factor(&l_, &cm_.c);
+          ordering->perm.clear();
+        } else {
+          keep(n, ordering, ordering->nd_entries_per_node);
+        }
+      }
+    }
+    if (!l_) {
       cm_.nested_dissection();
       l_ = cholmod_analyze(a_, &cm_.c);
       if (!l_ && cm_.c.status == CHOLMOD_NOT_INSTALLED) {
         cm_.default_ordering();
         l_ = cholmod_analyze(a_, &cm_.c);
       }
-      if (l_ && ordering) {
-        const int* p = static_cast<int*>(l_->Perm);
-        ordering->perm.assign(p, p + n);
-        ordering->method = l_->ordering;
-      }
+      if (l_ && ordering) keep(n, ordering, cm_.c.lnz / static_cast<double>(n));
     }
     if (!l_) throw Error("vapour system: CHOLMOD analysis failed (out of memory?)");
+  }
+  // the analysis's order, postordered, for the next solver of this pattern to reuse as is
+  void keep(std::int64_t n, GraphOrdering* ordering, double nd_entries_per_node) {
+    const int* p = static_cast<int*>(l_->Perm);
+    ordering->perm.assign(p, p + n);
+    if (l_->ordering != CHOLMOD_GIVEN) ordering->method = l_->ordering;
+    ordering->postordered = true;
+    ordering->nd_entries_per_node = nd_entries_per_node;
+    ordering->entries_per_node = cm_.c.lnz / static_cast<double>(n);
   }
 
   // Lookahead (exact mode). A solve that starts a block also solves for Z = A^-1 W, one

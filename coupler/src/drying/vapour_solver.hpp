@@ -62,10 +62,17 @@ std::unique_ptr<VapourSolver> make_reference_solver(const VapourGraph& graph, co
 // (reused: METIS's nested dissection is most of a fresh solver's cost, and a drying that is
 // restored, as every network a coupled run rebuilds, makes its solver twice), or an empty
 // order that receives the one found here.
+// A given order that is not postordered (mapped from the graph of an earlier network) is
+// postordered by the analysis and kept only if its factor holds at most kMappedFillLimit times
+// the entries per node of the nested dissection it descends from; else a fresh one is found.
 struct GraphOrdering {
   std::vector<std::int32_t> perm;  // empty: none yet
   int method = 0;                  // what CHOLMOD found it with (CHOLMOD_NESDIS, ...)
+  bool postordered = true;         // as an analysis left it (reused as is: the same factor)
+  double nd_entries_per_node = 0;  // the factor's of the last nested dissection (0: unknown)
+  double entries_per_node = 0;     // the factor's of this order
 };
+constexpr double kMappedFillLimit = 1.25;
 std::unique_ptr<VapourSolver> make_rowadd_solver(const VapourGraph& graph, const std::vector<std::uint8_t>& gas,
                                                  int threads = 0, bool whole_field = true,
                                                  GraphOrdering* ordering = nullptr);

@@ -569,6 +569,13 @@ void write_checkpoint_h5(const std::string& path, const DryingCheckpoint& c) {
       particles("initial.", c.initial);
       particles("network.", c.network_particles);
       if (!c.dem_restart_fingerprint.empty()) write_attr(file, "dem_restart_fingerprint", c.dem_restart_fingerprint);
+      if (const auto& o = c.network_order; !o.pore_rank.empty()) {
+        write_dataset(file, path, "network.pore_rank", H5T_NATIVE_INT64, o.pore_rank.data(), {o.pore_rank.size()});
+        write_dataset(file, path, "network.layer_rank", H5T_NATIVE_INT64, o.layer_rank.data(), {o.layer_rank.size()});
+        write_attr(file, "network.order_method", static_cast<std::int64_t>(o.method));
+        write_attr(file, "network.order_nd_entries_per_node", o.nd_entries_per_node);
+        write_attr(file, "network.order_entries_per_node", o.entries_per_node);
+      }
       if (c.in_event.active) {
         const auto& e = c.in_event;
         write_attr(file, "in_event.relax_steps", e.relax_steps);
@@ -700,6 +707,27 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
     particles("initial.", c.initial);
     particles("network.", c.network_particles);
     c.dem_restart_fingerprint = read_text_attr(file, path, "dem_restart_fingerprint", false);
+    if (rd.has("network.pore_rank")) {  // the vapour factor's order: a permutation of the vapour nodes
+      auto& o = c.network_order;
+      o.pore_rank = rd.read<std::int64_t>("network.pore_rank", 1, &rows);
+      rd.expect_rows("network.pore_rank", rows, static_cast<std::size_t>(c.n_pores));
+      o.layer_rank = rd.read<std::int64_t>("network.layer_rank", 1, &rows);
+      rd.expect_rows("network.layer_rank", rows, nodes - static_cast<std::size_t>(c.n_pores));
+      std::vector<std::uint8_t> taken(nodes, 0);
+      for (const auto* name : {"network.pore_rank", "network.layer_rank"}) {
+        const auto& v = name[8] == 'p' ? o.pore_rank : o.layer_rank;
+        for (std::size_t k = 0; k < v.size(); ++k) {
+          if (v[k] < 0 || static_cast<std::size_t>(v[k]) >= nodes || taken[v[k]])
+            throw Error(fmt::format("{}: {}[{}] = {}: the ranks of the vapour factor's order must be the numbers 0 to "
+                                    "{} once each (delete the datasets to find the order afresh)",
+                                    path, name, k, v[k], nodes - 1));
+          taken[v[k]] = 1;
+        }
+      }
+      o.method = static_cast<int>(count("network.order_method"));
+      o.nd_entries_per_node = amount("network.order_nd_entries_per_node");
+      o.entries_per_node = amount("network.order_entries_per_node");
+    }
     if (H5Aexists(file, "in_event.relax_steps") > 0) {  // stopped inside an event's relaxation
       auto& e = c.in_event;
       e.active = true;

@@ -607,7 +607,12 @@ ParticleSet network_sample(const ParticleSet& packing, SampleTop top, SampleCut*
   return s;
 }
 
-Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkReport* report_out) {
+struct PoreLocator::Impl {
+  RT rt;
+};
+
+Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkReport* report_out,
+                      std::unique_ptr<PoreLocator>* locator) {
   const Box box{ps.box_lo, ps.box_hi};
   check_inputs(ps, opt, box);
   NetworkReport rep;
@@ -638,6 +643,10 @@ Network build_network(const ParticleSet& ps, const NetworkOptions& opt, NetworkR
                             porosity, net.solid_volume, net.hull_volume));
   net.validate("the network built from the packing");
   if (report_out) *report_out = rep;
+  if (locator) {  // add_pores left each cell's pore index in its info, as PoreLocator matches them
+    locator->reset(new PoreLocator());
+    (*locator)->impl_->rt.swap(rt);
+  }
   return net;
 }
 
@@ -658,10 +667,6 @@ std::array<std::int64_t, 4> pore_key(const Network& net, std::size_t p) {
   return key;
 }
 
-struct PoreLocator::Impl {
-  RT rt;
-};
-
 PoreLocator::PoreLocator(const ParticleSet& ps, const Network& net) : impl_(std::make_unique<Impl>()) {
   const Box box{net.box_lo, net.box_hi};
   triangulate(ps, box, box_diagonal(box), impl_->rt);
@@ -679,6 +684,7 @@ PoreLocator::PoreLocator(const ParticleSet& ps, const Network& net) : impl_(std:
   }
 }
 
+PoreLocator::PoreLocator() : impl_(std::make_unique<Impl>()) {}
 PoreLocator::~PoreLocator() = default;
 
 std::int64_t PoreLocator::locate(const Vec3& x) const {
