@@ -1,8 +1,9 @@
 """The levers of the coupled run measured alone against a reference, on one packing: each
 variant is the default scene's two-way coupling (liggghts_inputs/couple_default.toml, jumps
 per event scaled to the size as coupling.py does) with some [coupling] keys changed, run to
-the end (or --end-saturation), and compared with the reference run: wall time, DEM steps,
-rebuilds and their cost, drying time, volumetric strain at S = 0.9, 0.5, 0.2 and at the end,
+the end (or --end-saturation), and compared with the reference run: wall time, DEM steps (of
+the coupled run, from the packing's last step) and time per step, rebuilds and their cost,
+drying time, volumetric strain at S = 0.9, 0.5, 0.2 and at the end,
 the mean and 99th-percentile displacement from the packing to the end (mean radii) and the
 containment checks of the tests (mean <= 0.5, 99th percentile <= 2, highest top rises <= 0.5).
 The run-to-run spread of the reference itself comes from the variant "ranks=2" (the same run
@@ -12,7 +13,8 @@ round-off). Writes benchmarks/results/coupling_levers.csv. Not a test.
     .venv/bin/python benchmarks/coupling_levers.py --particles 600 \\
         --variant two-ranks=ranks:2 --variant rebuild0.1=rebuild_displacement:0.1
 
-A variant is NAME=KEY:VALUE[,KEY:VALUE...] with [coupling] keys (ranks: the MPI ranks).
+A variant is NAME=KEY:VALUE[,KEY:VALUE...] with [coupling] keys; `ranks` is the MPI ranks and
+`var.NAME` a LIGGGHTS variable of the script (`--var NAME VALUE`, e.g. var.coupling_damping).
 """
 import argparse
 import csv
@@ -28,14 +30,15 @@ SCRIPT = ROOT / "liggghts_inputs" / "couple.in"
 
 
 def last_frame(path):
-    """(ids, positions, radii) of the last frame of a LIGGGHTS dump, sorted by id."""
+    """(ids, positions, radii, DEM step) of the last frame of a LIGGGHTS dump, sorted by id."""
     lines = Path(path).read_text().splitlines()
     i = max(k for k, l in enumerate(lines) if l.startswith("ITEM: TIMESTEP"))
     n = int(lines[i + 3])
     cols = lines[i + 8].split()[2:]
     a = np.array([[float(v) for v in l.split()] for l in lines[i + 9:i + 9 + n]])
     a = a[np.argsort(a[:, cols.index("id")])]
-    return a[:, cols.index("id")], a[:, [cols.index("x"), cols.index("y"), cols.index("z")]], a[:, cols.index("radius")]
+    return (a[:, cols.index("id")], a[:, [cols.index("x"), cols.index("y"), cols.index("z")]],
+            a[:, cols.index("radius")], int(lines[i + 1]))
 
 
 def strain_at(c, saturation):
@@ -48,14 +51,16 @@ def measure(name, out, pack, ref=None):
     s = json.loads((out / "summary.json").read_text())
     rows = np.genfromtxt(out / "coupling.csv", delimiter=",", names=True)
     c = {k: np.atleast_1d(rows[k]) for k in rows.dtype.names}
-    i0, x0, r = last_frame(pack / "packing.dump")
-    i1, x1, _ = last_frame(out / "dem.dump")
+    i0, x0, r, step0 = last_frame(pack / "packing.dump")
+    i1, x1, _, _ = last_frame(out / "dem.dump")
+    steps = s["dem_steps"] - step0  # summary.json's is the DEM's step, the packing's included
+    t = s["timing_s"]
     kept = len(i0) == len(i1) and bool((i0 == i1).all())
     d = np.linalg.norm(x1 - x0, axis=1) / r.mean() if kept else np.array([np.inf])
     rise = ((x1[:, 2] + r).max() - (x0[:, 2] + r).max()) / r.mean() if kept else np.inf
-    t = s["timing_s"]
-    row = {"variant": name, "wall_s": round(s["wall_time_s"], 1), "events": s["events"], "dem_steps": s["dem_steps"],
-           "dem_steps_per_event": round(s["dem_steps"] / max(s["events"], 1)),
+    row = {"variant": name, "wall_s": round(s["wall_time_s"], 1), "events": s["events"], "dem_steps": steps,
+           "dem_steps_per_event": round(steps / max(s["events"], 1)),
+           "dem_ms_per_step": round(1e3 * t["dem"] / max(steps, 1), 3),
            "rebuilds": s["network_rebuilds"], "rebuilds_per_event": round(s["network_rebuilds"] / max(s["events"], 1), 2),
            "dem_s": round(t["dem"], 1), "rebuild_s": round(t["rebuild"], 1),
            "s_per_rebuild": round(t["rebuild"] / max(s["network_rebuilds"], 1), 3),
@@ -94,11 +99,13 @@ def main():
     rows, ref = [], None
     for spec in ["reference=", *args.variant]:
         name, _, keys = spec.partition("=")
-        ranks, text = 1, base
+        ranks, text, dem_vars = 1, base, []
         for kv in filter(None, keys.split(",")):
             k, _, v = kv.partition(":")
             if k == "ranks":
                 ranks = int(v)
+            elif k.startswith("var."):
+                dem_vars += ["--var", k[4:], v]
             elif f"\n{k} =" in text:
                 text = "\n".join(f"{k} = {v}" if l.startswith(f"{k} =") else l for l in text.splitlines()) + "\n"
             else:
@@ -107,7 +114,8 @@ def main():
         cfg.write_text(text)
         out = work / name
         if not (args.reuse and (out / "summary.json").exists()):
-            run([args.bin, "couple", "--in", SCRIPT, "--config", cfg, "--out", out, "--var", "pack", pack, "--quiet"],
+            run([args.bin, "couple", "--in", SCRIPT, "--config", cfg, "--out", out, "--var", "pack", pack, *dem_vars,
+                 "--quiet"],
                 ranks=ranks)
         row = {"particles": n, "seed": args.seed, "jumps_per_event": jumps, "keys": keys or "(default)",
                **measure(name, out, pack, ref)}
