@@ -13,7 +13,14 @@ mkdir -p "$out"
 ./build/poredry pack --preset poly --particles 2000 --seed 1 --out "$out/pack" --quiet
 ./build/poredry network "$out/pack/packing.dump" --out "$out/network.h5" --vtk "$out/vtk"
 ./build/poredry dry --network "$out/network.h5" --out "$out/dry" --snapshot-every 1000
-./build/poredry couple --in liggghts_inputs/couple.in --config liggghts_inputs/couple_default.toml \
+# the coupled DEM on two MPI ranks where there are two cores: LIGGGHTS' steps take half as long
+# (the two-way drying then parts ways from a serial run at round-off, within its own spread)
+couple=(./build/poredry couple)
+if [ "$(nproc)" -ge 2 ]; then
+  if [ "$(id -u)" = 0 ]; then export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1; fi
+  couple=(mpirun -np 2 ./build/poredry couple)
+fi
+"${couple[@]}" --in liggghts_inputs/couple.in --config liggghts_inputs/couple_default.toml \
   --out "$out/couple" --var pack "$out/pack"
 .venv/bin/python -m poredry.plot "$out/dry" "$out/couple" --out "$out/figures"
 echo
