@@ -168,12 +168,10 @@ TEST(LiquidTransfer, TheCarriedOrderFillsAsAFreshOneAndDriesTheSame) {
     moved = network_sample(moved, SampleTop::surface);
     auto next = std::make_unique<Network>(build_network(moved, NetworkOptions{}));
     LiquidTransfer tr = transfer_liquid(*net, ps, dry->liquid_volume(), *next, moved);
-    EliminationOrder order = dry->elimination_order();
-    ASSERT_EQ(order.pore_rank.size(), net->n_pores());
-    std::vector<std::int64_t> rank(next->n_pores(), -1);
-    for (std::size_t q = 0; q < rank.size(); ++q)
-      if (tr.source[q] >= 0) rank[q] = order.pore_rank[tr.source[q]];
-    order.pore_rank = rank;
+    ASSERT_EQ(dry->elimination_order().pore_rank.size(), net->n_pores());
+    EliminationOrder order = carried_order(*dry, tr);
+    ASSERT_EQ(order.pore_rank.size(), next->n_pores());
+    std::vector<std::int64_t> rank = order.pore_rank;
     auto carried = std::make_unique<Drying>(*next, DryingOptions{}, MPI_COMM_SELF, &order);
     Drying fresh(*next, DryingOptions{});
     const EliminationOrder c = carried->elimination_order(), f = fresh.elimination_order();
@@ -182,18 +180,7 @@ TEST(LiquidTransfer, TheCarriedOrderFillsAsAFreshOneAndDriesTheSame) {
     mean += c.entries_per_node / f.entries_per_node / 5;
     EXPECT_LE(c.entries_per_node, 1.25 * f.entries_per_node);
 
-    DryingState st = carried->state();
-    st.time_s = dry->time();
-    st.evaporated_kg = dry->evaporated_mass();
-    st.liquid_volume = tr.liquid;
-    double total = 0;
-    for (std::size_t p = 0; p < tr.liquid.size(); ++p) {
-      st.gas[p] = tr.liquid[p] > 0 ? 0 : 1;
-      total += tr.liquid[p];
-    }
-    st.liquid_total_m3 = total;
-    st.jumps_since_solve = 1 << 30;
-    st.changed.clear();
+    const DryingState st = carried_drying_state(*dry, *carried, tr);
     carried->restore(st);
     fresh.restore(st);
     for (int k = 0; k < 100; ++k) {

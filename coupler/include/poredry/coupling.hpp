@@ -133,6 +133,14 @@ LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_pa
                                const ParticleSet& new_particles, const PoreLocator* old_locator = nullptr,
                                const PoreLocator* new_locator = nullptr);
 
+// What the drying on a rebuilt network continues from: the old drying's clock, evaporated mass
+// and far-field estimate, the transferred liquid (a pore is wet where it holds some), its gas
+// region solved afresh before the next jump. `rebuilt`: a drying on the new network.
+DryingState carried_drying_state(const Drying& old, const Drying& rebuilt, const LiquidTransfer& tr);
+// The old vapour factor's order for the new network (no nested dissection): each new pore at
+// the rank of the old pore it took its state from. Empty when the old drying has none.
+EliminationOrder carried_order(const Drying& old, const LiquidTransfer& tr);
+
 // One coupling event as recorded in coupling.csv.
 struct EventRecord {
   std::int64_t event = 0, dem_step = 0, n_jumps = 0, n_clusters = 0;

@@ -207,34 +207,9 @@ void CoupledDrying::rebuild(const ParticleSet& gathered) {
   if (tr.max_body_error > 1e-12)
     throw Error(fmt::format("internal: the liquid transfer to the rebuilt network lost {:.3g} of a body's mass",
                             tr.max_body_error));
-  // the vapour factor's order carried over (no nested dissection): a new pore ranks where the
-  // old pore it took its state from did
-  EliminationOrder order = dry_->elimination_order();
-  const bool carry = !order.pore_rank.empty();
-  if (carry) {
-    std::vector<std::int64_t> rank(net->n_pores(), -1);
-    for (std::size_t q = 0; q < rank.size(); ++q)
-      if (tr.source[q] >= 0) rank[q] = order.pore_rank[tr.source[q]];
-    order.pore_rank = std::move(rank);
-  }
-  auto dry = std::make_unique<Drying>(*net, dry_opt_, MPI_COMM_SELF, carry ? &order : nullptr);
-  const DryingState old = dry_->state();
-  DryingState st = dry->state();
-  st.time_s = old.time_s;
-  st.evaporated_kg = old.evaporated_kg;
-  st.evaporated_compensation_kg = old.evaporated_compensation_kg;
-  st.liquid_volume = tr.liquid;
-  double total = 0;
-  for (std::size_t p = 0; p < tr.liquid.size(); ++p) {
-    st.gas[p] = tr.liquid[p] > 0 ? 0 : 1;
-    total += tr.liquid[p];
-  }
-  st.liquid_total_m3 = total;
-  st.jumps_since_solve = 1 << 30;  // the new gas region is solved before the next jump
-  st.far_field_share = old.far_field_share;  // (compensated mode) the best estimate so far
-  st.far_field_measures = old.far_field_measures;
-  st.changed.clear();
-  dry->restore(st);
+  const EliminationOrder order = carried_order(*dry_, tr);
+  auto dry = std::make_unique<Drying>(*net, dry_opt_, MPI_COMM_SELF, order.pore_rank.empty() ? nullptr : &order);
+  dry->restore(carried_drying_state(*dry_, *dry, tr));
   expelled_kg_ += tr.expelled_m3 * dry_opt_.liquid_density_kg_m3;
   auto forces = std::make_unique<CapillaryForceModel>(*net, sample);
   // the old drying refers to the old network: replace it first

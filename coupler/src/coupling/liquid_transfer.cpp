@@ -316,6 +316,36 @@ class Transfer {
 
 }  // namespace
 
+DryingState carried_drying_state(const Drying& old, const Drying& rebuilt, const LiquidTransfer& tr) {
+  const DryingState before = old.state();
+  DryingState st = rebuilt.state();
+  st.time_s = before.time_s;
+  st.evaporated_kg = before.evaporated_kg;
+  st.evaporated_compensation_kg = before.evaporated_compensation_kg;
+  st.liquid_volume = tr.liquid;
+  double total = 0;
+  for (std::size_t p = 0; p < tr.liquid.size(); ++p) {
+    st.gas[p] = tr.liquid[p] > 0 ? 0 : 1;
+    total += tr.liquid[p];
+  }
+  st.liquid_total_m3 = total;
+  st.jumps_since_solve = 1 << 30;  // the new gas region is solved before the next jump
+  st.far_field_share = before.far_field_share;  // (compensated mode) the best estimate so far
+  st.far_field_measures = before.far_field_measures;
+  st.changed.clear();
+  return st;
+}
+
+EliminationOrder carried_order(const Drying& old, const LiquidTransfer& tr) {
+  EliminationOrder order = old.elimination_order();
+  if (order.pore_rank.empty()) return order;
+  std::vector<std::int64_t> rank(tr.source.size(), -1);
+  for (std::size_t q = 0; q < rank.size(); ++q)
+    if (tr.source[q] >= 0) rank[q] = order.pore_rank[tr.source[q]];
+  order.pore_rank = std::move(rank);
+  return order;
+}
+
 LiquidTransfer transfer_liquid(const Network& old_net, const ParticleSet& old_ps, const std::vector<double>& old_liquid,
                                const Network& new_net, const ParticleSet& new_ps, const PoreLocator* old_locator,
                                const PoreLocator* new_locator) {
