@@ -714,8 +714,10 @@ DryingCheckpoint read_checkpoint_h5(const std::string& path) {
       o.layer_rank = rd.read<std::int64_t>("network.layer_rank", 1, &rows);
       rd.expect_rows("network.layer_rank", rows, nodes - static_cast<std::size_t>(c.n_pores));
       std::vector<std::uint8_t> taken(nodes, 0);
-      for (const auto* name : {"network.pore_rank", "network.layer_rank"}) {
-        const auto& v = name[8] == 'p' ? o.pore_rank : o.layer_rank;
+      const std::pair<const char*, const std::vector<std::int64_t>*> ranks[] = {
+          {"network.pore_rank", &o.pore_rank}, {"network.layer_rank", &o.layer_rank}};
+      for (const auto& [name, ranked] : ranks) {
+        const auto& v = *ranked;
         for (std::size_t k = 0; k < v.size(); ++k) {
           if (v[k] < 0 || static_cast<std::size_t>(v[k]) >= nodes || taken[v[k]])
             throw Error(fmt::format("{}: {}[{}] = {}: the ranks of the vapour factor's order must be the numbers 0 to "
